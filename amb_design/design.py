@@ -1,0 +1,1096 @@
+"""The validated, immutable design of a magnetically suspended flywheel.
+
+A design file is TOML. Inside the toolkit every quantity is SI (m, kg, s, A, N, rad);
+edge units appear only in the file, and only where a key's suffix says so
+(``_rpm``, ``_deg``, ``_um``, ``_hz``). :func:`load_design` reads a file or a built-in preset,
+validates everything *before* anything is computed, and returns a frozen :class:`Design`.
+
+Examples
+--------
+>>> import amb_design as amb
+>>> d = amb.load_design("seed_table1")
+>>> d.rotor.Jp, d.bearings.clearance
+(0.0458, 0.00025)
+>>> round(d.speed.nominal, 3)          # rad/s
+314.159
+>>> d2 = d.updated({"controller.kP": 20.0})
+>>> d2.controller.channels[0].kP
+20.0
+"""
+
+from __future__ import annotations
+
+import copy
+import hashlib
+import math
+import os
+import tempfile
+import tomllib
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+from .errors import DesignError
+
+__all__ = [
+    "CHANNELS",
+    "UNCERTAIN_PARAMETERS",
+    "Amplifier",
+    "Base",
+    "Bearings",
+    "Controller",
+    "Design",
+    "Feedforward",
+    "Gates",
+    "Limits",
+    "PIDGains",
+    "Rotor",
+    "Sensors",
+    "SpeedRange",
+    "design_from_dict",
+    "dump_design",
+    "list_presets",
+    "load_design",
+]
+
+#: Bearing channels, in the order used by every 4-vector of the toolkit.
+CHANNELS = ("xu", "xd", "yu", "yd")
+
+RPM = 2.0 * math.pi / 60.0  # rad/s per rpm
+
+BASE_MODELS = ("prescribed", "eq21", "coupled")
+
+#: Parameters an uncertainty box or mismatch set may vary. Multiplicative ranges are factors
+#: of the nominal value ([0.9, 1.1] is +-10 %); ``delay`` is absolute, in seconds, an extra
+#: loop delay between controller and amplifier.
+UNCERTAIN_PARAMETERS = {
+    "Ki": "bearings.Ki (factor)",
+    "Kh": "bearings.Kh (factor)",
+    "Jp": "rotor.Jp (factor)",
+    "Jd": "rotor.Jd (factor)",
+    "mass": "rotor.mass (factor)",
+    "ks": "sensors.ks (factor)",
+    "amp_gain": "amplifier.gain (factor)",
+    "amp_time_constant": "amplifier.time_constant (factor)",
+    "delay": "extra loop delay (s, absolute)",
+}
+
+
+# --------------------------------------------------------------------------------------------
+# Sections
+# --------------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class Rotor:
+    """Rigid rotor.
+
+    Attributes
+    ----------
+    mass : float
+        Rotor mass (kg).
+    Jp : float
+        Polar moment of inertia (kg m^2).
+    Jd : float
+        Transverse (equatorial) moment of inertia about the centre (kg m^2).
+    unbalance_mass, unbalance_radius, unbalance_phase : float
+        Unbalance mass (kg), its radius (m) and phase (rad). Listed by the seed, unused by
+        the base-motion analyses.
+    """
+
+    mass: float
+    Jp: float
+    Jd: float
+    unbalance_mass: float = 0.0
+    unbalance_radius: float = 0.0
+    unbalance_phase: float = 0.0
+
+
+@dataclass(frozen=True)
+class Bearings:
+    """Radial magnetic bearings, linearized: force = Ki*i + Kh*x per bearing axis.
+
+    Attributes
+    ----------
+    Ki : tuple of 4 float
+        Current stiffness per channel (xu, xd, yu, yd) (N/A).
+    Kh : tuple of 4 float
+        Displacement (negative) stiffness per channel (N/m), entered positive.
+    l_mu, l_md : float
+        Distances of the upper and lower bearing from the rotor centre (m), both > 0.
+    clearance : float
+        Backup-bearing radial clearance (m).
+    bias_current : float
+        Bias current per coil (A).
+    max_current : float
+        Maximum coil current, bias plus control (A).
+    """
+
+    Ki: tuple[float, float, float, float]
+    Kh: tuple[float, float, float, float]
+    l_mu: float
+    l_md: float
+    clearance: float
+    bias_current: float
+    max_current: float
+
+
+@dataclass(frozen=True)
+class Sensors:
+    """Displacement sensors and ADC.
+
+    Attributes
+    ----------
+    ks : float
+        Sensor sensitivity (V/m).
+    l_su, l_sd : float
+        Distances of the upper and lower sensor planes from the rotor centre (m), both > 0.
+    adc_gain : float
+        Sampling gain (counts/V).
+    """
+
+    ks: float
+    l_su: float
+    l_sd: float
+    adc_gain: float
+
+
+@dataclass(frozen=True)
+class Amplifier:
+    """Power amplifier Kw/(tau_w s + 1).
+
+    Attributes
+    ----------
+    gain : float
+        Gain from controller output to coil current (A/count).
+    time_constant : float
+        First-order time constant (s).
+    """
+
+    gain: float
+    time_constant: float
+
+
+@dataclass(frozen=True)
+class PIDGains:
+    """One channel's PID on ADC counts: u = -(kP + kI/s + kD*N*s/(s+N)) * counts.
+
+    Attributes
+    ----------
+    kP : float
+        Proportional gain (counts/count).
+    kI : float
+        Integral gain (1/s).
+    kD : float
+        Derivative gain (s).
+    N : float
+        Incomplete-derivative filter corner (rad/s).
+    """
+
+    kP: float
+    kI: float
+    kD: float
+    N: float
+
+
+@dataclass(frozen=True)
+class Controller:
+    """The levitation controller.
+
+    Attributes
+    ----------
+    type : str
+        ``"pid"`` (decentralized PID, one per channel).
+    channels : tuple of 4 PIDGains
+        Gains for xu, xd, yu, yd.
+    Ts : float
+        Sampling period (s); 0 for a continuous-time controller.
+    delay_samples : int
+        Computation delay in whole samples (used when Ts > 0).
+    delay : float
+        Continuous extra loop delay between controller and amplifier (s), modelled by a Padé
+        approximant of order ``pade_order``. 0 for none.
+    pade_order : int
+        Order of that approximant.
+    discretization : str
+        How the PID is turned into a discrete controller when Ts > 0: ``"tustin"``,
+        ``"zoh"`` or ``"backward"`` (backward Euler).
+    """
+
+    type: str
+    channels: tuple[PIDGains, PIDGains, PIDGains, PIDGains]
+    Ts: float = 0.0
+    delay_samples: int = 0
+    delay: float = 0.0
+    pade_order: int = 3
+    discretization: str = "tustin"
+
+    @property
+    def sampled(self) -> bool:
+        """True when the controller runs sampled (Ts > 0)."""
+        return self.Ts > 0.0
+
+
+@dataclass(frozen=True)
+class Base:
+    """How the spacecraft base moves.
+
+    Attributes
+    ----------
+    model : str
+        ``"prescribed"`` (default: body rates are inputs), ``"eq21"`` (the seed's Eq. (21)
+        variant) or ``"coupled"`` (a free rigid base of inertia JD driven by an attitude torque).
+    JD : float
+        Base moment of inertia about x and y (kg m^2).
+    pivot_offset : tuple of 3 float
+        Flywheel centre from the spacecraft centre of mass, base frame (m).
+    attitude_bandwidth : float
+        Coupled base only: natural frequency of a PD attitude loop on the base (rad/s), which
+        turns the maneuver into an attitude command ``theta_cmd_x/y``; 0 for none (the base is
+        driven by ``base_torque_x/y`` alone).
+    attitude_damping : float
+        Damping ratio of that loop.
+    """
+
+    model: str = "prescribed"
+    JD: float = 125.0
+    pivot_offset: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    attitude_bandwidth: float = 0.0
+    attitude_damping: float = 0.7
+
+
+@dataclass(frozen=True)
+class SpeedRange:
+    """Operating speeds (rad/s)."""
+
+    min: float
+    max: float
+    nominal: float
+
+    @property
+    def min_rpm(self) -> float:
+        """Lowest speed (rpm)."""
+        return self.min / RPM
+
+    @property
+    def max_rpm(self) -> float:
+        """Highest speed (rpm)."""
+        return self.max / RPM
+
+    @property
+    def nominal_rpm(self) -> float:
+        """Nominal speed (rpm)."""
+        return self.nominal / RPM
+
+
+@dataclass(frozen=True)
+class Limits:
+    """Evaluation limits.
+
+    Attributes
+    ----------
+    displacement_zones : tuple of 3 float
+        ISO 14839-2 style zone boundaries A/B, B/C, C/D as fractions of the backup-bearing
+        clearance (default 0.3, 0.4, 0.5).
+    sensitivity_zones : tuple of 3 float
+        ISO 14839-3 zone boundaries A/B, B/C, C/D on the peak sensitivity |S| (absolute,
+        default 3, 4, 5).
+    """
+
+    displacement_zones: tuple[float, float, float] = (0.3, 0.4, 0.5)
+    sensitivity_zones: tuple[float, float, float] = (3.0, 4.0, 5.0)
+
+
+@dataclass(frozen=True)
+class Feedforward:
+    """Base-motion feedforward (seed Section 5) and the mismatch set it must survive.
+
+    Attributes
+    ----------
+    lam : float
+        Compensation factor lambda (the file's key is ``lambda``).
+    rate_gain, accel_gain : float
+        Gains of the rate channel (Jp*Omega*thetadot) and acceleration channel (Jd*thetaddot),
+        multiplied by lambda.
+    inversion_bandwidth : float
+        Bandwidth of the proper approximate inverse of the amplifier lag (rad/s).
+    gyro_scale_error : float
+        Gyro scale-factor error (fraction, e.g. 0.01).
+    gyro_bias : float
+        Gyro bias (rad/s).
+    gyro_bandwidth : float
+        Gyro bandwidth (rad/s); ``inf`` for an ideal gyro.
+    gyro_delay : float
+        Gyro output delay (s).
+    accel_bandwidth : float
+        Bandwidth of the filtered derivative that estimates the angular acceleration (rad/s).
+    speed_error : float
+        Relative error of the rotor speed estimate (fraction).
+    mismatch : dict of str to tuple
+        Ranges (factor or absolute) of what the compensator believes, per parameter name.
+    n_scenarios, n_certify, seed : int
+        Mismatch sample sizes and random seed.
+    """
+
+    lam: float = 1.0
+    rate_gain: float = 1.0
+    accel_gain: float = 1.0
+    inversion_bandwidth: float = 2.0 * math.pi * 2000.0
+    gyro_scale_error: float = 0.0
+    gyro_bias: float = 0.0
+    gyro_bandwidth: float = math.inf
+    gyro_delay: float = 0.0
+    accel_bandwidth: float = 2.0 * math.pi * 50.0
+    speed_error: float = 0.0
+    mismatch: Mapping[str, tuple[float, float]] = field(default_factory=dict)
+    n_scenarios: int = 1000
+    n_certify: int = 10000
+    seed: int = 0
+
+
+@dataclass(frozen=True)
+class Gates:
+    """CI gate limits (``[gates]``). ``None`` disables a gate.
+
+    Attributes
+    ----------
+    stable : bool
+        Require stability over the whole speed range (and the uncertainty box if given).
+    max_zone : str
+        Worst ISO 14839-3 sensitivity zone allowed.
+    min_gain_margin_db, min_phase_margin_deg, min_disk_margin, min_damping_ratio : float
+        Minimum loop-at-a-time margins and closed-loop damping ratio.
+    max_displacement_fraction, max_current_fraction : float
+        Maneuver peaks allowed, as fractions of the backup clearance and of the maximum current.
+    maneuvers : tuple of str
+        Maneuvers the maneuver gates run.
+    max_ff_worst_tilt_deg : float or None
+        Robust feedforward worst-case peak tilt allowed (deg).
+    """
+
+    stable: bool = True
+    max_zone: str = "A"
+    min_gain_margin_db: float | None = 6.0
+    min_phase_margin_deg: float | None = 30.0
+    min_disk_margin: float | None = 0.3
+    min_damping_ratio: float | None = 0.05
+    max_displacement_fraction: float | None = 0.3
+    max_current_fraction: float | None = 1.0
+    maneuvers: tuple[str, ...] = ("A", "B")
+    max_ff_worst_tilt_deg: float | None = None
+
+
+@dataclass(frozen=True)
+class Design:
+    """A complete, validated design. Build it with :func:`load_design` or :func:`design_from_dict`.
+
+    Attributes
+    ----------
+    name, description : str
+    rotor, bearings, sensors, amplifier, controller, base, speed, limits, feedforward, gates
+        The sections, each a frozen dataclass in SI units.
+    uncertainty : dict of str to (low, high)
+        Parameter box for worst-case analyses (names in ``UNCERTAIN_PARAMETERS``).
+    source : str
+        Where the design came from (path or preset name).
+    sha256 : str
+        SHA-256 of the design file's bytes (of the canonical TOML dump for designs made from
+        dicts).
+    """
+
+    name: str
+    description: str
+    rotor: Rotor
+    bearings: Bearings
+    sensors: Sensors
+    amplifier: Amplifier
+    controller: Controller
+    base: Base
+    speed: SpeedRange
+    limits: Limits
+    feedforward: Feedforward
+    gates: Gates
+    uncertainty: Mapping[str, tuple[float, float]]
+    raw: Mapping[str, Any] = field(repr=False, compare=False)
+    source: str = ""
+    sha256: str = ""
+
+    # ---- derived quantities ---------------------------------------------------------------
+    @property
+    def loop_gain_per_m(self) -> tuple[float, ...]:
+        """Per-channel proportional stiffness ks*Kad*kP*Kw*Ki (N/m)."""
+        s, a, b = self.sensors, self.amplifier, self.bearings
+        return tuple(
+            s.ks * s.adc_gain * g.kP * a.gain * ki
+            for g, ki in zip(self.controller.channels, b.Ki, strict=True)
+        )
+
+    def to_dict(self) -> dict[str, Any]:
+        """The design as a nested dict in file (edge) units; ``design_from_dict`` inverts it."""
+        return copy.deepcopy(dict(self.raw))
+
+    def updated(self, changes: Mapping[str, Any]) -> Design:
+        """A new, re-validated design with dotted keys changed.
+
+        Parameters
+        ----------
+        changes : mapping
+            ``{"controller.kP": 20.0, "speed.nominal_rpm": 2000.0}``; keys in file units.
+            ``controller.kP`` etc. set every channel's shared gain (per-channel overrides go
+            under ``controller.channels.xu.kP``).
+
+        Returns
+        -------
+        Design
+        """
+        raw = self.to_dict()
+        for key, value in changes.items():
+            parts = key.split(".")
+            node = raw
+            for p in parts[:-1]:
+                node = node.setdefault(p, {})
+                if not isinstance(node, dict):
+                    raise DesignError(key, f"cannot set a key below a non-table value; got {key!r}")
+            node[parts[-1]] = value
+        return design_from_dict(raw, source=self.source or self.name)
+
+    def with_params(self, values: Mapping[str, float]) -> Design:
+        """A new design with uncertain parameters applied.
+
+        Parameters
+        ----------
+        values : mapping
+            Names from ``UNCERTAIN_PARAMETERS``; factors multiply the nominal value,
+            ``delay`` (s) is added to ``controller.delay``.
+        """
+        import dataclasses as dc
+
+        rotor, bear, sens, amp, ctrl = (
+            self.rotor,
+            self.bearings,
+            self.sensors,
+            self.amplifier,
+            self.controller,
+        )
+        for k, v in values.items():
+            if k not in UNCERTAIN_PARAMETERS:
+                raise DesignError(
+                    f"uncertainty.{k}",
+                    f"unknown parameter {k!r}; expected one of {sorted(UNCERTAIN_PARAMETERS)}",
+                )
+            v = float(v)
+            if k == "Ki":
+                bear = dc.replace(bear, Ki=tuple(x * v for x in bear.Ki))
+            elif k == "Kh":
+                bear = dc.replace(bear, Kh=tuple(x * v for x in bear.Kh))
+            elif k == "Jp":
+                rotor = dc.replace(rotor, Jp=rotor.Jp * v)
+            elif k == "Jd":
+                rotor = dc.replace(rotor, Jd=rotor.Jd * v)
+            elif k == "mass":
+                rotor = dc.replace(rotor, mass=rotor.mass * v)
+            elif k == "ks":
+                sens = dc.replace(sens, ks=sens.ks * v)
+            elif k == "amp_gain":
+                amp = dc.replace(amp, gain=amp.gain * v)
+            elif k == "amp_time_constant":
+                amp = dc.replace(amp, time_constant=amp.time_constant * v)
+            elif k == "delay":
+                ctrl = dc.replace(ctrl, delay=ctrl.delay + v)
+        return dc.replace(
+            self, rotor=rotor, bearings=bear, sensors=sens, amplifier=amp, controller=ctrl
+        )
+
+
+# --------------------------------------------------------------------------------------------
+# Validation helpers
+# --------------------------------------------------------------------------------------------
+def _table(raw: Mapping, key: str, path: str, required: bool = True) -> dict:
+    fld = f"{path}.{key}" if path else key
+    if key not in raw:
+        if required:
+            raise DesignError(fld, "missing table; expected a [" + fld + "] table")
+        return {}
+    val = raw[key]
+    if not isinstance(val, Mapping):
+        raise DesignError(fld, f"expected a table; got {type(val).__name__} {val!r}")
+    return dict(val)
+
+
+def _check_keys(tbl: Mapping, allowed: set[str], path: str) -> None:
+    unknown = sorted(set(tbl) - allowed)
+    if unknown:
+        raise DesignError(
+            f"{path}.{unknown[0]}" if path else unknown[0],
+            f"unknown key {unknown[0]!r}; expected one of {sorted(allowed)}",
+        )
+
+
+def _number(
+    tbl: Mapping,
+    key: str,
+    path: str,
+    *,
+    unit: str,
+    default: float | None = None,
+    positive: bool = False,
+    nonneg: bool = False,
+) -> float:
+    fld = f"{path}.{key}"
+    if key not in tbl:
+        if default is None:
+            raise DesignError(fld, f"missing; expected a number ({unit})")
+        return float(default)
+    v = tbl[key]
+    if isinstance(v, bool) or not isinstance(v, int | float):
+        raise DesignError(fld, f"expected a number ({unit}); got {type(v).__name__} {v!r}")
+    v = float(v)
+    if not math.isfinite(v):
+        raise DesignError(fld, f"must be finite ({unit}); got {v}")
+    if positive and not v > 0:
+        raise DesignError(fld, f"must be > 0 {unit}; got {v:g}")
+    if nonneg and v < 0:
+        raise DesignError(fld, f"must be >= 0 {unit}; got {v:g}")
+    return v
+
+
+def _integer(tbl: Mapping, key: str, path: str, default: int, minimum: int = 0) -> int:
+    fld = f"{path}.{key}"
+    v = tbl.get(key, default)
+    if isinstance(v, bool) or not isinstance(v, int):
+        raise DesignError(fld, f"expected a whole number; got {type(v).__name__} {v!r}")
+    if v < minimum:
+        raise DesignError(fld, f"must be >= {minimum}; got {v}")
+    return int(v)
+
+
+def _string(tbl: Mapping, key: str, path: str, default: str, choices=None) -> str:
+    fld = f"{path}.{key}"
+    v = tbl.get(key, default)
+    if not isinstance(v, str):
+        raise DesignError(fld, f"expected a string; got {type(v).__name__} {v!r}")
+    if choices is not None and v not in choices:
+        raise DesignError(fld, f"expected one of {list(choices)}; got {v!r}")
+    return v
+
+
+def _per_channel(tbl: Mapping, key: str, path: str, unit: str) -> tuple[float, ...]:
+    fld = f"{path}.{key}"
+    if key not in tbl:
+        raise DesignError(fld, f"missing; expected a number ({unit}) or a table xu/xd/yu/yd")
+    v = tbl[key]
+    if isinstance(v, Mapping):
+        _check_keys(v, set(CHANNELS), fld)
+        missing = [c for c in CHANNELS if c not in v]
+        if missing:
+            raise DesignError(f"{fld}.{missing[0]}", f"missing; expected a number ({unit})")
+        return tuple(_number(v, c, fld, unit=unit, positive=True) for c in CHANNELS)
+    x = _number(tbl, key, path, unit=unit, positive=True)
+    return (x, x, x, x)
+
+
+def _range(v: Any, fld: str, unit: str) -> tuple[float, float]:
+    if (
+        not isinstance(v, list | tuple)
+        or len(v) != 2
+        or any(isinstance(x, bool) or not isinstance(x, int | float) for x in v)
+    ):
+        raise DesignError(fld, f"expected [low, high] ({unit}); got {v!r}")
+    lo, hi = float(v[0]), float(v[1])
+    if not (math.isfinite(lo) and math.isfinite(hi)):
+        raise DesignError(fld, f"range must be finite ({unit}); got {v!r}")
+    if lo > hi:
+        raise DesignError(fld, f"low must be <= high ({unit}); got {v!r}")
+    return lo, hi
+
+
+def _param_box(tbl: Mapping, path: str, allowed: Mapping[str, str]) -> dict[str, tuple]:
+    out = {}
+    for k, v in tbl.items():
+        fld = f"{path}.{k}"
+        if k not in allowed:
+            raise DesignError(fld, f"unknown parameter {k!r}; expected one of {sorted(allowed)}")
+        unit = "s" if k.endswith("delay") else "factor of nominal"
+        lo, hi = _range(v, fld, unit)
+        if unit == "s" and lo < 0:
+            raise DesignError(fld, f"a delay range must be >= 0 s; got {v!r}")
+        if unit != "s" and not lo > 0:
+            raise DesignError(fld, f"a factor range must be > 0; got {v!r}")
+        out[k] = (lo, hi)
+    return out
+
+
+# --------------------------------------------------------------------------------------------
+# Parsing
+# --------------------------------------------------------------------------------------------
+_TOP_KEYS = {
+    "name",
+    "description",
+    "rotor",
+    "bearings",
+    "sensors",
+    "amplifier",
+    "controller",
+    "base",
+    "speed",
+    "limits",
+    "feedforward",
+    "gates",
+    "uncertainty",
+}
+
+#: What a feedforward mismatch set may vary: the compensator's belief against the truth.
+MISMATCH_PARAMETERS = {
+    "Jp": "true Jp / believed Jp (factor)",
+    "Jd": "true Jd / believed Jd (factor)",
+    "Ki": "true Ki / believed Ki (factor)",
+    "amp_time_constant": "true tau_w / believed tau_w (factor)",
+    "gyro_scale": "gyro scale factor (factor, 1 = exact)",
+    "gyro_delay": "gyro delay (s, absolute)",
+    "speed": "true speed / estimated speed (factor)",
+}
+
+
+def design_from_dict(raw: Mapping[str, Any], source: str = "", sha256: str = "") -> Design:
+    """Validate a nested dict (as read from TOML, edge units) into a :class:`Design`.
+
+    Raises
+    ------
+    DesignError
+        Naming the field, the value and what was expected, for missing or unknown keys,
+        wrong types, non-positive or non-finite physical values, bearings or sensors on the
+        same side of the centre, a maximum current below the bias, or an empty/negative
+        speed range.
+    """
+    if not isinstance(raw, Mapping):
+        raise DesignError("", f"a design must be a table; got {type(raw).__name__}")
+    raw = copy.deepcopy(dict(raw))
+    _check_keys(raw, _TOP_KEYS, "")
+    name = _string(raw, "name", "", "unnamed")
+    if not name.strip():
+        raise DesignError("name", "must not be empty")
+    description = _string(raw, "description", "", "")
+
+    # rotor
+    t = _table(raw, "rotor", "")
+    _check_keys(
+        t,
+        {"mass", "Jp", "Jd", "unbalance_mass", "unbalance_radius", "unbalance_phase_deg"},
+        "rotor",
+    )
+    rotor = Rotor(
+        mass=_number(t, "mass", "rotor", unit="kg", positive=True),
+        Jp=_number(t, "Jp", "rotor", unit="kg m^2", positive=True),
+        Jd=_number(t, "Jd", "rotor", unit="kg m^2", positive=True),
+        unbalance_mass=_number(t, "unbalance_mass", "rotor", unit="kg", default=0.0, nonneg=True),
+        unbalance_radius=_number(
+            t, "unbalance_radius", "rotor", unit="m", default=0.0, nonneg=True
+        ),
+        unbalance_phase=math.radians(
+            _number(t, "unbalance_phase_deg", "rotor", unit="deg", default=0.0)
+        ),
+    )
+
+    # bearings
+    t = _table(raw, "bearings", "")
+    _check_keys(
+        t,
+        {"Ki", "Kh", "l_mu", "l_md", "clearance_um", "bias_current", "max_current"},
+        "bearings",
+    )
+    l_mu = _number(t, "l_mu", "bearings", unit="m")
+    l_md = _number(t, "l_md", "bearings", unit="m")
+    for key, val in (("l_mu", l_mu), ("l_md", l_md)):
+        if not val > 0:
+            raise DesignError(
+                f"bearings.{key}",
+                f"must be > 0 m (a distance from the rotor centre, upper bearing above and lower "
+                f"below); got {val:g}, which puts both bearings on the same side of the centre",
+            )
+    bias = _number(t, "bias_current", "bearings", unit="A", positive=True)
+    imax = _number(t, "max_current", "bearings", unit="A", positive=True)
+    if imax < bias:
+        raise DesignError(
+            "bearings.max_current",
+            f"must be >= bearings.bias_current = {bias:g} A; got {imax:g} A",
+        )
+    bearings = Bearings(
+        Ki=_per_channel(t, "Ki", "bearings", "N/A"),
+        Kh=_per_channel(t, "Kh", "bearings", "N/m"),
+        l_mu=l_mu,
+        l_md=l_md,
+        clearance=_number(t, "clearance_um", "bearings", unit="um", positive=True) * 1e-6,
+        bias_current=bias,
+        max_current=imax,
+    )
+
+    # sensors
+    t = _table(raw, "sensors", "")
+    _check_keys(t, {"ks", "l_su", "l_sd", "adc_gain"}, "sensors")
+    l_su = _number(t, "l_su", "sensors", unit="m")
+    l_sd = _number(t, "l_sd", "sensors", unit="m")
+    for key, val in (("l_su", l_su), ("l_sd", l_sd)):
+        if not val > 0:
+            raise DesignError(
+                f"sensors.{key}",
+                f"must be > 0 m (a distance from the rotor centre, upper sensor above and lower "
+                f"below); got {val:g}, which puts both sensors on the same side of the centre",
+            )
+    sensors = Sensors(
+        ks=_number(t, "ks", "sensors", unit="V/m", positive=True),
+        l_su=l_su,
+        l_sd=l_sd,
+        adc_gain=_number(t, "adc_gain", "sensors", unit="counts/V", positive=True),
+    )
+
+    # amplifier
+    t = _table(raw, "amplifier", "")
+    _check_keys(t, {"gain", "time_constant"}, "amplifier")
+    amplifier = Amplifier(
+        gain=_number(t, "gain", "amplifier", unit="A/count", positive=True),
+        time_constant=_number(t, "time_constant", "amplifier", unit="s", positive=True),
+    )
+
+    # controller
+    t = _table(raw, "controller", "")
+    gain_keys = {"kP", "kI", "kD", "N"}
+    _check_keys(
+        t,
+        gain_keys
+        | {
+            "type",
+            "Ts",
+            "delay_samples",
+            "delay",
+            "pade_order",
+            "discretization",
+            "channels",
+        },
+        "controller",
+    )
+    ctype = _string(t, "type", "controller", "pid", choices=("pid",))
+    chans = _table(t, "channels", "controller", required=False)
+    _check_keys(chans, set(CHANNELS), "controller.channels")
+    gains = []
+    for c in CHANNELS:
+        over = _table(chans, c, "controller.channels", required=False)
+        _check_keys(over, gain_keys, f"controller.channels.{c}")
+        merged = {k: t[k] for k in gain_keys if k in t} | over
+        p = f"controller.channels.{c}" if over else "controller"
+        missing = sorted(gain_keys - set(merged))
+        if missing:
+            raise DesignError(
+                f"controller.{missing[0]}",
+                "missing; expected a number (shared) or per channel under controller.channels",
+            )
+        gains.append(
+            PIDGains(
+                kP=_number(merged, "kP", p, unit="(counts/count)", positive=True),
+                kI=_number(merged, "kI", p, unit="1/s", nonneg=True),
+                kD=_number(merged, "kD", p, unit="s", nonneg=True),
+                N=_number(merged, "N", p, unit="rad/s", positive=True),
+            )
+        )
+    controller = Controller(
+        type=ctype,
+        channels=tuple(gains),
+        Ts=_number(t, "Ts", "controller", unit="s", default=0.0, nonneg=True),
+        delay_samples=_integer(t, "delay_samples", "controller", 0),
+        delay=_number(t, "delay", "controller", unit="s", default=0.0, nonneg=True),
+        pade_order=_integer(t, "pade_order", "controller", 3, minimum=1),
+        discretization=_string(
+            t, "discretization", "controller", "tustin", choices=("tustin", "zoh", "backward")
+        ),
+    )
+    if controller.delay_samples > 0 and controller.Ts == 0:
+        raise DesignError(
+            "controller.delay_samples",
+            f"needs a sampling period controller.Ts > 0 s; got delay_samples = "
+            f"{controller.delay_samples} with Ts = 0 (use controller.delay in seconds instead)",
+        )
+
+    # base
+    t = _table(raw, "base", "", required=False)
+    _check_keys(
+        t, {"model", "JD", "pivot_offset", "attitude_bandwidth_hz", "attitude_damping"}, "base"
+    )
+    piv = t.get("pivot_offset", [0.0, 0.0, 0.0])
+    if (
+        not isinstance(piv, list | tuple)
+        or len(piv) != 3
+        or any(isinstance(x, bool) or not isinstance(x, int | float) for x in piv)
+        or not all(math.isfinite(float(x)) for x in piv)
+    ):
+        raise DesignError("base.pivot_offset", f"expected [x, y, z] finite (m); got {piv!r}")
+    base = Base(
+        model=_string(t, "model", "base", "prescribed", choices=BASE_MODELS),
+        JD=_number(t, "JD", "base", unit="kg m^2", default=125.0, positive=True),
+        pivot_offset=tuple(float(x) for x in piv),
+        attitude_bandwidth=2
+        * math.pi
+        * _number(t, "attitude_bandwidth_hz", "base", unit="Hz", default=0.0, nonneg=True),
+        attitude_damping=_number(
+            t, "attitude_damping", "base", unit="(-)", default=0.7, positive=True
+        ),
+    )
+
+    # speed
+    t = _table(raw, "speed", "")
+    _check_keys(t, {"min_rpm", "max_rpm", "nominal_rpm"}, "speed")
+    smin = _number(t, "min_rpm", "speed", unit="rpm", default=0.0)
+    smax = _number(t, "max_rpm", "speed", unit="rpm")
+    if smin < 0:
+        raise DesignError("speed.min_rpm", f"must be >= 0 rpm; got {smin:g}")
+    if smax < 0:
+        raise DesignError("speed.max_rpm", f"must be >= 0 rpm; got {smax:g}")
+    if not smax > smin:
+        raise DesignError(
+            "speed.max_rpm",
+            f"must be > speed.min_rpm = {smin:g} rpm (the speed range is empty); got {smax:g}",
+        )
+    snom = _number(t, "nominal_rpm", "speed", unit="rpm", default=smax)
+    if not smin <= snom <= smax:
+        raise DesignError(
+            "speed.nominal_rpm", f"must lie in [{smin:g}, {smax:g}] rpm; got {snom:g}"
+        )
+    speed = SpeedRange(min=smin * RPM, max=smax * RPM, nominal=snom * RPM)
+
+    # limits
+    t = _table(raw, "limits", "", required=False)
+    _check_keys(t, {"displacement_zones", "sensitivity_zones"}, "limits")
+    zones = {}
+    for key, default in (("displacement_zones", (0.3, 0.4, 0.5)), ("sensitivity_zones", (3, 4, 5))):
+        v = t.get(key, list(default))
+        fld = f"limits.{key}"
+        if (
+            not isinstance(v, list | tuple)
+            or len(v) != 3
+            or any(isinstance(x, bool) or not isinstance(x, int | float) for x in v)
+        ):
+            raise DesignError(fld, f"expected three increasing numbers; got {v!r}")
+        v = tuple(float(x) for x in v)
+        if not (all(math.isfinite(x) and x > 0 for x in v) and v[0] < v[1] < v[2]):
+            raise DesignError(fld, f"expected three increasing positive numbers; got {list(v)}")
+        zones[key] = v
+    limits = Limits(**zones)
+
+    # feedforward
+    t = _table(raw, "feedforward", "", required=False)
+    _check_keys(
+        t,
+        {
+            "lambda",
+            "rate_gain",
+            "accel_gain",
+            "inversion_bandwidth_hz",
+            "gyro_scale_error",
+            "gyro_bias",
+            "gyro_bandwidth_hz",
+            "gyro_delay",
+            "accel_bandwidth_hz",
+            "speed_error",
+            "mismatch",
+            "n_scenarios",
+            "n_certify",
+            "seed",
+        },
+        "feedforward",
+    )
+    p = "feedforward"
+    gyro_bw = _number(t, "gyro_bandwidth_hz", p, unit="Hz", default=0.0, nonneg=True)
+    feedforward = Feedforward(
+        lam=_number(t, "lambda", p, unit="(-)", default=1.0),
+        rate_gain=_number(t, "rate_gain", p, unit="(-)", default=1.0),
+        accel_gain=_number(t, "accel_gain", p, unit="(-)", default=1.0),
+        inversion_bandwidth=2
+        * math.pi
+        * _number(t, "inversion_bandwidth_hz", p, unit="Hz", default=2000.0, positive=True),
+        gyro_scale_error=_number(t, "gyro_scale_error", p, unit="(-)", default=0.0),
+        gyro_bias=_number(t, "gyro_bias", p, unit="rad/s", default=0.0),
+        gyro_bandwidth=2 * math.pi * gyro_bw if gyro_bw > 0 else math.inf,
+        gyro_delay=_number(t, "gyro_delay", p, unit="s", default=0.0, nonneg=True),
+        accel_bandwidth=2
+        * math.pi
+        * _number(t, "accel_bandwidth_hz", p, unit="Hz", default=50.0, positive=True),
+        speed_error=_number(t, "speed_error", p, unit="(-)", default=0.0),
+        mismatch=_param_box(
+            _table(t, "mismatch", p, required=False), "feedforward.mismatch", MISMATCH_PARAMETERS
+        ),
+        n_scenarios=_integer(t, "n_scenarios", p, 1000, minimum=1),
+        n_certify=_integer(t, "n_certify", p, 10000, minimum=1),
+        seed=_integer(t, "seed", p, 0),
+    )
+
+    # gates
+    t = _table(raw, "gates", "", required=False)
+    gdef = Gates()
+    gate_num = {
+        "min_gain_margin_db": "dB",
+        "min_phase_margin_deg": "deg",
+        "min_disk_margin": "(-)",
+        "min_damping_ratio": "(-)",
+        "max_displacement_fraction": "of clearance",
+        "max_current_fraction": "of max current",
+        "max_ff_worst_tilt_deg": "deg",
+    }
+    _check_keys(t, set(gate_num) | {"stable", "max_zone", "maneuvers"}, "gates")
+    gkw: dict[str, Any] = {}
+    for k, unit in gate_num.items():
+        if k in t:
+            if t[k] is False:
+                gkw[k] = None  # "false" disables the gate
+            else:
+                gkw[k] = _number(t, k, "gates", unit=unit, nonneg=True)
+    if "stable" in t:
+        if not isinstance(t["stable"], bool):
+            raise DesignError("gates.stable", f"expected true or false; got {t['stable']!r}")
+        gkw["stable"] = t["stable"]
+    gkw["max_zone"] = _string(t, "max_zone", "gates", gdef.max_zone, choices=("A", "B", "C", "D"))
+    if "maneuvers" in t:
+        m = t["maneuvers"]
+        if not isinstance(m, list) or not all(isinstance(x, str) for x in m):
+            raise DesignError(
+                "gates.maneuvers", f"expected a list of names like ['A', 'B']; got {m!r}"
+            )
+        gkw["maneuvers"] = tuple(m)
+    gates = Gates(**gkw)
+
+    # uncertainty
+    t = _table(raw, "uncertainty", "", required=False)
+    uncertainty = _param_box(t, "uncertainty", UNCERTAIN_PARAMETERS)
+
+    if not sha256:
+        sha256 = hashlib.sha256(_dumps(raw).encode()).hexdigest()
+    return Design(
+        name=name,
+        description=description,
+        rotor=rotor,
+        bearings=bearings,
+        sensors=sensors,
+        amplifier=amplifier,
+        controller=controller,
+        base=base,
+        speed=speed,
+        limits=limits,
+        feedforward=feedforward,
+        gates=gates,
+        uncertainty=uncertainty,
+        raw=raw,
+        source=source,
+        sha256=sha256,
+    )
+
+
+def list_presets() -> list[str]:
+    """Names of the built-in designs (package data under ``amb_design/presets``)."""
+    root = resources.files("amb_design.presets")
+    return sorted(p.name[:-5] for p in root.iterdir() if p.name.endswith(".toml"))
+
+
+def load_design(name_or_path: str | os.PathLike = "seed_table1") -> Design:
+    """Load and validate a design.
+
+    Parameters
+    ----------
+    name_or_path : str or path-like
+        A built-in preset name (see :func:`list_presets`) or a path to a TOML file.
+
+    Returns
+    -------
+    Design
+
+    Raises
+    ------
+    DesignError
+        If the file cannot be found or read, is not valid TOML, or fails validation.
+
+    Examples
+    --------
+    >>> from amb_design import load_design
+    >>> load_design("seed_table1").name
+    'seed_table1'
+    """
+    s = os.fspath(name_or_path)
+    path = Path(s)
+    if path.suffix == ".toml" or path.exists() or os.sep in s:
+        if not path.is_file():
+            raise DesignError("design", f"no design file at {s!r}")
+        data = path.read_bytes()
+        source = str(path)
+    else:
+        if s not in list_presets():
+            raise DesignError(
+                "design", f"unknown preset {s!r}; expected a file path or one of {list_presets()}"
+            )
+        data = resources.files("amb_design.presets").joinpath(f"{s}.toml").read_bytes()
+        source = f"preset:{s}"
+    try:
+        raw = tomllib.loads(data.decode("utf-8"))
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise DesignError("design", f"{source} is not valid TOML: {exc}") from exc
+    return design_from_dict(raw, source=source, sha256=hashlib.sha256(data).hexdigest())
+
+
+# --------------------------------------------------------------------------------------------
+# Writing
+# --------------------------------------------------------------------------------------------
+def _fmt(v: Any) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, int):
+        return str(v)
+    if isinstance(v, float):
+        return repr(v) if math.isfinite(v) else ("inf" if v > 0 else "-inf")
+    if isinstance(v, str):
+        return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
+    if isinstance(v, list | tuple):
+        return "[" + ", ".join(_fmt(x) for x in v) + "]"
+    raise DesignError("", f"cannot write a value of type {type(v).__name__} to TOML")
+
+
+def _dumps(raw: Mapping[str, Any]) -> str:
+    lines: list[str] = []
+
+    def emit(tbl: Mapping, path: str) -> None:
+        scalars = {k: v for k, v in tbl.items() if not isinstance(v, Mapping)}
+        subs = {k: v for k, v in tbl.items() if isinstance(v, Mapping)}
+        if path and (scalars or not subs):
+            lines.append(f"\n[{path}]")
+        for k, v in scalars.items():
+            lines.append(f"{k} = {_fmt(v)}")
+        for k, v in subs.items():
+            emit(v, f"{path}.{k}" if path else k)
+
+    emit(raw, "")
+    return "\n".join(lines).lstrip("\n") + "\n"
+
+
+def dump_design(design: Design, path: str | os.PathLike) -> Path:
+    """Write a design to a TOML file that :func:`load_design` reads back to an equal design.
+
+    The file is written to a temporary name beside the target and renamed, so a failure
+    never leaves half a file.
+
+    Parameters
+    ----------
+    design : Design
+    path : str or path-like
+        Target file.
+
+    Returns
+    -------
+    pathlib.Path
+        The path written.
+    """
+    path = Path(path)
+    text = f"# written by amb_design.dump_design from {design.source or design.name}\n"
+    text += _dumps(design.to_dict())
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent or ".")
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as fh:
+            fh.write(text)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    return path
