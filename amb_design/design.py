@@ -412,8 +412,8 @@ class Design:
     gates: Gates
     uncertainty: Mapping[str, tuple[float, float]]
     raw: Mapping[str, Any] = field(repr=False, compare=False)
-    source: str = ""
-    sha256: str = ""
+    source: str = field(default="", compare=False)
+    sha256: str = field(default="", compare=False)
 
     # ---- derived quantities ---------------------------------------------------------------
     @property

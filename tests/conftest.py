@@ -4,9 +4,9 @@ import matplotlib
 
 matplotlib.use("Agg")
 
-import pytest  # noqa: E402
+import pytest
 
-import amb_design as amb  # noqa: E402
+import amb_design as amb
 
 
 @pytest.fixture(scope="session")

@@ -133,8 +133,11 @@ def mechanical_model(design: Design, speed: float) -> MechanicalModel:
         M[3, 4] = Jd
         M[0, 5] = m * rz
         M[2, 4] = -m * rz
-        M[4, 4] = JD
-        M[5, 5] = JD
+        # base inertia plus the rotor mass carried axially at the pivot offset (parallel axis)
+        rx, ry = design.base.pivot_offset[:2]
+        M[4, 4] = JD + m * ry**2
+        M[5, 5] = JD + m * rx**2
+        M[4, 5] = M[5, 4] = -m * rx * ry
         G[1, 3] = -Jp * W
         G[1, 4] = -Jp * W
         G[3, 1] = Jp * W

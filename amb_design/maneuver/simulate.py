@@ -1,0 +1,320 @@
+"""Fast, exact simulation of linear time-invariant systems on a uniform time grid.
+
+Continuous systems are discretized once, exactly, with the matrix exponential of an augmented
+matrix (after balancing the realization). Per input column the hold is
+
+* ``"foh"`` (first-order hold): the input is linear between grid points. The result is *exact*
+  (to rounding) for piecewise-linear inputs whose breakpoints lie on the grid; this is the input
+  convention of ``control.forced_response``.
+* ``"zoh"`` (zero-order hold): the input is constant on ``[t_k, t_k+1)`` and equal to ``u[k]``.
+  Exact for piecewise-constant inputs with jumps on the grid (e.g. the angular acceleration of a
+  piecewise-linear rate profile, sampled at interval midpoints).
+
+Discrete systems (``dt > 0``) run their own recurrence ``x[k+1] = A x[k] + B u[k]`` with the
+grid spacing equal to ``dt``.
+
+The recurrence itself runs without a Python loop per step: the discrete transition matrix is
+diagonalized and each modal first-order recurrence is run by :func:`scipy.signal.lfilter`
+(complex-conjugate modes once, real arithmetic for the output). Where the eigenvector matrix is
+ill-conditioned (``cond > 1e6``: near-defective modes), a plain loop is used instead.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+import scipy.linalg as sla
+import scipy.signal as ss
+
+from ..errors import InputError
+
+__all__ = ["discretize", "simulate_lti"]
+
+_COND_LIMIT = 1e6
+_CHUNK = 4096
+_B01 = np.array([0.0, 1.0])
+
+
+def _as2d(M, name: str) -> np.ndarray:
+    a = np.asarray(M, dtype=float)
+    if a.ndim == 1:
+        a = a.reshape(1, -1) if name in ("C",) else a.reshape(-1, 1)
+    if a.ndim != 2:
+        raise InputError(name, f"expected a 2-D matrix; got shape {a.shape}")
+    if not np.all(np.isfinite(a)):
+        raise InputError(name, "matrix has non-finite entries")
+    return a
+
+
+def _holds(method, m: int) -> np.ndarray:
+    """Boolean mask, True where an input column uses FOH."""
+    if isinstance(method, str):
+        methods = [method] * m
+    else:
+        methods = list(method)
+        if len(methods) != m:
+            raise InputError(
+                "method", f"expected one hold per input ({m}); got {len(methods)} entries"
+            )
+    bad = [x for x in methods if x not in ("foh", "zoh")]
+    if bad:
+        raise InputError("method", f"expected 'foh' or 'zoh'; got {bad[0]!r}")
+    return np.array([x == "foh" for x in methods], dtype=bool)
+
+
+def discretize(
+    A: np.ndarray, B: np.ndarray, h: float, method: str | Sequence[str] = "foh"
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Exact discretization of ``x' = A x + B u`` over one step ``h`` (s).
+
+    Returns ``(Phi, G0, G1)`` with ``x[k+1] = Phi x[k] + G0 u[k] + G1 u[k+1]``. For a ZOH column
+    ``G1`` is zero; for an FOH column the input is taken linear between ``u[k]`` and ``u[k+1]``.
+
+    Parameters
+    ----------
+    A : (n, n) ndarray
+    B : (n, m) ndarray
+    h : float
+        Step (s), > 0.
+    method : {"foh", "zoh"} or sequence of those, one per input column
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> Phi, G0, G1 = discretize(np.array([[-1.0]]), np.array([[1.0]]), 0.1, "zoh")
+    >>> bool(np.isclose(Phi[0, 0], np.exp(-0.1))), bool(np.isclose(G0[0, 0], 1 - np.exp(-0.1)))
+    (True, True)
+    """
+    A = np.asarray(A, float)
+    B = np.asarray(B, float)
+    n, m = B.shape
+    foh = _holds(method, m)
+    # augmented generator in normalized time tau = t/h: [x, w, v], w' = v (FOH columns), v' = 0
+    nf = int(foh.sum())
+    M = np.zeros((n + m + nf, n + m + nf))
+    M[:n, :n] = A * h
+    M[:n, n : n + m] = B * h
+    M[n + np.flatnonzero(foh), n + m + np.arange(nf)] = 1.0
+    E = sla.expm(M)
+    Phi = E[:n, :n]
+    Gam1 = E[:n, n : n + m]  # response to a held input
+    G1 = np.zeros((n, m))
+    G1[:, foh] = E[:n, n + m :]  # response to the unit ramp increment u[k+1]-u[k]
+    G0 = Gam1 - G1
+    return Phi, G0, G1
+
+
+def _loop(Phi, Bx, Cx, Dx, u, z0):
+    """Plain recurrence z[k+1] = Phi z[k] + Bx u[k]; y[k] = Cx z[k] + Dx u[k]."""
+    N = u.shape[0]
+    Z = np.empty((N, Phi.shape[0]))
+    z = z0.copy()
+    BU = u @ Bx.T
+    PhiT = Phi.T
+    for k in range(N):
+        Z[k] = z
+        z = z @ PhiT + BU[k]
+    return Z @ Cx.T + u @ Dx.T
+
+
+def _modal(Phi, Bx, Cx, Dx, u, z0):
+    """Modal recurrence with lfilter; returns None if the eigenvectors are ill-conditioned.
+
+    Modes whose contribution bound ``|C v| (|b| max|u| / (1 - |lam|) + |z0|)`` is below 1e-15 of
+    the largest are dropped (uncontrollable or unobservable from the inputs and outputs given).
+    """
+    n = Phi.shape[0]
+    w, V = np.linalg.eig(Phi)
+    if not np.all(np.isfinite(V)) or np.linalg.cond(V) > _COND_LIMIT:
+        return None
+    if np.max(np.abs(w)) >= 1.0:
+        return None  # unstable or marginal: the loop is as good and has no bound to trust
+    Vi = np.linalg.inv(V)
+    real = w.imag == 0.0
+    pos = w.imag > 0.0
+    if int(real.sum()) + 2 * int(pos.sum()) != n:
+        return None  # conjugate pairs not exact: let the plain loop do it
+    keep = np.flatnonzero(real | pos)
+    Bm = Vi[keep] @ Bx  # (nk, m) complex
+    Cm = Cx @ V[:, keep]  # (p, nk) complex
+    zm0 = Vi[keep] @ z0
+    umax = np.max(np.abs(u), axis=0) if u.size else np.zeros(0)
+    bound = np.linalg.norm(Cm, axis=0) * (
+        (np.abs(Bm) @ umax) / (1.0 - np.abs(w[keep])) + np.abs(zm0)
+    )
+    if bound.size and bound.max() > 0:
+        sel = bound > 1e-15 * bound.max()
+        keep, Bm, Cm, zm0 = keep[sel], Bm[sel], Cm[:, sel], zm0[sel]
+    else:
+        return (Dx @ u.T).T
+    N = u.shape[0]
+    ut = np.ascontiguousarray(u.T)
+    lam = w[keep]
+    isreal = real[keep]
+    cols = []
+    for j in range(keep.size):
+        if isreal[j]:
+            cols.append(Cm[:, j].real)
+        else:  # 2 Re(c z) = 2 Re(c) Re(z) - 2 Im(c) Im(z)
+            cols.append(2.0 * Cm[:, j].real)
+            cols.append(-2.0 * Cm[:, j].imag)
+    Ceff = np.column_stack(cols)
+    Dnz = np.any(Dx)
+    Yt = np.empty((Cx.shape[0], N))
+    zi = [np.array([zm0[j].real if isreal[j] else zm0[j]]) for j in range(keep.size)]
+    Bre, Bim = Bm.real, Bm.imag
+    # time chunks keep the working set in cache; each mode's filter state carries over
+    for k0 in range(0, N, _CHUNK):
+        k1 = min(N, k0 + _CHUNK)
+        uc = ut[:, k0:k1]
+        Zc = np.empty((Ceff.shape[1], k1 - k0))
+        r = 0
+        for j in range(keep.size):
+            # lfilter([0, 1], [1, -lam]) with zi = z[k0] returns z[k0..k1-1] and z[k1]
+            if isreal[j]:
+                wj = Bre[j] @ uc
+                Zc[r], zi[j] = ss.lfilter(_B01, [1.0, -lam[j].real], wj, zi=zi[j])
+                r += 1
+            else:
+                wj = np.empty(k1 - k0, complex)
+                wj.real = Bre[j] @ uc
+                wj.imag = Bim[j] @ uc
+                sj, zi[j] = ss.lfilter(_B01, [1.0, -lam[j]], wj, zi=zi[j])
+                Zc[r] = sj.real
+                Zc[r + 1] = sj.imag
+                r += 2
+        Yc = Ceff @ Zc
+        if Dnz:
+            Yc += Dx @ uc
+        Yt[:, k0:k1] = Yc
+    return Yt.T
+
+
+def simulate_lti(
+    A: np.ndarray,
+    B: np.ndarray,
+    C: np.ndarray,
+    D: np.ndarray,
+    t: np.ndarray,
+    u: np.ndarray,
+    x0: np.ndarray | None = None,
+    method: str | Sequence[str] = "foh",
+    dt: float = 0.0,
+    algorithm: str = "auto",
+) -> np.ndarray:
+    """Outputs of ``x' = A x + B u, y = C x + D u`` (or the discrete system) on a uniform grid.
+
+    Parameters
+    ----------
+    A, B, C, D : ndarray
+        State-space matrices, shapes (n, n), (n, m), (p, n), (p, m).
+    t : (N,) ndarray
+        Uniform, increasing time grid (s). ``t[0]`` is the time of ``x0``.
+    u : (N, m) ndarray
+        Input samples at ``t`` (a 1-D array for a single input).
+    x0 : (n,) ndarray, optional
+        Initial state (zero by default), in the coordinates of ``A``.
+    method : {"foh", "zoh"} or sequence, one per input column
+        Hold between grid points for a continuous system (see the module docstring). Ignored for
+        a discrete system, whose inputs are sample values.
+    dt : float
+        0 for a continuous system; the sampling period (s) of a discrete one, which must equal
+        the grid spacing.
+    algorithm : {"auto", "modal", "loop"}
+        ``"modal"``: diagonalize and run each mode with ``lfilter`` (fast); ``"loop"``: a plain
+        per-step recurrence. ``"auto"`` uses modal unless the eigenvector matrix has condition
+        number above 1e6.
+
+    Returns
+    -------
+    (N, p) ndarray
+        Outputs at the grid points.
+
+    Notes
+    -----
+    The realization is balanced (:func:`scipy.linalg.matrix_balance`, scaling only) before the
+    matrix exponential. Only the input columns that are not identically zero are carried.
+    With FOH the state recurrence is rewritten with ``xi[k] = x[k] - G1 u[k]`` so that it is a
+    plain discrete system ``xi[k+1] = Phi xi[k] + (Phi G1 + G0) u[k]``.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> t = np.linspace(0.0, 1.0, 11)
+    >>> y = simulate_lti([[-1.0]], [[1.0]], [[1.0]], [[0.0]], t, np.ones_like(t))
+    >>> bool(np.allclose(y[:, 0], 1 - np.exp(-t)))
+    True
+    """
+    A = _as2d(A, "A")
+    n = A.shape[0]
+    if A.shape != (n, n):
+        raise InputError("A", f"expected a square matrix; got shape {A.shape}")
+    B = np.asarray(B, float).reshape(n, -1) if n else np.asarray(B, float)
+    C = np.atleast_2d(np.asarray(C, float))
+    D = np.atleast_2d(np.asarray(D, float))
+    m = B.shape[1] if B.ndim == 2 else D.shape[1]
+    p = C.shape[0] if n else D.shape[0]
+    if n and (B.shape != (n, m) or C.shape != (p, n)):
+        raise InputError("B/C", f"shapes {B.shape}, {C.shape} do not fit A {A.shape}")
+    if D.shape != (p, m):
+        raise InputError("D", f"expected shape {(p, m)}; got {D.shape}")
+    t = np.asarray(t, float).ravel()
+    if t.size < 2:
+        raise InputError("t", f"expected at least 2 time points; got {t.size}")
+    h = (t[-1] - t[0]) / (t.size - 1)
+    if not np.isfinite(h) or h <= 0:
+        raise InputError("t", "expected an increasing time grid")
+    if np.max(np.abs(np.diff(t) - h)) > 1e-6 * h:
+        raise InputError("t", "expected a uniform time grid (spacing varies by more than 1e-6)")
+    u = np.asarray(u, float)
+    if u.ndim == 1:
+        u = u.reshape(-1, 1)
+    if u.shape != (t.size, m):
+        raise InputError("u", f"expected shape {(t.size, m)}; got {u.shape}")
+    if not np.all(np.isfinite(u)):
+        row = int(np.argwhere(~np.isfinite(u))[0, 0])
+        raise InputError("u", f"non-finite input at row {row} (t = {t[row]} s)")
+    if algorithm not in ("auto", "modal", "loop"):
+        raise InputError("algorithm", f"expected 'auto', 'modal' or 'loop'; got {algorithm!r}")
+    foh = _holds(method, m)
+    x0 = np.zeros(n) if x0 is None else np.asarray(x0, float).ravel()
+    if x0.shape != (n,):
+        raise InputError("x0", f"expected {n} states; got {x0.shape}")
+
+    # keep only the inputs that are used
+    used = np.flatnonzero(np.any(u != 0.0, axis=0))
+    u_used = u[:, used]
+    Dx = D[:, used]
+    if n == 0:
+        return u_used @ Dx.T
+    if not used.size and not np.any(x0):
+        return np.zeros((t.size, p))
+    B = B[:, used]
+    foh = foh[used]
+
+    # balance (diagonal similarity, exact in binary floating point)
+    _, (s, _perm) = sla.matrix_balance(A, permute=False, separate=True)
+    Ab = A * s[None, :] / s[:, None]
+    Bb = B / s[:, None]
+    Cb = C * s[None, :]
+    xb0 = x0 / s
+
+    if dt and dt > 0:
+        if abs(h - dt) > 1e-6 * dt:
+            raise InputError("t", f"grid spacing {h} s must equal the system's dt = {dt} s")
+        Phi, G0, G1 = Ab, Bb, np.zeros_like(Bb)
+    else:
+        Phi, G0, G1 = discretize(Ab, Bb, h, ["foh" if f else "zoh" for f in foh])
+    Bx = Phi @ G1 + G0
+    Dd = Cb @ G1 + Dx
+    z0 = xb0 - G1 @ u_used[0] if u_used.size else xb0
+    if algorithm in ("auto", "modal"):
+        y = _modal(Phi, Bx, Cb, Dd, u_used, z0)
+        if y is not None:
+            return y
+        if algorithm == "modal":
+            raise InputError(
+                "algorithm", "modal recurrence refused: eigenvector matrix ill-conditioned"
+            )
+    return _loop(Phi, Bx, Cb, Dd, u_used, z0)

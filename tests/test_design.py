@@ -1,0 +1,133 @@
+"""Design files: loading, round trip, and every class of bad input."""
+
+import copy
+import math
+import tomllib
+from importlib import resources
+
+import pytest
+
+import amb_design as amb
+from amb_design import DesignError
+
+
+@pytest.fixture(scope="module")
+def raw():
+    data = resources.files("amb_design.presets").joinpath("seed_table1.toml").read_bytes()
+    return tomllib.loads(data.decode())
+
+
+def test_seed_reads_table1_in_si(seed):
+    assert seed.rotor.Jp == 0.0458 and seed.rotor.Jd == 0.0237
+    assert seed.bearings.Ki == (125.0,) * 4 and seed.bearings.Kh == (5.0e4,) * 4
+    assert seed.sensors.ks == 8000.0  # V/m: 8 V/mm
+    assert seed.bearings.clearance == pytest.approx(250e-6)
+    assert seed.speed.nominal == pytest.approx(3000 * 2 * math.pi / 60)
+    # the reading page's per-channel proportional stiffness
+    assert seed.loop_gain_per_m[0] == pytest.approx(1.82e6, rel=2e-3)
+
+
+def test_seed_states_assumed_mass():
+    text = resources.files("amb_design.presets").joinpath("seed_table1.toml").read_text()
+    mass_line = next(line for line in text.splitlines() if line.startswith("mass"))
+    assert "ASSUMED" in mass_line
+
+
+def test_round_trip(tmp_path, seed):
+    p = amb.dump_design(seed, tmp_path / "copy.toml")
+    again = amb.load_design(p)
+    assert again == seed  # frozen dataclasses compare by value (raw and source excluded)
+
+
+def test_updated_revalidates(seed):
+    d = seed.updated({"controller.kP": 20.0, "controller.channels.xu.kD": 0.03})
+    assert [g.kP for g in d.controller.channels] == [20.0] * 4
+    assert d.controller.channels[0].kD == 0.03 and d.controller.channels[1].kD == 0.02
+    with pytest.raises(DesignError, match=r"controller.kP"):
+        seed.updated({"controller.kP": -1.0})
+
+
+def test_designs_are_immutable(seed):
+    with pytest.raises(AttributeError):
+        seed.rotor.Jp = 1.0
+
+
+def _set(raw, path, value):
+    node = raw
+    *head, last = path.split(".")
+    for k in head:
+        node = node[k]
+    if value is _DELETE:
+        del node[last]
+    else:
+        node[last] = value
+
+
+_DELETE = object()
+
+BAD = [
+    # missing keys
+    ("rotor.Jd", _DELETE, r"rotor\.Jd: missing"),
+    ("bearings", _DELETE, r"bearings: missing table"),
+    ("sensors.ks", _DELETE, r"sensors\.ks: missing"),
+    ("controller.kP", _DELETE, r"controller\.kP: missing"),
+    # unknown keys
+    ("rotor.Jz", 1.0, r"rotor\.Jz: unknown key 'Jz'"),
+    ("controller.kp", 15.0, r"controller\.kp: unknown key"),
+    ("colour", "red", r"colour: unknown key"),
+    # wrong types
+    ("rotor.Jp", "0.0458", r"rotor\.Jp: expected a number \(kg m\^2\); got str"),
+    ("bearings.Ki", True, r"bearings\.Ki: expected a number"),
+    ("controller.delay_samples", 1.5, r"controller\.delay_samples: expected a whole number"),
+    ("base.model", "floating", r"base\.model: expected one of"),
+    # zero / negative / NaN / infinite
+    ("rotor.Jd", -0.02, r"rotor\.Jd: must be > 0 kg m\^2; got -0\.02"),
+    ("rotor.mass", 0.0, r"rotor\.mass: must be > 0 kg; got 0"),
+    ("amplifier.time_constant", float("nan"), r"amplifier\.time_constant: must be finite"),
+    ("sensors.adc_gain", float("inf"), r"sensors\.adc_gain: must be finite"),
+    ("bearings.Kh", -5.0e4, r"bearings\.Kh: must be > 0 N/m"),
+    ("bearings.clearance_um", 0.0, r"bearings\.clearance_um: must be > 0 um"),
+    # sensors or bearings on the same side of the centre
+    ("bearings.l_md", -0.02, r"bearings\.l_md: must be > 0 m .*same side"),
+    ("sensors.l_su", -0.024, r"sensors\.l_su: must be > 0 m .*same side"),
+    # maximum current below the bias
+    ("bearings.max_current", 0.2, r"bearings\.max_current: must be >= bearings\.bias_current"),
+    # speed range empty or negative
+    ("speed.max_rpm", 0.0, r"speed\.max_rpm: must be > speed\.min_rpm .*empty"),
+    ("speed.min_rpm", -100.0, r"speed\.min_rpm: must be >= 0 rpm; got -100"),
+    ("speed.nominal_rpm", 9000.0, r"speed\.nominal_rpm: must lie in \[0, 6000\] rpm"),
+    # per-channel tables and boxes
+    ("bearings.Ki", {"xu": 125.0, "xd": 125.0, "yu": 125.0}, r"bearings\.Ki\.yd: missing"),
+    ("uncertainty", {"Ki": [1.1, 0.9]}, r"uncertainty\.Ki: low must be <= high"),
+    ("uncertainty", {"Kq": [0.9, 1.1]}, r"uncertainty\.Kq: unknown parameter"),
+    ("controller.delay_samples", 2, r"controller\.delay_samples: needs a sampling period"),
+]
+
+
+@pytest.mark.parametrize(
+    ("path", "value", "match"), BAD, ids=[b[0] + ":" + repr(b[1])[:12] for b in BAD]
+)
+def test_bad_input_names_field_value_and_expectation(raw, path, value, match):
+    bad = copy.deepcopy(raw)
+    _set(bad, path, value)
+    with pytest.raises(DesignError, match=match) as info:
+        amb.design_from_dict(bad)
+    assert info.value.field.startswith(path.split(".")[0])
+
+
+def test_bad_files(tmp_path):
+    with pytest.raises(DesignError, match="no design file"):
+        amb.load_design(tmp_path / "missing.toml")
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[rotor\nmass = 1")
+    with pytest.raises(DesignError, match="not valid TOML"):
+        amb.load_design(bad)
+    with pytest.raises(DesignError, match="unknown preset"):
+        amb.load_design("no_such_preset")
+
+
+def test_with_params_rejects_unknown(seed):
+    with pytest.raises(DesignError, match="unknown parameter 'Kx'"):
+        seed.with_params({"Kx": 1.0})
+    d = seed.with_params({"Ki": 1.1, "delay": 1e-4})
+    assert d.bearings.Ki[0] == pytest.approx(137.5) and d.controller.delay == 1e-4

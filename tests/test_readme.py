@@ -1,0 +1,23 @@
+"""The README's set-up commands and .ci/run stay in step."""
+
+import re
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _commands():
+    text = (ROOT / "README.md").read_text()
+    return re.findall(r"```bash\n(.+?)\n```", text)
+
+
+def test_readme_starts_with_two_setup_commands():
+    cmds = _commands()
+    assert len(cmds) >= 2
+    assert cmds[0].startswith("python -m pip install -e . && python -m amb_design")
+    assert cmds[1] == 'python -m pip install -e ".[test]" && python -m pytest'
+
+
+def test_ci_runs_the_readme_test_command_as_written():
+    ci = (ROOT / ".ci" / "run").read_text()
+    assert _commands()[1] in ci.splitlines()
