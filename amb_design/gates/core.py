@@ -1,0 +1,164 @@
+"""CI gates: each limit of a design's ``[gates]`` table checked against the computed design.
+
+A gate is a named comparison ``measured <op> limit`` with where it was measured (speed, channel,
+frequency). :func:`evaluate_gates` computes everything once and returns a :class:`GateReport`.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+import xml.etree.ElementTree as ET
+from dataclasses import asdict, dataclass, field
+
+from ..design import Design
+
+__all__ = ["GateReport", "GateResult", "evaluate_gates"]
+
+ZONES = "ABCD"
+
+
+@dataclass(frozen=True)
+class GateResult:
+    """One gate.
+
+    Attributes
+    ----------
+    name : str
+        E.g. ``"stable"``, ``"sensitivity_zone"``, ``"min_phase_margin_deg"``.
+    passed : bool
+    measured, limit : float or str
+        The measured value and the limit (same units, stated in ``unit``).
+    op : str
+        ``">="``, ``"<="`` or ``"=="``: how ``measured`` must relate to ``limit``.
+    unit : str
+    where : str
+        Where the governing value was found (speed, channel, frequency, maneuver).
+    detail : str
+        Extra context (e.g. why a gate was skipped).
+    """
+
+    name: str
+    passed: bool
+    measured: float | str | None
+    limit: float | str | None
+    op: str
+    unit: str = ""
+    where: str = ""
+    detail: str = ""
+
+    def line(self) -> str:
+        """One line: name, measured value, limit, pass/fail, where."""
+
+        def f(x):
+            if isinstance(x, float):
+                return "inf" if math.isinf(x) else f"{x:.4g}"
+            return str(x)
+
+        u = f" {self.unit}" if self.unit else ""
+        status = "PASS" if self.passed else "FAIL"
+        s = f"{status}  {self.name:<28} {f(self.measured)}{u} (limit {self.op} {f(self.limit)}{u})"
+        if self.where:
+            s += f"  at {self.where}"
+        if self.detail:
+            s += f"  [{self.detail}]"
+        return s
+
+
+@dataclass(frozen=True)
+class GateReport:
+    """All gates of one design."""
+
+    design: str
+    gates: tuple[GateResult, ...]
+    seconds: float = 0.0
+    notes: tuple[str, ...] = field(default_factory=tuple)
+
+    @property
+    def passed(self) -> bool:
+        """True when every gate passed."""
+        return all(g.passed for g in self.gates)
+
+    @property
+    def failed(self) -> tuple[GateResult, ...]:
+        """The gates that failed."""
+        return tuple(g for g in self.gates if not g.passed)
+
+    def to_dict(self) -> dict:
+        return {
+            "design": self.design,
+            "passed": self.passed,
+            "seconds": self.seconds,
+            "gates": [asdict(g) for g in self.gates],
+            "notes": list(self.notes),
+        }
+
+    def junit_xml(self) -> str:
+        """A JUnit XML document, one test case per gate."""
+        suite = ET.Element(
+            "testsuite",
+            name=f"amb_design.gates[{self.design}]",
+            tests=str(len(self.gates)),
+            failures=str(len(self.failed)),
+            errors="0",
+            time=f"{self.seconds:.3f}",
+        )
+        for g in self.gates:
+            case = ET.SubElement(suite, "testcase", classname="amb_design.gates", name=g.name)
+            case.set("time", "0")
+            if not g.passed:
+                fl = ET.SubElement(case, "failure", message=g.line())
+                fl.text = g.line()
+            out = ET.SubElement(case, "system-out")
+            out.text = g.line()
+        ET.indent(suite)
+        return '<?xml version="1.0" encoding="UTF-8"?>\n' + ET.tostring(suite, "unicode") + "\n"
+
+
+def _cmp(measured, op: str, limit) -> bool:
+    if measured is None:
+        return False
+    if isinstance(measured, float) and math.isnan(measured):
+        return False
+    if op == ">=":
+        return measured >= limit
+    if op == "<=":
+        return measured <= limit
+    return measured == limit
+
+
+def gate(name, measured, op, limit, unit="", where="", detail="") -> GateResult:
+    """Build a GateResult, deciding pass/fail from the comparison."""
+    return GateResult(name, _cmp(measured, op, limit), measured, limit, op, unit, where, detail)
+
+
+def evaluate_gates(design: Design, progress=None) -> GateReport:
+    """Evaluate every gate of ``design.gates``.
+
+    Parameters
+    ----------
+    design : Design
+    progress : callable, optional
+        Called with a short message as each group of gates starts.
+
+    Returns
+    -------
+    GateReport
+
+    Raises
+    ------
+    SolverFailure
+        When a computation the gates need cannot be completed (the CLI exits 2).
+    """
+    from . import checks
+
+    t0 = time.perf_counter()
+    results: list[GateResult] = []
+    notes: list[str] = []
+    for group, fn in checks.GROUPS:
+        if progress:
+            progress(group)
+        res, nts = fn(design)
+        results.extend(res)
+        notes.extend(nts)
+    return GateReport(design.name, tuple(results), time.perf_counter() - t0, tuple(notes))

@@ -1,0 +1,435 @@
+"""Build the design report: sections of HTML and figures, and the metrics they measure."""
+
+from __future__ import annotations
+
+import html
+import json
+import math
+import sys
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .. import __version__
+from .._output import atomic_dir, canonical_json, figure_bytes, png_data_uri
+from ..design import RPM, Design, load_design
+from ..errors import DesignError
+
+__all__ = ["SCHEMA_VERSION", "Report", "ReportOptions", "load_schema", "make_report"]
+
+SCHEMA_VERSION = "1.0"
+
+
+def load_schema() -> dict:
+    """The JSON schema of ``metrics.json`` shipped with the package."""
+    text = resources.files("amb_design.report").joinpath("metrics.schema.json").read_text()
+    return json.loads(text)
+
+
+@dataclass(frozen=True)
+class ReportOptions:
+    """What the report computes.
+
+    Attributes
+    ----------
+    speeds_rpm : tuple of float or None
+        Speeds of the speed sweeps (rpm); None for the default grid over the design's range.
+    quick : bool
+        Coarser grids and fewer scenarios, for a fast look (< 5 s).
+    """
+
+    speeds_rpm: tuple[float, ...] | None = None
+    quick: bool = False
+
+    def speed_grid(self, design: Design) -> np.ndarray:
+        """Speeds (rad/s)."""
+        if self.speeds_rpm is not None:
+            return np.asarray(self.speeds_rpm, float) * RPM
+        n = 13 if self.quick else 41
+        return np.linspace(design.speed.min, design.speed.max, n)
+
+
+@dataclass
+class Figure:
+    name: str
+    caption: str
+    fig: Any
+    number: int = 0
+    uri: str = ""
+
+
+@dataclass
+class Section:
+    id: str
+    title: str
+    html: str = ""
+    figures: list[Figure] = field(default_factory=list)
+
+
+@dataclass
+class Context:
+    """Shared state of one report run."""
+
+    design: Design
+    options: ReportOptions
+    speeds: np.ndarray
+    metrics: dict = field(default_factory=dict)
+    summary: dict = field(default_factory=dict)
+    cache: dict = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class Report:
+    """A finished report.
+
+    Attributes
+    ----------
+    out_dir : pathlib.Path
+        Where ``index.html``, ``metrics.json`` and the figures were written.
+    metrics : dict
+        The content of ``metrics.json``.
+    summary : str
+        The one-screen summary printed at the end.
+    figures : tuple of str
+        Figure names (each written as ``<name>.png`` and ``<name>.svg``).
+    seconds : float
+        Wall time of the run.
+    """
+
+    out_dir: Path
+    metrics: dict
+    summary: str
+    figures: tuple[str, ...]
+    seconds: float
+
+
+# --------------------------------------------------------------------------------------------
+# small HTML helpers
+# --------------------------------------------------------------------------------------------
+def esc(x: Any) -> str:
+    return html.escape(str(x))
+
+
+def fmt(x: Any, spec: str = ".4g", unit: str = "") -> str:
+    if x is None:
+        return "&ndash;"
+    if isinstance(x, float | int | np.floating) and not math.isfinite(float(x)):
+        return "&infin;" if float(x) > 0 else "&ndash;"
+    if isinstance(x, str):
+        return esc(x)
+    s = format(float(x), spec)
+    return f"{s}&nbsp;{unit}" if unit else s
+
+
+def table(header: Sequence[str], rows: Sequence[Sequence[Any]], left: int = 1) -> str:
+    """An HTML table; the first ``left`` columns are left-aligned text."""
+    h = "".join(f'<th class="{"l" if i < left else ""}">{c}</th>' for i, c in enumerate(header))
+    body = []
+    for r in rows:
+        cells = []
+        for i, c in enumerate(r):
+            cls = "l" if i < left else ""
+            if isinstance(c, tuple):  # (text, css class)
+                c, extra = c
+                cls = f"{cls} {extra}".strip()
+            cells.append(f'<td class="{cls}">{c}</td>')
+        body.append("<tr>" + "".join(cells) + "</tr>")
+    return f"<table><tr>{h}</tr>{''.join(body)}</table>"
+
+
+# --------------------------------------------------------------------------------------------
+# sections
+# --------------------------------------------------------------------------------------------
+def section_design(ctx: Context) -> Section:
+    d = ctx.design
+    r, b, s, a, c = d.rotor, d.bearings, d.sensors, d.amplifier, d.controller
+    rows = [
+        ("rotor mass m", fmt(r.mass, ".4g", "kg")),
+        ("polar moment Jp", fmt(r.Jp, ".4g", "kg m<sup>2</sup>")),
+        ("transverse moment Jd", fmt(r.Jd, ".4g", "kg m<sup>2</sup>")),
+        ("Jp / Jd", fmt(r.Jp / r.Jd, ".4g")),
+        ("current stiffness Ki (xu, xd, yu, yd)", ", ".join(fmt(x, ".4g") for x in b.Ki) + " N/A"),
+        ("negative stiffness Kh", ", ".join(fmt(x, ".4g") for x in b.Kh) + " N/m"),
+        ("bearing planes l_mu, l_md", f"{fmt(b.l_mu * 1e3, '.4g')}, {fmt(b.l_md * 1e3, '.4g')} mm"),
+        ("sensor planes l_su, l_sd", f"{fmt(s.l_su * 1e3, '.4g')}, {fmt(s.l_sd * 1e3, '.4g')} mm"),
+        ("backup-bearing clearance", fmt(b.clearance * 1e6, ".4g", "&micro;m")),
+        (
+            "bias / maximum coil current",
+            f"{fmt(b.bias_current, '.4g')} / {fmt(b.max_current, '.4g')} A",
+        ),
+        ("sensor ks, ADC Kad", f"{fmt(s.ks, '.4g')} V/m, {fmt(s.adc_gain, '.5g')} counts/V"),
+        (
+            "amplifier Kw, tau_w",
+            f"{fmt(a.gain, '.4g')} A/count, {fmt(a.time_constant * 1e6, '.4g')} &micro;s",
+        ),
+        ("proportional stiffness ks Kad kP Kw Ki", fmt(d.loop_gain_per_m[0], ".4g", "N/m")),
+        (
+            "speed range (nominal)",
+            f"{fmt(d.speed.min_rpm, '.5g')} to {fmt(d.speed.max_rpm, '.5g')} rpm "
+            f"({fmt(d.speed.nominal_rpm, '.5g')})",
+        ),
+        ("base model, JD", f"{esc(d.base.model)}, {fmt(d.base.JD, '.4g')} kg m<sup>2</sup>"),
+        ("pivot offset", ", ".join(fmt(x, ".3g") for x in d.base.pivot_offset) + " m"),
+    ]
+    gains = table(
+        ["channel", "kP", "kI (1/s)", "kD (s)", "N (rad/s)"],
+        [
+            (ch, fmt(g.kP), fmt(g.kI), fmt(g.kD), fmt(g.N))
+            for ch, g in zip(("xu", "xd", "yu", "yd"), c.channels, strict=True)
+        ],
+    )
+    ctrl = (
+        f"Controller: decentralized {esc(c.type.upper())} on ADC counts, "
+        + (
+            f"sampled at Ts = {fmt(c.Ts * 1e6, '.4g')} &micro;s with {c.delay_samples} sample(s) "
+            f"of computation delay ({esc(c.discretization)} discretization)"
+            if c.sampled
+            else "continuous-time"
+        )
+        + (
+            f", extra loop delay {fmt(c.delay * 1e6, '.4g')} &micro;s "
+            f"(Pad&eacute; order {c.pade_order})"
+            if c.delay
+            else ""
+        )
+        + "."
+    )
+    unc = ""
+    if d.uncertainty:
+        unc = "<h3>Uncertainty box</h3>" + table(
+            ["parameter", "low", "high", "meaning"],
+            [
+                (k, fmt(lo), fmt(hi), "s" if k == "delay" else "factor of nominal")
+                for k, (lo, hi) in d.uncertainty.items()
+            ],
+        )
+    body = table(["quantity", "value"], rows) + f"<p>{ctrl}</p>" + gains + unc
+    return Section("design", "Design summary (units stated)", body)
+
+
+def section_assumptions(ctx: Context) -> Section:
+    d = ctx.design
+    base = {
+        "prescribed": "Prescribed base motion (default): the spacecraft's body rates and angular "
+        "accelerations are inputs; the relative tilts see "
+        "W_beta = +Jp&Omega;&theta;&#775;x &minus; Jd&theta;&#776;y and "
+        "W_alpha = &minus;Jp&Omega;&theta;&#775;y &minus; Jd&theta;&#776;x.",
+        "eq21": "The seed paper's Eq. (21) variant: bearing torques scaled by (1 + Jd/JD), "
+        "disturbance (Jp + Jd Jp/JD)&Omega;&theta;&#775;, no acceleration term.",
+        "coupled": "Coupled free base of inertia JD, driven by attitude torques (and an optional "
+        "PD attitude loop) and by the bearing reaction.",
+    }[d.base.model]
+    items = [
+        "Rigid rotor, 4 DOF q = [x, &beta;, y, &alpha;] relative to the stator; &beta; about y, "
+        "&alpha; about x; gyroscopic coupling Jp&Omega;; gravity and air friction neglected "
+        "(space).",
+        "Bearings linearized per channel: F = Ki i + Kh d; decentralized control per bearing "
+        "channel (xu, xd, yu, yd) through sensor ks, ADC Kad, PID with incomplete derivative, "
+        "amplifier Kw/(&tau;s+1).",
+        base,
+        "Controller dynamics are kept in every eigenvalue and response (not frozen equivalent "
+        "stiffness and damping).",
+        "Design file read as <code>shared/design/reading-of-the-seed.md</code> settles the seed; "
+        "values marked ASSUMED in the file are not from the paper.",
+    ]
+    return Section(
+        "assumptions",
+        "Model assumptions",
+        "<ul>" + "".join(f"<li>{i}</li>" for i in items) + "</ul>",
+    )
+
+
+SECTIONS: list[tuple[str, Callable[[Context], Section]]] = [
+    ("design summary", section_design),
+    ("model assumptions", section_assumptions),
+]
+
+
+def _register_optional_sections() -> None:
+    """Add the analysis, maneuver, feedforward and reproduction sections."""
+    from . import sections as extra
+
+    for name, fn in extra.SECTIONS:
+        if all(n != name for n, _ in SECTIONS):
+            SECTIONS.append((name, fn))
+
+
+# --------------------------------------------------------------------------------------------
+# driver
+# --------------------------------------------------------------------------------------------
+def _defaults_for_missing(metrics: dict) -> None:
+    """Fill keys a section could not compute with explicit nulls, so the schema still holds."""
+    metrics.setdefault("modes", [])
+    metrics.setdefault(
+        "stability",
+        {"stable": False, "min_damping_ratio": float("nan"), "first_unstable_speed_rpm": None},
+    )
+    metrics.setdefault("sensitivity", {})
+    metrics.setdefault("margins", {})
+    metrics.setdefault("maneuvers", {})
+    metrics.setdefault(
+        "feedforward",
+        {
+            "lambda": None,
+            "worst_case_peak_tilt_deg": {"none": None, "0.5": None, "1": None, "robust": None},
+        },
+    )
+
+
+def make_report(
+    design: Design | str = "seed_table1",
+    out: str | Path | None = None,
+    speeds_rpm: Sequence[float] | None = None,
+    quick: bool = False,
+    progress: bool = False,
+    stream=None,
+) -> Report:
+    """Make the design report: ``index.html``, ``metrics.json`` and figures in ``out``.
+
+    Parameters
+    ----------
+    design : Design or str
+        A design or a preset name / TOML path.
+    out : path, optional
+        Output folder; default ``reports/<design name>``. Written all-or-nothing: built in a
+        temporary folder beside it and moved into place at the end.
+    speeds_rpm : sequence of float, optional
+        Speeds of the sweeps (rpm); default a grid over the design's speed range.
+    quick : bool
+        Coarser grids and smaller scenario sets.
+    progress : bool
+        Print which section is running to ``stream`` (default stderr).
+
+    Returns
+    -------
+    Report
+
+    Raises
+    ------
+    DesignError
+        For a bad design, before anything is computed or written.
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from jinja2 import Environment, select_autoescape
+
+    t0 = time.perf_counter()
+    d = design if isinstance(design, Design) else load_design(design)
+    if speeds_rpm is not None:
+        sp = np.asarray(list(speeds_rpm), float)
+        if sp.size == 0 or not np.all(np.isfinite(sp)) or np.any(sp < 0):
+            raise DesignError(
+                "speeds", f"expected non-negative finite speeds (rpm); got {list(speeds_rpm)}"
+            )
+        speeds_rpm = tuple(float(x) for x in np.unique(sp))
+    opts = ReportOptions(speeds_rpm=speeds_rpm, quick=quick)
+    ctx = Context(d, opts, opts.speed_grid(d))
+    stream = stream or sys.stderr
+    out = Path(out) if out is not None else Path("reports") / d.name
+    _register_optional_sections()
+
+    ctx.metrics.update(
+        schema_version=SCHEMA_VERSION,
+        design={"name": d.name, "sha256": d.sha256, "source": d.source, "base_model": d.base.model},
+        options={"quick": quick, "speeds_rpm": None if speeds_rpm is None else list(speeds_rpm)},
+        speeds_rpm=[float(x) for x in ctx.speeds / RPM],
+    )
+    sections: list[Section] = []
+    n = len(SECTIONS)
+    for k, (name, fn) in enumerate(SECTIONS, 1):
+        ts = time.perf_counter()
+        if progress:
+            print(f"report: [{k}/{n}] {name} ...", end="", file=stream, flush=True)
+        sections.append(fn(ctx))
+        if progress:
+            print(f" {time.perf_counter() - ts:.1f} s", file=stream, flush=True)
+    _defaults_for_missing(ctx.metrics)
+
+    import jsonschema
+
+    jsonschema.validate(json.loads(canonical_json(ctx.metrics)), load_schema())
+    summary = summary_text(ctx)
+
+    names = []
+    with atomic_dir(out) as tmp:
+        num = 0
+        for s in sections:
+            for f in s.figures:
+                num += 1
+                f.number = num
+                png = figure_bytes(f.fig, "png")
+                (tmp / f"{f.name}.png").write_bytes(png)
+                (tmp / f"{f.name}.svg").write_bytes(figure_bytes(f.fig, "svg"))
+                f.uri = png_data_uri(png)
+                plt.close(f.fig)
+                names.append(f.name)
+        (tmp / "metrics.json").write_text(canonical_json(ctx.metrics))
+        env = Environment(autoescape=select_autoescape(["html"]))
+        tpl = env.from_string(
+            resources.files("amb_design.report").joinpath("template.html.j2").read_text()
+        )
+        page = tpl.render(
+            design=d,
+            version=__version__,
+            options_text=json.dumps(ctx.metrics["options"], sort_keys=True),
+            summary=summary,
+            sections=sections,
+            schema_version=SCHEMA_VERSION,
+        )
+        (tmp / "index.html").write_text(page, encoding="utf-8")
+    return Report(out, ctx.metrics, summary, tuple(names), time.perf_counter() - t0)
+
+
+def summary_text(ctx: Context) -> str:
+    """The one-screen summary."""
+    m = ctx.metrics
+    d = ctx.design
+    lines = [
+        f"design {d.name}  (base model {d.base.model}, {len(m['speeds_rpm'])} speeds "
+        f"{m['speeds_rpm'][0]:.0f}-{m['speeds_rpm'][-1]:.0f} rpm)"
+    ]
+    st = m.get("stability", {})
+    if st:
+        fu = st.get("first_unstable_speed_rpm")
+        lines.append(
+            f"stability      {'STABLE' if st.get('stable') else 'UNSTABLE'} over the range; "
+            f"min damping ratio {st.get('min_damping_ratio', float('nan')):.3f}"
+            + (f"; first unstable at {fu:.0f} rpm" if fu is not None else "")
+        )
+    sens = m.get("sensitivity", {})
+    if "worst" in sens:
+        w = sens["worst"]
+        lines.append(
+            f"sensitivity    worst zone {w['zone']}: |S| = {w['peak']:.2f} ({w['peak_db']:.1f} dB) "
+            f"at {w['freq_hz']:.0f} Hz, {w['speed_rpm']:.0f} rpm"
+        )
+    mg = m.get("margins", {})
+    if mg:
+        gm = min((v.get("gain_margin_db") or math.inf) for v in mg.values())
+        pm = min((v.get("phase_margin_deg") or math.inf) for v in mg.values())
+        dm = min((v.get("disk_margin") or math.inf) for v in mg.values())
+        lines.append(
+            f"margins        min GM {gm:.1f} dB, min PM {pm:.1f} deg, min disk margin {dm:.3f}"
+        )
+    for name, man in m.get("maneuvers", {}).items():
+        lines.append(
+            f"maneuver {name:<5} peak tilt {man['peak_tilt_deg']:.4f} deg at "
+            f"{man['time_of_peak_s']:.2f} s, bearing {man['peak_bearing_displacement_um']:.1f} um, "
+            f"current {man['peak_current_a']:.3f} A"
+            + (f"  [{man['limit_status']}]" if "limit_status" in man else "")
+        )
+    ff = m.get("feedforward", {})
+    if ff.get("lambda") is not None:
+        wc = ff["worst_case_peak_tilt_deg"]
+        lines.append(
+            f"feedforward    robust lambda {ff['lambda']:.3f}; worst-case peak tilt (deg): none "
+            f"{wc['none']:.4g}, 0.5 {wc['0.5']:.4g}, 1 {wc['1']:.4g}, robust {wc['robust']:.4g}"
+        )
+    return "\n".join(lines)
