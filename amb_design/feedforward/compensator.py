@@ -1,0 +1,693 @@
+"""Base-motion feedforward: the compensator ``H*Ki*Gw*G_FC = W`` of the seed's Section 5.
+
+The base's body rates produce the disturbance torques on the rotor tilt (reading page,
+"Base motion")::
+
+    W_beta  = +Jp*Omega*thetadot_x - Jd*thetaddot_y
+    W_alpha = -Jp*Omega*thetadot_y - Jd*thetaddot_x
+
+The compensator measures the base motion, forms the bearing torque ``M = -W`` from its
+*believed* parameters (Jp, Jd, Omega), spreads each torque over the differential pair of bearings
+with zero net force, converts the force to coil current (1/Ki) and the current to amplifier-input
+counts through a proper approximate inverse of the amplifier lag::
+
+    Ginv(s) = (tau_w s + 1) / (Kw (s/wb + 1))        so that  Gw*Ginv = 1/(s/wb + 1).
+
+Two channels, each with its own gain, both scaled by lambda: the *rate* channel
+``Jp*Omega*thetadot`` (the gyroscopic torque, the dominant term) and the *acceleration* channel
+``Jd*thetaddot`` (the inertial term). For ``base.model = "eq21"`` the seed's variant has a bearing
+torque gain (1 + Jd/JD) and a rate coefficient (Jp + Jd*Jp/JD)*Omega, so the torque command is again
+``-Jp*Omega*thetadot`` and the acceleration channel is absent (coefficient 0).
+
+Measurements (:class:`SensorModel`): the gyro rate with scale-factor error, bias, first-order
+bandwidth and a delay (Padé); the acceleration either *ideal* (the true thetaddot) or a filtered
+derivative of the measured rate (bandwidth ``accel_bandwidth``); the rotor-speed estimate with a
+relative error. The dynamic feedforward adds *lead* terms (time advances of the rate and
+acceleration channels by a derivative of the estimated signals) on the same measurement chain.
+
+Torque distribution (derived from ``M_beta = l_mu*F_xu - l_md*F_xd``,
+``M_alpha = l_md*F_yd - l_mu*F_yu`` and zero net force)::
+
+    F_xu = +M_beta/(l_mu + l_md),   F_xd = -M_beta/(l_mu + l_md)
+    F_yu = -M_alpha/(l_mu + l_md),  F_yd = +M_alpha/(l_mu + l_md),      i = F/Ki.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+
+import control as ct
+import numpy as np
+
+from ..design import CHANNELS, Design
+from ..errors import InputError
+from ..model.blocks import Block, connect
+
+__all__ = [
+    "BASIS",
+    "SensorModel",
+    "amplifier_inverse",
+    "feedforward_closed_loop",
+    "feedforward_compensator",
+    "sensor_model",
+    "torque_distribution",
+]
+
+#: The compensator channels: name -> (torque family, derivative order of the family's signal).
+#: ``rate``: Jp*Omega*thetadot; ``accel``: Jd*thetaddot; ``*_lead``: the same torque advanced by
+#: one derivative (times ``lead_time``), ``rate_lead2`` by two. The seed uses rate and accel.
+BASIS = {
+    "rate": ("rate", 0),
+    "accel": ("accel", 0),
+    "rate_lead": ("rate", 1),
+    "rate_lead2": ("rate", 2),
+    "accel_lead": ("accel", 1),
+}
+
+ACCEL_SOURCES = ("filtered", "ideal")
+
+_MIN_DELAY = 1e-6  # s; a Padé delay below this is taken as this (error < 1 us of rate)
+
+
+def torque_distribution(design: Design, Ki: Sequence[float] | None = None) -> np.ndarray:
+    """Coil currents (xu, xd, yu, yd) that produce a bearing torque with zero net force.
+
+    Parameters
+    ----------
+    design : Design
+    Ki : sequence of 4 float, optional
+        Current stiffnesses to use (N/A); the design's by default (the compensator's belief).
+
+    Returns
+    -------
+    (4, 2) ndarray
+        ``i = T @ [M_beta, M_alpha]`` (A per N m).
+
+    Examples
+    --------
+    >>> import numpy as np, amb_design as amb
+    >>> d = amb.load_design()
+    >>> T = torque_distribution(d)
+    >>> i = T @ [1.0, 0.0]                     # 1 N m about beta
+    >>> F = np.array(d.bearings.Ki) * i
+    >>> round(0.02 * F[0] - 0.02 * F[1], 12), round(F[0] + F[1], 12)
+    (1.0, 0.0)
+    """
+    b = design.bearings
+    ki = np.asarray(b.Ki if Ki is None else Ki, float)
+    L = b.l_mu + b.l_md
+    T = np.zeros((4, 2))
+    T[0, 0] = 1.0 / (L * ki[0])
+    T[1, 0] = -1.0 / (L * ki[1])
+    T[2, 1] = -1.0 / (L * ki[2])
+    T[3, 1] = 1.0 / (L * ki[3])
+    return T
+
+
+def amplifier_inverse(
+    design: Design, bandwidth: float | None = None, *, time_constant: float | None = None
+) -> ct.TransferFunction:
+    """Proper approximate inverse of the amplifier, (tau_w s + 1)/(Kw (s/wb + 1)) (counts/A).
+
+    Parameters
+    ----------
+    design : Design
+    bandwidth : float, optional
+        ``wb`` (rad/s); ``design.feedforward.inversion_bandwidth`` by default. ``inf`` gives the
+        static inverse ``1/Kw`` (no lag compensation).
+    time_constant : float, optional
+        Believed amplifier time constant (s); the design's by default.
+
+    Examples
+    --------
+    >>> import amb_design as amb
+    >>> d = amb.load_design()
+    >>> G = amplifier_inverse(d, 1e5)
+    >>> Gw = amb.load_design().amplifier
+    >>> import control as ct
+    >>> round(abs(complex((G * ct.tf([Gw.gain], [Gw.time_constant, 1]))(1j * 1e3))), 4)
+    1.0
+    """
+    wb = design.feedforward.inversion_bandwidth if bandwidth is None else float(bandwidth)
+    tau = design.amplifier.time_constant if time_constant is None else float(time_constant)
+    Kw = design.amplifier.gain
+    if not wb > 0:
+        raise InputError("inversion_bandwidth", f"must be > 0 rad/s; got {wb!r}")
+    if math.isinf(wb):
+        return ct.tf([1.0 / Kw], [1.0])
+    return ct.tf([tau / Kw, 1.0 / Kw], [1.0 / wb, 1.0])
+
+
+@dataclass(frozen=True)
+class SensorModel:
+    """What the compensator measures.
+
+    Attributes
+    ----------
+    gyro_scale : float
+        Gyro scale factor (1 = exact; ``1 + gyro_scale_error``).
+    gyro_bias : float
+        Gyro bias (rad/s); enters through the ``gyro_bias_x/y`` inputs (feed it as a constant).
+    gyro_bandwidth : float
+        First-order gyro bandwidth (rad/s); ``inf`` for none.
+    gyro_delay : float
+        Gyro output delay (s), Padé of order ``pade_order``; 0 for none.
+    pade_order : int
+    accel_source : str
+        ``"filtered"``: acceleration = filtered derivative of the *measured* rate,
+        wa*s/(s + wa); ``"ideal"``: the true thetaddot.
+    accel_bandwidth : float
+        ``wa`` (rad/s).
+    jerk_bandwidth : float
+        Bandwidth of the filtered derivative of the acceleration estimate used by the lead
+        channels (rad/s).
+    speed_error : float
+        Relative error of the rotor-speed estimate: the compensator uses Omega*(1 + speed_error).
+    """
+
+    gyro_scale: float = 1.0
+    gyro_bias: float = 0.0
+    gyro_bandwidth: float = math.inf
+    gyro_delay: float = 0.0
+    pade_order: int = 2
+    accel_source: str = "filtered"
+    accel_bandwidth: float = 2 * math.pi * 50.0
+    jerk_bandwidth: float = 2 * math.pi * 200.0
+    speed_error: float = 0.0
+
+    def __post_init__(self):
+        if self.accel_source not in ACCEL_SOURCES:
+            raise InputError(
+                "accel_source", f"expected one of {list(ACCEL_SOURCES)}; got {self.accel_source!r}"
+            )
+        for name in ("gyro_bandwidth", "accel_bandwidth", "jerk_bandwidth"):
+            v = getattr(self, name)
+            if not v > 0:
+                raise InputError(name, f"must be > 0 rad/s (inf for ideal); got {v!r}")
+        if not self.gyro_delay >= 0:
+            raise InputError("gyro_delay", f"must be >= 0 s; got {self.gyro_delay!r}")
+        if not (isinstance(self.pade_order, int) and 1 <= self.pade_order <= 6):
+            raise InputError("pade_order", f"expected an integer 1..6; got {self.pade_order!r}")
+        if math.isclose(self.accel_bandwidth, self.jerk_bandwidth, rel_tol=1e-3):
+            raise InputError(
+                "jerk_bandwidth", "must differ from accel_bandwidth (equal poles in cascade)"
+            )
+
+
+def sensor_model(design: Design, accel_source: str = "filtered", **changes) -> SensorModel:
+    """The design's measurement model (``[feedforward]`` gyro_* / accel_* / speed_error).
+
+    Parameters
+    ----------
+    design : Design
+    accel_source : {"filtered", "ideal"}
+    **changes
+        Fields of :class:`SensorModel` to override.
+
+    Examples
+    --------
+    >>> import amb_design as amb
+    >>> sensor_model(amb.load_design(), "ideal").gyro_scale
+    1.0
+    """
+    f = design.feedforward
+    kw = dict(
+        gyro_scale=1.0 + f.gyro_scale_error,
+        gyro_bias=f.gyro_bias,
+        gyro_bandwidth=f.gyro_bandwidth,
+        gyro_delay=f.gyro_delay,
+        accel_source=accel_source,
+        accel_bandwidth=f.accel_bandwidth,
+        speed_error=f.speed_error,
+    )
+    unknown = sorted(set(changes) - set(SensorModel.__dataclass_fields__))
+    if unknown:
+        raise InputError(
+            unknown[0],
+            f"unknown sensor-model field; expected one of "
+            f"{sorted(SensorModel.__dataclass_fields__)}",
+        )
+    kw.update(changes)
+    return SensorModel(**kw)
+
+
+# --------------------------------------------------------------------------------------------
+# The per-axis measurement-and-inversion chain (numpy), shared by the python-control system and
+# the fast robust evaluator.
+# --------------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class _Chain:
+    """One axis: inputs (thetadot, thetaddot, bias); outputs the basis signals (counts per unit
+    torque coefficient, i.e. Ginv applied to the estimated rate/accel/jerk times lead_time^k).
+
+    ``A = A0 + A1/d``, ``B = B0 + B1/d`` with d the gyro delay (when ``has_delay``).
+    """
+
+    A0: np.ndarray
+    A1: np.ndarray
+    B0: np.ndarray
+    B1: np.ndarray
+    C: np.ndarray
+    D: np.ndarray
+    outputs: tuple[str, ...]
+    has_delay: bool
+    gyro_cols: tuple[int, ...]  # input columns that pass through the gyro (scale applies)
+
+    def at(self, delay: float, scale: float = 1.0):
+        """Matrices at gyro delay ``delay`` (s) and gyro scale ``scale``."""
+        if self.has_delay:
+            inv = 1.0 / max(delay, _MIN_DELAY)
+            A, B = self.A0 + inv * self.A1, self.B0 + inv * self.B1
+        else:
+            A, B = self.A0.copy(), self.B0.copy()
+        B = B.copy()
+        D = self.D.copy()
+        for c in self.gyro_cols:
+            B[:, c] *= scale
+            D[:, c] *= scale
+        return A, B, self.C, D
+
+
+def _first_order(name, w, inp, out, *, deriv=False):
+    """w/(s+w) (lag) or w*s/(s+w) (filtered derivative)."""
+    if deriv:
+        return Block(
+            np.array([[-w]]),
+            np.array([[w]]),
+            np.array([[-w]]),
+            np.array([[w]]),
+            (inp,),
+            (out,),
+            (name,),
+        )
+    return Block(
+        np.array([[-w]]),
+        np.array([[w]]),
+        np.array([[1.0]]),
+        np.array([[0.0]]),
+        (inp,),
+        (out,),
+        (name,),
+    )
+
+
+def _build_chain(
+    design: Design,
+    sensors: SensorModel,
+    basis: Sequence[str],
+    *,
+    inversion_bandwidth: float,
+    tau_believed: float,
+    lead_time: float,
+    delay_param: float | None,
+) -> tuple[Block, bool]:
+    """Assemble one axis' chain for a given delay (``delay_param``; None -> sensors' value)."""
+    Kw = design.amplifier.gain
+    blocks: list[Block] = []
+    wiring: dict[str, dict[str, float]] = {}
+    sig = "thetadot"
+    if math.isfinite(sensors.gyro_bandwidth):
+        blocks.append(_first_order("gyro_lag", sensors.gyro_bandwidth, "lag_in", "lag_out"))
+        wiring["lag_in"] = {sig: 1.0}
+        sig = "lag_out"
+    d = sensors.gyro_delay if delay_param is None else delay_param
+    has_delay = d > 0 or delay_param is not None
+    if has_delay:
+        num, den = ct.pade(max(d, _MIN_DELAY), sensors.pade_order)
+        p = ct.ss(ct.tf(num, den))
+        blocks.append(
+            Block(
+                np.asarray(p.A),
+                np.asarray(p.B),
+                np.asarray(p.C),
+                np.asarray(p.D),
+                ("pade_in",),
+                ("pade_out",),
+                tuple(f"gyro_pade_{k}" for k in range(p.nstates)),
+            )
+        )
+        wiring["pade_in"] = {sig: 1.0}
+        sig = "pade_out"
+    # measured rate r_m = gyro output + bias
+    blocks.append(Block.static([[1.0, 1.0]], ["rm_in", "rm_bias"], ["r_m"]))
+    wiring["rm_in"] = {sig: 1.0}
+    wiring["rm_bias"] = {"bias": 1.0}
+    families = {BASIS[b] for b in basis}
+    need_acc = any(o >= 1 for f, o in families if f == "rate") or any(
+        f == "accel" for f, _ in families
+    )
+    need_jerk = ("rate", 2) in families or ("accel", 1) in families
+    if need_acc:
+        if sensors.accel_source == "filtered":
+            blocks.append(
+                _first_order("accel_filter", sensors.accel_bandwidth, "acc_in", "a_m", deriv=True)
+            )
+            wiring["acc_in"] = {"r_m": 1.0}
+        else:
+            blocks.append(Block.static([[1.0]], ["acc_in"], ["a_m"]))
+            wiring["acc_in"] = {"thetaddot": 1.0}
+    if need_jerk:
+        blocks.append(
+            _first_order("jerk_filter", sensors.jerk_bandwidth, "jerk_in", "j_m", deriv=True)
+        )
+        wiring["jerk_in"] = {"a_m": 1.0}
+    # amplifier inversion per estimated signal
+    wb = inversion_bandwidth
+    used = {"r_m": False, "a_m": False, "j_m": False}
+    src = {
+        ("rate", 0): "r_m",
+        ("rate", 1): "a_m",
+        ("rate", 2): "j_m",
+        ("accel", 0): "a_m",
+        ("accel", 1): "j_m",
+    }
+    for b in basis:
+        used[src[BASIS[b]]] = True
+    for s, u in used.items():
+        if not u:
+            continue
+        if math.isinf(wb):
+            blocks.append(Block.static([[1.0 / Kw]], [f"inv_in_{s}"], [f"inv_{s}"]))
+        else:
+            # (tau s + 1)/(Kw (s/wb + 1)) = (1/Kw)[tau wb + (1 - tau wb) wb/(s + wb)]
+            blocks.append(
+                Block(
+                    np.array([[-wb]]),
+                    np.array([[wb]]),
+                    np.array([[(1.0 - tau_believed * wb) / Kw]]),
+                    np.array([[tau_believed * wb / Kw]]),
+                    (f"inv_in_{s}",),
+                    (f"inv_{s}",),
+                    (f"amp_inverse_{s}",),
+                )
+            )
+        wiring[f"inv_in_{s}"] = {s: 1.0}
+    outs = []
+    for b in basis:
+        fam, order = BASIS[b]
+        name = f"s_{b}"
+        blocks.append(Block.static([[lead_time**order]], [f"in_{name}"], [name]))
+        wiring[f"in_{name}"] = {f"inv_{src[(fam, order)]}": 1.0}
+        outs.append(name)
+    con = connect(blocks, wiring, ["thetadot", "thetaddot", "bias"], outs)
+    return Block(con.A, con.B, con.C, con.D, con.inputs, con.outputs, con.states), has_delay
+
+
+def _chain(
+    design, sensors, basis, *, inversion_bandwidth, tau_believed, lead_time, vary_delay=False
+) -> _Chain:
+    """The axis chain; with ``vary_delay`` its matrices are kept affine in 1/delay."""
+    kw = dict(
+        inversion_bandwidth=inversion_bandwidth, tau_believed=tau_believed, lead_time=lead_time
+    )
+    if vary_delay:
+        b1, _ = _build_chain(design, sensors, basis, delay_param=1.0, **kw)
+        b2, _ = _build_chain(design, sensors, basis, delay_param=0.5, **kw)
+        # A(1/d) is affine: A(d=1) = A0 + A1, A(d=1/2) = A0 + 2 A1
+        A1, B1 = b2.A - b1.A, b2.B - b1.B
+        return _Chain(b1.A - A1, A1, b1.B - B1, B1, b1.C, b1.D, b1.outputs, True, (0,))
+    blk, _ = _build_chain(design, sensors, basis, delay_param=None, **kw)
+    Z = np.zeros_like(blk.A)
+    return _Chain(blk.A, Z, blk.B, np.zeros_like(blk.B), blk.C, blk.D, blk.outputs, False, (0,))
+
+
+# --------------------------------------------------------------------------------------------
+# Channel coefficients and directions
+# --------------------------------------------------------------------------------------------
+def _check_design(design: Design) -> None:
+    if design.base.model == "coupled":
+        raise InputError(
+            "base.model",
+            "feedforward needs a prescribed base motion (model 'prescribed' or 'eq21'); got "
+            "'coupled'",
+        )
+    if design.controller.sampled:
+        raise InputError(
+            "controller.Ts",
+            f"the feedforward is implemented for continuous-time designs (Ts = 0); got "
+            f"Ts = {design.controller.Ts} s",
+        )
+
+
+def channel_vectors(
+    design: Design,
+    speed: float,
+    sensors: SensorModel,
+    basis: Sequence[str],
+    axis: str,
+    *,
+    Jp: float | None = None,
+    Jd: float | None = None,
+) -> np.ndarray:
+    """d_amp (counts) per unit basis signal: column k is channel ``basis[k]`` on ``axis``.
+
+    The coefficients use the believed Jp, Jd and the estimated speed Omega*(1 + speed_error).
+    Returns a (4, K) array (rows xu, xd, yu, yd). The basis signals already contain 1/Kw.
+    """
+    Jp = design.rotor.Jp if Jp is None else Jp
+    Jd = design.rotor.Jd if Jd is None else Jd
+    W = speed * (1.0 + sensors.speed_error)
+    c_rate = Jp * W  # eq21: (Jp + Jd Jp/JD) W / (1 + Jd/JD) = Jp W
+    c_acc = 0.0 if design.base.model == "eq21" else Jd
+    T = torque_distribution(design)  # A per N m; the basis signals carry 1/Kw (counts/A)
+    out = np.zeros((4, len(basis)))
+    for k, b in enumerate(basis):
+        fam, _ = BASIS[b]
+        if fam == "rate":
+            # M = -W_rate: axis x -> M_beta = -c*r_x ; axis y -> M_alpha = +c*r_y
+            M = np.array([-c_rate, 0.0]) if axis == "x" else np.array([0.0, c_rate])
+        else:
+            # W_alpha = -Jd thetaddot_x -> M_alpha = +Jd a_x ; W_beta = -Jd a_y -> M_beta = +Jd a_y
+            M = np.array([0.0, c_acc]) if axis == "x" else np.array([c_acc, 0.0])
+        out[:, k] = T @ M
+    return out
+
+
+def _check_basis(basis: Sequence[str]) -> tuple[str, ...]:
+    basis = tuple(basis)
+    if not basis:
+        raise InputError("basis", "expected at least one channel")
+    bad = [b for b in basis if b not in BASIS]
+    if bad:
+        raise InputError("basis", f"unknown channel {bad[0]!r}; expected names from {list(BASIS)}")
+    if len(set(basis)) != len(basis):
+        raise InputError("basis", f"channels must be unique; got {list(basis)}")
+    return basis
+
+
+def _gains(design: Design, basis, gains, lam) -> np.ndarray:
+    f = design.feedforward
+    if gains is not None:
+        if not isinstance(gains, Mapping):
+            raise InputError("gains", f"expected a mapping channel -> gain; got {gains!r}")
+        bad = [k for k in gains if k not in basis]
+        if bad:
+            raise InputError("gains", f"channel {bad[0]!r} not in basis {list(basis)}")
+        return np.array([float(gains.get(b, 0.0)) for b in basis])
+    lam = f.lam if lam is None else float(lam)
+    g = {"rate": f.rate_gain, "accel": f.accel_gain}
+    return np.array([lam * g.get(b, 0.0) for b in basis])
+
+
+def feedforward_compensator(
+    design: Design,
+    speed: float | None = None,
+    *,
+    lam: float | None = None,
+    gains: Mapping[str, float] | None = None,
+    basis: Sequence[str] = ("rate", "accel"),
+    sensors: SensorModel | None = None,
+    inversion_bandwidth: float | None = None,
+    lead_time: float = 1e-3,
+) -> ct.StateSpace:
+    """The feedforward compensator as a python-control system with named signals.
+
+    Parameters
+    ----------
+    design : Design
+        The *believed* design: Jp, Jd, Ki, Kw, tau_w, l_mu, l_md are taken from it.
+    speed : float, optional
+        Rotor speed (rad/s) the compensator believes before the estimate error; the design's
+        nominal speed by default.
+    lam : float, optional
+        Compensation factor lambda; ``design.feedforward.lam`` by default. The channel gains
+        are ``lam*rate_gain`` and ``lam*accel_gain`` (``design.feedforward``).
+    gains : mapping, optional
+        Explicit gain per basis channel (overrides ``lam``).
+    basis : sequence of str
+        Channels, from :data:`BASIS`: ``("rate", "accel")`` is the seed's compensator.
+    sensors : SensorModel, optional
+        Measurement model; :func:`sensor_model` of the design (filtered acceleration) by default.
+    inversion_bandwidth : float, optional
+        Bandwidth of the amplifier inverse (rad/s); ``inf`` for the static inverse 1/Kw.
+    lead_time : float
+        Time scale of the lead channels (s).
+
+    Returns
+    -------
+    control.StateSpace
+        Inputs ``thetadot_x, thetadot_y`` (rad/s, true base rates), ``thetaddot_x,
+        thetaddot_y`` (rad/s^2, used by ``accel_source="ideal"``), ``gyro_bias_x, gyro_bias_y``
+        (rad/s, feed the bias as a constant). Outputs ``d_amp_xu ... d_amp_yd`` (counts).
+
+    Examples
+    --------
+    >>> import amb_design as amb
+    >>> d = amb.load_design()
+    >>> K = feedforward_compensator(d, lam=1.0)
+    >>> K.output_labels
+    ['d_amp_xu', 'd_amp_xd', 'd_amp_yu', 'd_amp_yd']
+    >>> # static gain from the rate about x to the upper-x amplifier (counts per rad/s):
+    >>> round(float(K.dcgain()[0, 0]), 1)
+    -46639.3
+    """
+    _check_design(design)
+    basis = _check_basis(basis)
+    speed = design.speed.nominal if speed is None else float(speed)
+    sensors = sensor_model(design) if sensors is None else sensors
+    wb = (
+        design.feedforward.inversion_bandwidth
+        if inversion_bandwidth is None
+        else float(inversion_bandwidth)
+    )
+    if not wb > 0:
+        raise InputError("inversion_bandwidth", f"must be > 0 rad/s; got {wb!r}")
+    g = _gains(design, basis, gains, lam)
+    ch = _chain(
+        design,
+        sensors,
+        basis,
+        inversion_bandwidth=wb,
+        tau_believed=design.amplifier.time_constant,
+        lead_time=lead_time,
+    )
+    A, B, C, D = ch.at(sensors.gyro_delay, sensors.gyro_scale)
+    n = A.shape[0]
+    # two axes, block diagonal; inputs per axis (thetadot, thetaddot, bias)
+    Ab = np.block([[A, np.zeros((n, n))], [np.zeros((n, n)), A]])
+    Bx = np.zeros((2 * n, 6))
+    Bx[:n, [0, 2, 4]] = B
+    Bx[n:, [1, 3, 5]] = B
+    Cs, Ds = [], []
+    for ax, sl in (("x", slice(0, n)), ("y", slice(n, 2 * n))):
+        V = channel_vectors(design, speed, sensors, basis, ax) * g  # (4, K)
+        Cax = np.zeros((4, 2 * n))
+        Cax[:, sl] = V @ C
+        Dax = np.zeros((4, 6))
+        cols = [0, 2, 4] if ax == "x" else [1, 3, 5]
+        Dax[:, cols] = V @ D
+        Cs.append(Cax)
+        Ds.append(Dax)
+    Cc = Cs[0] + Cs[1]
+    Dc = Ds[0] + Ds[1]
+    states = [f"ff_{ax}_{k}" for ax in ("x", "y") for k in range(n)]
+    return ct.ss(
+        Ab,
+        Bx,
+        Cc,
+        Dc,
+        inputs=[
+            "thetadot_x",
+            "thetadot_y",
+            "thetaddot_x",
+            "thetaddot_y",
+            "gyro_bias_x",
+            "gyro_bias_y",
+        ],
+        outputs=[f"d_amp_{c}" for c in CHANNELS],
+        states=states,
+        name="feedforward",
+    )
+
+
+def feedforward_closed_loop(
+    design: Design,
+    speed: float,
+    compensator: ct.StateSpace | None = None,
+    *,
+    true_design: Design | None = None,
+    controller: ct.LTI | None = None,
+    **compensator_kw,
+) -> ct.StateSpace:
+    """The closed loop with the feedforward wired into the amplifier inputs.
+
+    Parameters
+    ----------
+    design : Design
+        Believed design (builds the compensator when ``compensator`` is None).
+    speed : float
+        True rotor speed (rad/s) of the plant; the compensator's belief is ``compensator_kw``'s
+        ``speed`` (default: the same speed).
+    compensator : control.StateSpace, optional
+        From :func:`feedforward_compensator`; built from ``design`` and ``compensator_kw`` if
+        None.
+    true_design : Design, optional
+        The true plant (``design.with_params(...)``); ``design`` by default.
+    controller : control.LTI, optional
+        Levitation controller passed to :func:`amb_design.closed_loop`.
+
+    Returns
+    -------
+    control.StateSpace
+        The closed loop's inputs (``d_amp_*`` still available, added to the feedforward) plus
+        ``gyro_bias_x, gyro_bias_y``; its outputs plus ``ff_xu ... ff_yd`` (feedforward counts).
+
+    Examples
+    --------
+    >>> import amb_design as amb
+    >>> d = amb.load_design()
+    >>> sys = feedforward_closed_loop(d, d.speed.nominal, lam=1.0)
+    >>> "ff_xu" in sys.output_labels and "gyro_bias_x" in sys.input_labels
+    True
+    """
+    from ..model import closed_loop
+
+    _check_design(design)
+    true_design = design if true_design is None else true_design
+    _check_design(true_design)
+    if compensator is None:
+        compensator_kw.setdefault("speed", speed)
+        compensator = feedforward_compensator(design, **compensator_kw)
+    elif compensator_kw:
+        raise InputError(
+            sorted(compensator_kw)[0], "compensator options given together with a compensator"
+        )
+    cl = closed_loop(true_design, speed, controller)
+    K = compensator
+    ci = list(cl.input_labels)
+    ki = list(K.input_labels)
+    extra = [n for n in ki if n not in ci]
+    inputs = ci + extra
+    m = len(inputs)
+    nc, nk = cl.nstates, K.nstates
+    # K input selection: K.u = Sk @ w ; cl d_amp += K.y
+    Sk = np.zeros((len(ki), m))
+    for r, nme in enumerate(ki):
+        Sk[r, inputs.index(nme)] = 1.0
+    Sc = np.zeros((len(ci), m))
+    Sc[:, : len(ci)] = np.eye(len(ci))
+    damp = [ci.index(f"d_amp_{c}") for c in CHANNELS]
+    Bc = np.asarray(cl.B)
+    Bd = Bc[:, damp]
+    Dd = np.asarray(cl.D)[:, damp]
+    A = np.block([[np.asarray(cl.A), Bd @ np.asarray(K.C)], [np.zeros((nk, nc)), np.asarray(K.A)]])
+    B = np.vstack([Bc @ Sc + Bd @ np.asarray(K.D) @ Sk, np.asarray(K.B) @ Sk])
+    C = np.vstack(
+        [
+            np.hstack([np.asarray(cl.C), Dd @ np.asarray(K.C)]),
+            np.hstack([np.zeros((4, nc)), np.asarray(K.C)]),
+        ]
+    )
+    D = np.vstack([np.asarray(cl.D) @ Sc + Dd @ np.asarray(K.D) @ Sk, np.asarray(K.D) @ Sk])
+    return ct.ss(
+        A,
+        B,
+        C,
+        D,
+        inputs=inputs,
+        outputs=list(cl.output_labels) + [f"ff_{c}" for c in CHANNELS],
+        states=list(cl.state_labels) + list(K.state_labels),
+        name="closed_loop_ff",
+    )
