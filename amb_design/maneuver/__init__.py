@@ -1,5 +1,39 @@
-"""Maneuvers in the time domain: rate profiles, fast exact simulation, limits, envelope."""
+"""Maneuvers in the time domain: rate profiles, fast exact simulation, limits, envelope.
 
+Profiles
+    RateProfile, rate_profile, maneuver_A, maneuver_B, profile_from_csv,
+    centripetal_acceleration
+Simulation
+    simulate, ManeuverResult, default_dt, simulate_lti, discretize
+Limits
+    LimitCrossing, find_crossings, current_limit
+"""
+
+from .limits import LimitCrossing, current_limit, find_crossings
+from .profiles import (
+    RateProfile,
+    centripetal_acceleration,
+    maneuver_A,
+    maneuver_B,
+    profile_from_csv,
+    rate_profile,
+)
+from .response import ManeuverResult, default_dt, simulate
 from .simulate import discretize, simulate_lti
 
-__all__ = ["discretize", "simulate_lti"]
+__all__ = [
+    "LimitCrossing",
+    "ManeuverResult",
+    "RateProfile",
+    "centripetal_acceleration",
+    "current_limit",
+    "default_dt",
+    "discretize",
+    "find_crossings",
+    "maneuver_A",
+    "maneuver_B",
+    "profile_from_csv",
+    "rate_profile",
+    "simulate",
+    "simulate_lti",
+]
