@@ -54,6 +54,7 @@ _BASE_OUTPUTS = (
     "M_alpha",
 )
 _FF_INPUTS = ("thetadot_x", "thetadot_y", "thetaddot_x", "thetaddot_y")
+_FF_BIAS = ("gyro_bias_x", "gyro_bias_y")
 _NICE = tuple(m * 10.0**k for k in range(-3, -8, -1) for m in (5.0, 2.0, 1.0))
 
 
@@ -420,14 +421,27 @@ class ManeuverResult:
 # --------------------------------------------------------------------------------------------
 # simulation
 # --------------------------------------------------------------------------------------------
+def _cols(B, D, inputs, names):
+    """Columns of B, D for ``names``; zero for names that are not loop inputs (gyro bias)."""
+    Bs = np.zeros((B.shape[0], len(names)))
+    Ds = np.zeros((D.shape[0], len(names)))
+    for k, nm in enumerate(names):
+        if nm in inputs:
+            Bs[:, k] = B[:, inputs.index(nm)]
+            Ds[:, k] = D[:, inputs.index(nm)]
+    return Bs, Ds
+
+
 def _ff_series(A, B, C, D, inputs, ff: ct.LTI, drive_names, dt_loop):
     """Series-connect a feedforward system (base signals -> d_amp counts) to the loop."""
     ffs = ct.ss(ff)
     fin = list(ffs.input_labels)
     fout = list(ffs.output_labels)
-    bad_in = [n for n in fin if n not in _FF_INPUTS]
+    bad_in = [n for n in fin if n not in _FF_INPUTS + _FF_BIAS]
     if bad_in:
-        raise InputError("feedforward", f"inputs must be named among {_FF_INPUTS}; got {bad_in}")
+        raise InputError(
+            "feedforward", f"inputs must be named among {_FF_INPUTS + _FF_BIAS}; got {bad_in}"
+        )
     damp = [f"d_amp_{c}" for c in CHANNELS]
     bad_out = [n for n in fout if n not in damp]
     if bad_out:
@@ -448,8 +462,7 @@ def _ff_series(A, B, C, D, inputs, ff: ct.LTI, drive_names, dt_loop):
     E = np.zeros((len(fin), len(drive_names)))  # drive vector -> ff inputs
     for i, nm in enumerate(fin):
         E[i, drive_names.index(nm)] = 1.0
-    Bdrive = B[:, [inputs.index(o) for o in drive_names]]
-    Ddrive = D[:, [inputs.index(o) for o in drive_names]]
+    Bdrive, Ddrive = _cols(B, D, inputs, drive_names)
     A2 = np.block([[A, Bd @ ffs.C], [np.zeros((nf, n)), ffs.A]])
     B2 = np.vstack([Bdrive + Bd @ ffs.D @ E, ffs.B @ E])
     C2 = np.hstack([C, Dd @ ffs.C])
@@ -488,7 +501,8 @@ def simulate(
         Signals added at the amplifier inputs ``d_amp_*`` (counts):
 
         * a python-control system with inputs named among ``thetadot_x, thetadot_y,
-          thetaddot_x, thetaddot_y`` and outputs among ``d_amp_xu .. d_amp_yd``, connected in
+          thetaddot_x, thetaddot_y`` (and ``gyro_bias_x/y``, fed the constant
+          ``design.feedforward.gyro_bias``) and outputs among ``d_amp_xu .. d_amp_yd``, connected in
           series (exact; continuous systems are sampled by ZOH for a sampled design);
         * an ``(N, 4)`` array of ``d_amp_xu, d_amp_xd, d_amp_yu, d_amp_yd`` on the run's grid
           (first-order hold between samples);
@@ -601,6 +615,11 @@ def simulate(
     ff_desc = "none"
     if feedforward is not None:
         if isinstance(feedforward, ct.LTI):
+            for nm in _FF_BIAS:  # a gyro bias input is fed the design's gyro bias (constant)
+                if nm in feedforward.input_labels:
+                    drive_names.append(nm)
+                    U = np.column_stack([U, np.full(N, design.feedforward.gyro_bias)])
+                    holds.append("foh")
             A, B2, C2, D2 = _ff_series(A, B, C, D, ins, feedforward, drive_names, dt_sys)
             ff_desc = f"LTI series ({feedforward.ninputs} in, {feedforward.noutputs} out)"
             Bd, Dd = B2, D2
