@@ -315,12 +315,15 @@ def _build_chain(
     d = sensors.gyro_delay if delay_param is None else delay_param
     has_delay = d > 0 or delay_param is not None
     if has_delay:
-        num, den = ct.pade(max(d, _MIN_DELAY), sensors.pade_order)
+        # realization of the delay-1 s approximant, time-scaled: (A/d, B/d, C, D) is P(s d),
+        # which keeps the chain affine in 1/d
+        num, den = ct.pade(1.0, sensors.pade_order)
         p = ct.ss(ct.tf(num, den))
+        inv_d = 1.0 / max(d, _MIN_DELAY)
         blocks.append(
             Block(
-                np.asarray(p.A),
-                np.asarray(p.B),
+                np.asarray(p.A) * inv_d,
+                np.asarray(p.B) * inv_d,
                 np.asarray(p.C),
                 np.asarray(p.D),
                 ("pade_in",),

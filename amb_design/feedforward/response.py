@@ -1,0 +1,473 @@
+"""Fast exact responses of many mismatch scenarios to a piecewise-linear rate maneuver.
+
+For each scenario the true closed loop (``A_s``) is driven by the base motion and by each
+compensator channel (built from the *believed* design, seen through the *true* gyro); the tilt
+and current responses are affine in the channel gains::
+
+    y_s(t; g) = r0_s(t) + sum_k g_k r_ks(t).
+
+How it is made fast, and exact at the grid points:
+
+1. *Structured scaling.* The true closed loop differs from the believed one by row/column
+   scalings (1/Jd on the tilt-acceleration rows, Ki on the coil-current columns, 1/tau_w on the
+   amplifier rows, Jp*Omega on the gyroscopic terms), so ``A_s = sum_f phi_f(s) M_f`` with six
+   fixed matrices; checked against a rebuild with ``Design.with_params`` on construction.
+2. *Reduction.* The smallest subspace containing the inputs and invariant under every ``M_f`` (for
+   the symmetric seed rotor: the tilt subsystem, 10 of 20 states) carries the whole response.
+3. *Modal closed form.* Per scenario and channel the cascade [closed loop <- compensator chain]
+   is diagonalized (batched ``numpy.linalg.eig``); on each maneuver segment the rate is linear and
+   the acceleration constant, so each mode obeys ``z(tau) = E(tau)(z_m + c1) - c1 - c2*tau`` with
+   ``E = exp(lambda*tau)``, evaluated on the grid by cumulative products.
+
+The time grid is dense just after each breakpoint (where the modes ring) and coarse elsewhere:
+``fine`` spacing for ``fine_window`` s, ``medium`` for ``medium_window`` s, then ``coarse``.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.linalg as sla
+
+from ..design import CHANNELS, Design
+from ..errors import InputError, SolverFailure
+from ..model import closed_loop_family
+from .compensator import SensorModel, _chain, _check_basis, _check_design, channel_vectors
+from .mismatch import MismatchSet
+
+__all__ = ["ResponseSet", "TimeGrid", "scenario_responses"]
+
+_AXES = ("x", "y")
+
+
+@dataclass(frozen=True)
+class TimeGrid:
+    """Spacing of the evaluation grid after each breakpoint (s)."""
+
+    fine: float = 5e-4
+    fine_window: float = 0.03
+    medium: float = 3e-3
+    medium_window: float = 0.3
+    coarse: float = 0.03
+    tail: float = 2.0
+
+    def pieces(self, L: float) -> list[tuple[float, float, int]]:
+        """Uniform pieces (tau0, h, count) covering [0, L) of a segment of length L."""
+        out = []
+        t0 = 0.0
+        for h, w in (
+            (self.fine, self.fine_window),
+            (self.medium, self.medium_window),
+            (self.coarse, math.inf),
+        ):
+            end = min(L, w)
+            if end > t0:
+                cnt = math.ceil((end - t0) / h - 1e-9)
+                out.append((t0, h, cnt))
+                t0 = t0 + cnt * h
+            if t0 >= L:
+                break
+        return out
+
+
+@dataclass(frozen=True)
+class ResponseSet:
+    """Responses of a scenario set, affine in the channel gains.
+
+    Attributes
+    ----------
+    t : (T,) ndarray
+        Grid (s).
+    outputs : tuple of str
+        ``beta, alpha`` (rad) and, when asked, ``i_xu ... i_yd`` (A).
+    basis : tuple of str
+        Channel names; index 0 of ``Y``'s second axis is the uncompensated response.
+    Y : (S, K+1, p, T) ndarray
+        ``Y[:, 0]`` = r0, ``Y[:, k+1]`` = r_k.
+    scenarios : MismatchSet
+    cond_max : float
+        Largest eigenvector-matrix condition number met (precision indicator).
+    n_reduced : int
+        States of the reduced closed loop.
+    """
+
+    t: np.ndarray
+    outputs: tuple[str, ...]
+    basis: tuple[str, ...]
+    Y: np.ndarray
+    scenarios: MismatchSet
+    cond_max: float
+    n_reduced: int
+
+    def response(self, gains) -> np.ndarray:
+        """(S, p, T) responses at gains ``g`` (length K)."""
+        g = np.asarray(gains, float)
+        return self.Y[:, 0] + np.einsum("k,skpt->spt", g, self.Y[:, 1:])
+
+    def index(self, name: str) -> int:
+        return self.outputs.index(name)
+
+
+# --------------------------------------------------------------------------------------------
+class _Model:
+    """Believed design + structured scaling + reduction, for one speed and maneuver axes."""
+
+    def __init__(
+        self,
+        design: Design,
+        speed: float,
+        axes: Sequence[str],
+        basis,
+        sensors,
+        inversion_bandwidth,
+        lead_time,
+        vary_delay,
+        outputs,
+    ):
+        _check_design(design)
+        self.design, self.speed, self.basis = design, float(speed), basis
+        self.sensors = sensors
+        fam = closed_loop_family(design)
+        st = list(fam.states)
+        R = [st.index("beta_dot"), st.index("alpha_dot")]
+        Rt = [st.index("x_dot"), st.index("y_dot")]
+        P = [st.index(f"amp_{c}") for c in CHANNELS]
+        n = len(st)
+        A0 = fam.A0
+        A1 = fam.A1 * self.speed
+        notP = [j for j in range(n) if j not in P]
+        comps = []
+
+        def part(rows, cols):
+            M = np.zeros((n, n))
+            M[np.ix_(rows, cols)] = A0[np.ix_(rows, cols)]
+            return M
+
+        M1, M2, M3 = part(R, P), part(R, notP), part(Rt, P)
+        M4 = part(P, list(range(n)))
+        M0 = A0 - M1 - M2 - M3 - M4
+        A1 = _clean(A1, R)
+        if A1 is None:
+            raise RuntimeError("gyroscopic terms outside the tilt rows: model structure changed")
+        comps = [M0, M1, M2, M3, M4, A1]
+        ins = list(fam.inputs)
+        Bcols = {}
+        for a in axes:
+            cr, ca = ins.index(f"thetadot_{a}"), ins.index(f"thetaddot_{a}")
+            Bcols[a] = (_clean(fam.B1[:, [cr]] * self.speed, R), fam.B0[:, ca].copy())
+            if Bcols[a][0] is None or np.abs(fam.B0[:, cr]).max() > 1e-12 * np.abs(fam.B1).max():
+                raise RuntimeError("rate input at zero speed: model structure changed")
+        dam = [ins.index(f"d_amp_{c}") for c in CHANNELS]
+        Bd = fam.B0[:, dam]
+        Bd = _clean(Bd, P)
+        if Bd is None:
+            raise RuntimeError("d_amp enters outside the amplifier rows: model structure changed")
+        outs = list(fam.outputs)
+        C = fam.C[[outs.index(o) for o in outputs]]
+        Bcols = {a: (b[0][:, 0], b[1]) for a, b in Bcols.items()}
+        # channel vectors (believed), per axis: d_amp per unit basis signal
+        self.V = {a: channel_vectors(design, speed, sensors, basis, a) for a in axes}
+        # balance the nominal closed loop, then find the joint invariant subspace
+        Anom = sum(comps[1:5], M0) + A1
+        _, (sc, _perm) = sla.matrix_balance(Anom, permute=False, separate=True)
+        Si = 1.0 / sc
+        cb = [Si[:, None] * M * sc[None, :] for M in comps]
+        starts = []
+        for a in axes:
+            starts += [Si * Bcols[a][0], Si * Bcols[a][1]]
+            starts += list((Si[:, None] * Bd @ self.V[a]).T)
+        Q = _invariant_subspace(np.array(starts).T, cb)
+        self.n_red = Q.shape[1]
+        self.Ar = np.array([Q.T @ M @ Q for M in cb])  # (6, r, r)
+        self.Br = {a: (Q.T @ (Si * Bcols[a][0]), Q.T @ (Si * Bcols[a][1])) for a in axes}
+        self.Bdr = Q.T @ (Si[:, None] * Bd)  # (r, 4)
+        self.Cr = (C * sc[None, :]) @ Q  # (p, r)
+        self.JdJD = design.rotor.Jd / design.base.JD
+        self.eq21 = design.base.model == "eq21"
+        self.chain = _chain(
+            design,
+            sensors,
+            basis,
+            inversion_bandwidth=inversion_bandwidth,
+            tau_believed=design.amplifier.time_constant,
+            lead_time=lead_time,
+            vary_delay=vary_delay,
+        )
+        self._check(design, fam)
+
+    def factors(self, fJp, fJd, fKi, ftau, fW):
+        e = (1.0 + fJd * self.JdJD) / (1.0 + self.JdJD) if self.eq21 else np.ones_like(fJd)
+        phi = np.stack(
+            [np.ones_like(fJd), fKi * e / fJd, e / fJd, fKi, 1.0 / ftau, fJp * fW / fJd], axis=1
+        )
+        return phi, fJp * fW * e / fJd
+
+    def reduced(self, fJp, fJd, fKi, ftau, fW):
+        """(S, r, r) A, dict axis -> (S, r) rate and (r,) accel columns, (S, r, 4) Bd."""
+        phi, prate = self.factors(fJp, fJd, fKi, ftau, fW)
+        A = np.einsum("sf,fij->sij", phi, self.Ar)
+        Bw = {a: (prate[:, None] * self.Br[a][0][None, :], self.Br[a][1]) for a in self.Br}
+        Bd = self.Bdr[None, :, :] / ftau[:, None, None]
+        return A, Bw, Bd
+
+    def _check(self, design, fam):
+        """The structured scaling against a rebuild of the perturbed design (eigenvalues)."""
+        f = dict(Jp=1.07, Jd=0.93, Ki=1.11, amp_time_constant=1.21)
+        fW = 1.03
+        d2 = design.with_params(f)
+        A2, *_ = closed_loop_family(d2).at(self.speed * fW)
+        A, _, _ = self.reduced(*(np.array([v]) for v in (1.07, 0.93, 1.11, 1.21, fW)))
+        ev_full = np.linalg.eigvals(A2)
+        ev_red = np.linalg.eigvals(A[0])
+        scale = np.abs(ev_full).max()
+        for lam in ev_red:
+            if np.abs(ev_full - lam).min() > 1e-7 * scale + 1e-9:
+                raise RuntimeError(
+                    "structured scaling of the closed loop does not match a rebuild with "
+                    "Design.with_params: the model's structure changed"
+                )
+
+
+def _clean(M: np.ndarray, rows) -> np.ndarray | None:
+    """M with round-off outside ``rows`` zeroed; None if M has real entries outside them."""
+    M = np.array(M, float)
+    out = np.delete(M, rows, axis=0)
+    big = np.abs(M).max()
+    if big > 0 and np.abs(out).max() > 1e-12 * big:
+        return None
+    keep = np.zeros(M.shape[0], bool)
+    keep[list(rows)] = True
+    M[~keep] = 0.0
+    return M
+
+
+def _invariant_subspace(B0: np.ndarray, mats: Sequence[np.ndarray], tol: float = 1e-9):
+    """Orthonormal basis of the smallest subspace containing B0's columns, invariant under all
+    ``mats``."""
+
+    def add(Q, cols, scale):
+        if Q.shape[1]:
+            cols = cols - Q @ (Q.T @ cols)
+            cols = cols - Q @ (Q.T @ cols)
+        U, s, _ = np.linalg.svd(cols, full_matrices=False)
+        keep = s > tol * scale
+        return np.hstack([Q, U[:, keep]]) if keep.any() else Q
+
+    n = B0.shape[0]
+    B0 = B0 / np.maximum(np.linalg.norm(B0, axis=0), 1e-300)
+    Q = add(np.zeros((n, 0)), B0, 1.0)
+    while True:
+        before = Q.shape[1]
+        for M in mats:
+            Q = add(Q, M @ Q, max(np.linalg.norm(M, 2), 1e-300))
+        if Q.shape[1] == before or Q.shape[1] == n:
+            return Q
+
+
+def _segments(profile, axes, tail):
+    """(t_m, L_m, rate_m (2,), accel_m (2,)) for each segment from the first motion."""
+    t = np.asarray(profile.times, float)
+    r = np.asarray(profile.rates, float)
+    if np.any(r[0] != 0):
+        raise InputError("profile", "the rate must start at zero (the rotor starts at rest)")
+    segs = []
+    for m in range(len(t) - 1):
+        L = t[m + 1] - t[m]
+        a = (r[m + 1] - r[m]) / L
+        segs.append((t[m], L, r[m], a))
+    segs.append((t[-1], float(tail), r[-1], np.zeros(2)))
+    # skip the quiescent start
+    k = 0
+    while k < len(segs) and not np.any(segs[k][2]) and not np.any(segs[k][3]):
+        k += 1
+    return segs[k:]
+
+
+def scenario_responses(
+    design: Design,
+    profile,
+    scenarios: MismatchSet,
+    *,
+    speed: float | None = None,
+    basis: Sequence[str] = ("rate", "accel"),
+    sensors: SensorModel | None = None,
+    inversion_bandwidth: float | None = None,
+    lead_time: float = 1e-3,
+    currents: bool = False,
+    grid: TimeGrid | None = None,
+    combined_gains: Sequence[float] | None = None,
+    chunk: int = 128,
+) -> ResponseSet:
+    """Tilt (and current) responses of every scenario, per compensator channel.
+
+    Parameters
+    ----------
+    design : Design
+        The believed design (continuous controller, prescribed or eq21 base).
+    profile : RateProfile
+        Piecewise-linear base rates (``times``, ``rates`` (K, 2) rad/s), starting at rest.
+    scenarios : MismatchSet
+    speed : float, optional
+        Nominal rotor speed (rad/s); the design's by default.
+    basis, sensors, inversion_bandwidth, lead_time
+        As in :func:`~amb_design.feedforward.feedforward_compensator`.
+    currents : bool
+        Also return the control currents ``i_xu ... i_yd`` (A).
+    grid : TimeGrid, optional
+    combined_gains : sequence of float, optional
+        If given, return only the response at these gains (``Y`` has K+1 = 1 entry: the
+        combined closed loop; one eigen-decomposition per scenario instead of K+1).
+    chunk : int
+        Scenarios per batch (memory).
+
+    Returns
+    -------
+    ResponseSet
+    """
+    from .compensator import sensor_model
+
+    basis = _check_basis(basis)
+    speed = design.speed.nominal if speed is None else float(speed)
+    sensors = sensor_model(design) if sensors is None else sensors
+    wb = (
+        design.feedforward.inversion_bandwidth
+        if inversion_bandwidth is None
+        else float(inversion_bandwidth)
+    )
+    grid = TimeGrid() if grid is None else grid
+    rates = np.asarray(profile.rates, float)
+    axes = [a for j, a in enumerate(_AXES) if np.any(rates[:, j] != 0)]
+    if not axes:
+        raise InputError("profile", "the profile has no motion")
+    outputs = ("beta", "alpha") + (tuple(f"i_{c}" for c in CHANNELS) if currents else ())
+    vary_delay = "gyro_delay" in scenarios.names or sensors.gyro_delay > 0
+    model = _Model(design, speed, axes, basis, sensors, wb, lead_time, vary_delay, outputs)
+    segs = _segments(profile, axes, grid.tail)
+    # time grid
+    tt, plan = [], []
+    for t0, L, _, _ in segs:
+        pcs = grid.pieces(L)
+        plan.append(pcs)
+        for tau0, h, cnt in pcs:
+            tt.append(t0 + tau0 + h * np.arange(cnt))
+    t_all = np.concatenate([*tt, np.array([segs[-1][0] + segs[-1][1]])])
+    S = len(scenarios)
+    K = len(basis)
+    nch = 1 if combined_gains is not None else K + 1
+    p = len(outputs)
+    Y = np.zeros((S, nch, p, t_all.size))
+    cmax = 1.0
+    fJp = scenarios.column("Jp", 1.0)
+    fJd = scenarios.column("Jd", 1.0)
+    fKi = scenarios.column("Ki", 1.0)
+    ftau = scenarios.column("amp_time_constant", 1.0)
+    fW = scenarios.column("speed", 1.0)
+    gsc = scenarios.column("gyro_scale", 1.0) * sensors.gyro_scale
+    gdl = scenarios.column("gyro_delay", sensors.gyro_delay)
+    ax_idx = {a: j for j, a in enumerate(_AXES)}
+    for s0 in range(0, S, chunk):
+        sl = slice(s0, min(S, s0 + chunk))
+        A, Bw, Bd = model.reduced(fJp[sl], fJd[sl], fKi[sl], ftau[sl], fW[sl])
+        for a in axes:
+            j = ax_idx[a]
+            u_rate = np.array([sg[2][j] for sg in segs])
+            u_acc = np.array([sg[3][j] for sg in segs])
+            systems = _cascades(model, a, A, Bw[a], Bd, gdl[sl], gsc[sl], combined_gains)
+            for c, (Ac, Bc, Cc) in enumerate(systems):
+                y, cond = _modal_response(Ac, Bc, Cc, segs, plan, u_rate, u_acc)
+                Y[sl, c] += y
+                cmax = max(cmax, cond)
+    if cmax > 1e12:
+        raise SolverFailure(
+            f"modal evaluation ill-conditioned (eigenvector condition {cmax:.1e}); near-defective "
+            "modes: change a filter bandwidth slightly",
+            status="ill-conditioned",
+        )
+    return ResponseSet(t_all, outputs, basis, Y, scenarios, float(cmax), model.n_red)
+
+
+def _cascades(model: _Model, axis, A, Bw, Bd, delays, scales, combined):
+    """[(A, B (S,n,2), C)] per channel: index 0 uncompensated, k+1 channel k."""
+    ns, r, _ = A.shape
+    ch = model.chain
+    if ch.has_delay:
+        inv = 1.0 / np.maximum(delays, 1e-6)
+        Af = ch.A0[None] + inv[:, None, None] * ch.A1[None]
+        Bf = ch.B0[None, :, :2] + inv[:, None, None] * ch.B1[None, :, :2]
+    else:
+        Af = np.broadcast_to(ch.A0, (ns, *ch.A0.shape)).copy()
+        Bf = np.broadcast_to(ch.B0[:, :2], (ns, ch.B0.shape[0], 2)).copy()
+    Bf = Bf.copy()
+    Bf[:, :, 0] *= scales[:, None]
+    Df = np.broadcast_to(ch.D[:, :2], (ns, *ch.D[:, :2].shape)).copy()
+    Df[:, :, 0] *= scales[:, None]
+    nf = Af.shape[1]
+    V = model.V[axis]  # (4, K)
+    bdv = np.einsum("sri,ik->srk", Bd, V)  # (S, r, K)
+    Bw0 = np.stack([Bw[0], np.broadcast_to(Bw[1], Bw[0].shape)], axis=2)  # (S, r, 2)
+    Cr = model.Cr
+    out = []
+
+    def cascade(coup_C, coup_D, base_B):
+        n = r + nf
+        Ac = np.zeros((ns, n, n))
+        Ac[:, :r, :r] = A
+        Ac[:, :r, r:] = coup_C
+        Ac[:, r:, r:] = Af
+        Bc = np.zeros((ns, n, 2))
+        Bc[:, :r] = base_B + coup_D
+        Bc[:, r:] = Bf
+        Cc = np.zeros((Cr.shape[0], n))
+        Cc[:, :r] = Cr
+        return Ac, Bc, Cc
+
+    if combined is not None:
+        g = np.asarray(combined, float)
+        bdg = bdv * g[None, None, :]
+        cC = np.einsum("srk,kf->srf", bdg, ch.C)
+        cD = np.einsum("srk,skj->srj", bdg, Df)
+        out.append(cascade(cC, cD, Bw0))
+        return out
+    out.append((A, Bw0, Cr))
+    for k in range(V.shape[1]):
+        cC = bdv[:, :, k, None] * ch.C[k][None, None, :]
+        cD = bdv[:, :, k, None] * Df[:, k, None, :]
+        out.append(cascade(cC, cD, 0.0))
+    return out
+
+
+def _modal_response(A, B, C, segs, plan, u_rate, u_acc):
+    """(S, p, T) outputs of x' = A x + B [rate, accel], y = C x for piecewise-linear rate."""
+    _, (sc, _) = sla.matrix_balance(A[0], permute=False, separate=True)
+    A = A * sc[None, None, :] / sc[None, :, None]
+    B = B / sc[None, :, None]
+    C = C * sc[None, :]
+    lam, Vm = np.linalg.eig(A)
+    Vi = np.linalg.inv(Vm)
+    cond = float(np.max(np.linalg.norm(Vm, axis=(1, 2)) * np.linalg.norm(Vi, axis=(1, 2))))
+    beta = Vi @ B  # (S, n, 2)
+    gam = np.einsum("pi,sij->spj", C, Vm) if C.ndim == 2 else C @ Vm  # (S, p, n)
+    b0, b1 = beta[:, :, 0], beta[:, :, 1]
+    z = np.zeros_like(lam)
+    ys = []
+    for (_t0, L, _, _), pcs, rm, am in zip(segs, plan, u_rate, u_acc, strict=True):
+        c1 = (b0 * rm + b1 * am) / lam + b0 * am / lam**2
+        c2 = b0 * am / lam
+        alpha = gam * (z + c1)[:, None, :]  # (S, p, n)
+        k0 = np.einsum("spn,sn->sp", gam, c1).real
+        k1 = np.einsum("spn,sn->sp", gam, c2).real
+        for tau0, h, cnt in pcs:
+            E = np.empty((*lam.shape, cnt), complex)
+            E[..., :] = np.exp(lam * h)[..., None]
+            E[..., 0] = np.exp(lam * tau0)
+            np.cumprod(E, axis=-1, out=E)
+            tau = tau0 + h * np.arange(cnt)
+            ys.append((alpha @ E).real - k0[..., None] - k1[..., None] * tau)
+        EL = np.exp(lam * L)
+        z = EL * (z + c1) - c1 - c2 * L
+    yend = np.einsum("spn,sn->sp", gam, z).real
+    ys.append(yend[..., None])
+    return np.concatenate(ys, axis=-1), cond
