@@ -7,8 +7,11 @@ Simulation
     simulate, ManeuverResult, default_dt, simulate_lti, discretize
 Limits
     LimitCrossing, find_crossings, current_limit
+Envelope
+    maneuver_envelope, ManeuverEnvelope, maneuver_peaks
 """
 
+from .envelope import ManeuverEnvelope, maneuver_envelope, maneuver_peaks
 from .limits import LimitCrossing, current_limit, find_crossings
 from .profiles import (
     RateProfile,
@@ -23,6 +26,7 @@ from .simulate import discretize, simulate_lti
 
 __all__ = [
     "LimitCrossing",
+    "ManeuverEnvelope",
     "ManeuverResult",
     "RateProfile",
     "centripetal_acceleration",
@@ -32,6 +36,8 @@ __all__ = [
     "find_crossings",
     "maneuver_A",
     "maneuver_B",
+    "maneuver_envelope",
+    "maneuver_peaks",
     "profile_from_csv",
     "rate_profile",
     "simulate",
