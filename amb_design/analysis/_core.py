@@ -72,11 +72,15 @@ def default_speeds(design: Design, n: int = 50) -> np.ndarray:
 
 
 def default_omega(design: Design, n: int = 2000) -> np.ndarray:
-    """``n`` log-spaced angular frequencies (rad/s): 1 Hz to 10 kHz, or to 0.999 Nyquist."""
+    """``n`` log-spaced angular frequencies (rad/s): 0.01 Hz to 10 kHz, or to 0.999 Nyquist.
+
+    The low end reaches below the integrator corner, where an AMB loop (open-loop unstable)
+    has the phase crossover of its lower gain margin.
+    """
     hi = 2 * np.pi * 1e4
     if design.controller.sampled:
         hi = min(hi, 0.999 * np.pi / design.controller.Ts)
-    return np.logspace(np.log10(2 * np.pi * 1.0), np.log10(hi), n)
+    return np.logspace(np.log10(2 * np.pi * 0.01), np.log10(hi), n)
 
 
 @dataclass(frozen=True)
@@ -152,8 +156,9 @@ class SpeedFamily:
         """Continuous-equivalent eigenvalues s (rad/s): identity, or log(z)/Ts if sampled."""
         if not self.dt:
             return eig
-        with np.errstate(divide="ignore"):
-            return np.log(eig.astype(complex)) / self.dt
+        z = eig.astype(complex)
+        z = np.where(np.abs(z) < 1e-300, 1e-300, z)  # deadbeat (delay) states: z = 0
+        return np.log(z) / self.dt
 
 
 def speed_family(
@@ -196,9 +201,7 @@ def speed_family(
     )
     A_ref = np.abs(tmp.raw(speed_ref)[0]) + np.abs(tmp.raw(0.0)[0])
     _, (scale, _) = sla.matrix_balance(A_ref, permute=False, separate=True)
-    return SpeedFamily(
-        design, tmp.dt, *names, np.asarray(scale, float), affine, controller
-    )
+    return SpeedFamily(design, tmp.dt, *names, np.asarray(scale, float), affine, controller)
 
 
 # --------------------------------------------------------------------------------------------
@@ -246,6 +249,23 @@ class Resolvent:
     def response(self, omega: np.ndarray) -> np.ndarray:
         """Frequency response at ``omega`` (rad/s), shape (len(omega), p, m)."""
         return self.evaluate(self.variable(omega))
+
+    def entry(self, omega: np.ndarray, i: int, j: int) -> np.ndarray:
+        """One entry ``H[:, i, j]`` at ``omega`` (rad/s), cheaper than :meth:`response`."""
+        x = self.variable(np.atleast_1d(omega))
+        if self.method == "eig":
+            r = self.left[i] * self.right[:, j]
+            return (1.0 / (x[:, None] - self.lam[None, :])) @ r + self.D[i, j]
+        sub = Resolvent(
+            "schur",
+            self.lam,
+            self.left[[i]],
+            self.right[:, [j]],
+            self.T,
+            self.D[[i]][:, [j]],
+            self.dt,
+        )
+        return sub.evaluate(x)[:, 0, 0]
 
 
 def resolvent(A, B, C, D, dt: float = 0.0, method: str = "auto") -> Resolvent:

@@ -1,0 +1,201 @@
+"""One call that bundles the frequency-domain analyses for the report and the gates."""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import control as ct
+import numpy as np
+
+from ..design import Design
+from ._core import (
+    AMP_IN,
+    AMP_OUT,
+    SENSOR_IN,
+    SENSOR_OUT,
+    check_omega,
+    check_speeds,
+    default_omega,
+    default_speeds,
+    resolvent,
+    speed_family,
+)
+from .loops import LoopResponse, _LoopAccumulator
+from .margins import MarginsResult, _MarginsAccumulator
+from .modes import CampbellResult, campbell
+from .sensitivity import SensitivityResult, sensitivity_from_loops
+from .worst_case import WorstCaseResult, worst_case
+
+__all__ = ["AnalysisResult", "analyze"]
+
+#: Version of the ``AnalysisResult.to_dict()`` layout; bumped when a key changes meaning.
+SCHEMA_VERSION = 1
+
+
+@dataclass(frozen=True)
+class AnalysisResult:
+    """Everything :func:`analyze` computed.
+
+    Attributes
+    ----------
+    design_name : str
+    campbell : CampbellResult
+    loops : LoopResponse
+    sensitivity : SensitivityResult
+    margins : MarginsResult
+        Loops broken at the sensors (ISO arrangement), balanced disk (skew 0).
+    input_margins : MarginsResult or None
+        Loops broken at the amplifier inputs.
+    worst_case : WorstCaseResult or None
+        Over ``design.uncertainty`` when it is not empty (and ``worst_case`` was not False).
+    elapsed_s : float
+        Wall time of the analysis (s).
+    """
+
+    design_name: str
+    campbell: CampbellResult
+    loops: LoopResponse
+    sensitivity: SensitivityResult
+    margins: MarginsResult
+    input_margins: MarginsResult | None
+    worst_case: WorstCaseResult | None
+    elapsed_s: float
+
+    @property
+    def stable(self) -> bool:
+        """Closed loop stable at every analysed speed."""
+        return self.campbell.stable
+
+    def to_dict(self) -> dict:
+        """Plain JSON-able dict with stable keys (``schema_version`` 1).
+
+        ``design``; ``speeds_rpm``; ``modes`` (list of {mode, label, speed_rpm, freq_hz, wn_hz,
+        damping_ratio, whirl, whirl_ratio}); ``stability`` ({stable, min_damping_ratio,
+        max_real_part, first_unstable_speed_rpm, tol_rpm}); ``sensitivity`` ({channels: {c:
+        {peak, peak_db, freq_hz, speed_rpm, zone}}, worst, limits, ...}); ``margins`` ({channels:
+        {c: {gain_margin_db, phase_margin_deg, delay_margin_s, disk_margin, ...}}, worst, ...});
+        ``input_margins`` (same layout or None); ``worst_case`` (see
+        :meth:`WorstCaseResult.to_dict`, or None); ``elapsed_s``.
+        """
+        c = self.campbell.to_dict()
+        return {
+            "schema_version": SCHEMA_VERSION,
+            "design": self.design_name,
+            "speeds_rpm": c["speeds_rpm"],
+            "modes": c["modes"],
+            "stability": c["stability"],
+            "sensitivity": self.sensitivity.to_dict(),
+            "margins": self.margins.to_dict(),
+            "input_margins": None if self.input_margins is None else self.input_margins.to_dict(),
+            "worst_case": None if self.worst_case is None else self.worst_case.to_dict(),
+            "elapsed_s": float(self.elapsed_s),
+        }
+
+    def _repr_html_(self) -> str:
+        s = self.to_dict()
+        w = s["sensitivity"]["worst"]
+        m = s["margins"]["worst"]
+        return (
+            f"<b>{self.design_name}</b>: stable {s['stability']['stable']}, min damping "
+            f"{s['stability']['min_damping_ratio']:.3f}; worst |S| {w['peak']:.2f} "
+            f"({w['channel']}, {w['speed_rpm']:.0f} rpm) zone {w['zone']}; GM "
+            f"{m['gain_margin_db']:.1f} dB, PM {m['phase_margin_deg']:.1f} deg, disk "
+            f"{m['disk_margin']:.3f}"
+        )
+
+    def plot(self, ax=None):
+        """A 2x2 overview (Campbell, damping, sensitivity, margins) if ``ax`` is None, else the
+        Campbell diagram into ``ax``. Returns the Figure."""
+        if ax is not None:
+            return self.campbell.plot(ax)
+        from matplotlib.figure import Figure
+
+        fig = Figure(figsize=(12, 8))
+        axs = fig.subplots(2, 2)
+        self.campbell.plot(axs[0, 0])
+        self.campbell.plot_damping(axs[0, 1])
+        self.sensitivity.plot(axs[1, 0])
+        self.margins.plot(axs[1, 1])
+        fig.tight_layout()
+        return fig
+
+
+def analyze(
+    design: Design,
+    speeds=None,
+    freqs=None,
+    *,
+    controller: ct.LTI | None = None,
+    input_loops: bool = True,
+    worst_case_check: bool | None = None,
+    n_check: int = 100,
+) -> AnalysisResult:
+    """Campbell, loops, ISO 14839-3 sensitivity, margins (and worst case) in one call.
+
+    Parameters
+    ----------
+    design : Design
+    speeds : array_like, optional
+        Rotor speeds (rad/s); default 50 over ``design.speed``.
+    freqs : array_like, optional
+        Angular frequencies (rad/s); default 2000 log-spaced (0.01 Hz - 10 kHz or Nyquist).
+    controller : control.LTI, optional
+        Replaces the design's PID (the worst case then still uses the design's PID).
+    input_loops : bool
+        Also compute margins with the loops broken at the amplifier inputs.
+    worst_case_check : bool, optional
+        Run :func:`worst_case` over ``design.uncertainty``; default: when it is not empty.
+    n_check : int
+        Random check points of the worst case.
+
+    Returns
+    -------
+    AnalysisResult
+
+    Examples
+    --------
+    >>> import amb_design as amb
+    >>> from amb_design.analysis import analyze
+    >>> r = analyze(amb.load_design(), speeds=[0.0, 314.16], freqs=None)
+    >>> r.stable, r.to_dict()["sensitivity"]["worst"]["zone"]
+    (True, 'A')
+    """
+    t0 = time.perf_counter()
+    speeds = default_speeds(design) if speeds is None else check_speeds(speeds)
+    omega = default_omega(design) if freqs is None else check_omega(freqs, design)
+    fam = speed_family(design, controller, speed_ref=float(np.max(np.abs(speeds))))
+    cb = campbell(design, speeds, family=fam)
+    # one factorization per speed (sensor and amplifier loops together) shared by all parts
+    ii = fam.idx_in((*SENSOR_IN, *AMP_IN))
+    oo = fam.idx_out((*SENSOR_OUT, *AMP_OUT))
+    g = cb.max_real
+    lacc = _LoopAccumulator(speeds, omega, fam.dt)
+    macc = _MarginsAccumulator(speeds, omega, g, "sensor", 0.0)
+    iacc = _MarginsAccumulator(speeds, omega, g, "input", 0.0) if input_loops else None
+    resolvents = []
+    for k, w in enumerate(speeds):
+        A, B, C, D = fam.at(w)
+        res = resolvent(A, B[:, ii], C[oo], D[np.ix_(oo, ii)], fam.dt)
+        resolvents.append(res)
+        H = res.response(omega)
+        lacc.add(k, H)
+        macc.add(k, res, H, 0)
+        if iacc is not None:
+            iacc.add(k, res, H, 4)
+    lr = lacc.result()
+    sens = sensitivity_from_loops(design, lr, fam, resolvents)
+    mg = macc.result(20)
+    mi = iacc.result(20) if iacc is not None else None
+    run_wc = bool(design.uncertainty) if worst_case_check is None else worst_case_check
+    wc = worst_case(design, n_check=n_check) if run_wc else None
+    return AnalysisResult(
+        design_name=design.name,
+        campbell=cb,
+        loops=lr,
+        sensitivity=sens,
+        margins=mg,
+        input_margins=mi,
+        worst_case=wc,
+        elapsed_s=time.perf_counter() - t0,
+    )

@@ -1,0 +1,524 @@
+"""Loop transfer functions per bearing channel, broken at the sensor and at the amplifier input.
+
+ISO 14839-3 arrangement: the loop of channel c is broken at its sensor signal while the other
+three loops stay closed. Its sensitivity is the closed-loop map ``d_sensor_c -> sensor_c``,
+``S_c = 1/(1 + L_c)``, so the loop is ``L_c = 1/S_c - 1`` (negative-feedback convention, as
+python-control's ``feedback``). Broken at the amplifier input instead: the input sensitivity
+``d_amp_c -> amp_in_c``. The 4x4 output sensitivity ``d_sensor_* -> sensor_*`` gives the MIMO
+``sigma_max(S)``.
+
+A state-space realization of ``L_c`` for python-control (margins, Nyquist) follows from
+``S_c = 1 + c (sI - A)^-1 b``: ``L_c = -c (sI - A + b c)^-1 b`` (:func:`loop_system`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import control as ct
+import numpy as np
+
+from ..design import CHANNELS, RPM, Design
+from ..errors import InputError
+from ._core import (
+    AMP_IN,
+    AMP_OUT,
+    SENSOR_IN,
+    SENSOR_OUT,
+    SpeedFamily,
+    check_omega,
+    check_speeds,
+    default_omega,
+    default_speeds,
+    resolvent,
+    speed_family,
+)
+from .modes import _axes
+
+__all__ = [
+    "LoopResponse",
+    "NyquistResult",
+    "frequency_responses",
+    "loop_responses",
+    "loop_system",
+    "nyquist_stability",
+]
+
+LOOPS = ("sensor", "input")
+
+
+def _check_channel(channel) -> int:
+    if channel not in CHANNELS:
+        raise InputError("channel", f"expected one of {list(CHANNELS)}; got {channel!r}")
+    return CHANNELS.index(channel)
+
+
+def _check_loop(loop) -> tuple[tuple[str, ...], tuple[str, ...]]:
+    if loop == "sensor":
+        return SENSOR_IN, SENSOR_OUT
+    if loop == "input":
+        return AMP_IN, AMP_OUT
+    raise InputError("loop", f"expected 'sensor' or 'input'; got {loop!r}")
+
+
+def frequency_responses(
+    design: Design,
+    speeds,
+    omega,
+    inputs,
+    outputs,
+    *,
+    controller: ct.LTI | None = None,
+    method: str = "auto",
+    family: SpeedFamily | None = None,
+) -> np.ndarray:
+    """Closed-loop frequency responses at many speeds (fast path).
+
+    The realization is balanced once; at each speed the balanced ``A`` is factorized once
+    (eigendecomposition, or complex Schur form when the eigenvectors are ill conditioned) and
+    evaluated at all frequencies by matrix products / a vectorized back substitution.
+
+    Parameters
+    ----------
+    design : Design
+    speeds : array_like
+        Rotor speeds (rad/s).
+    omega : array_like
+        Angular frequencies (rad/s), > 0, increasing (<= pi/Ts when sampled).
+    inputs, outputs : sequence of str
+        Closed-loop signal names (see :func:`amb_design.closed_loop`).
+    controller : control.LTI, optional
+    method : {"auto", "eig", "schur"}
+    family : SpeedFamily, optional
+
+    Returns
+    -------
+    ndarray, shape (len(speeds), len(omega), len(outputs), len(inputs)), complex
+
+    Examples
+    --------
+    >>> import amb_design as amb
+    >>> from amb_design.analysis import frequency_responses
+    >>> H = frequency_responses(amb.load_design(), [0.0, 314.16], [10.0, 100.0, 1000.0],
+    ...                         ["d_sensor_xu"], ["sensor_xu"])
+    >>> H.shape
+    (2, 3, 1, 1)
+    """
+    speeds = check_speeds(speeds)
+    omega = check_omega(omega, design)
+    fam = family or speed_family(design, controller, speed_ref=float(np.max(np.abs(speeds))))
+    try:
+        ii, oo = fam.idx_in(inputs), fam.idx_out(outputs)
+    except ValueError as e:
+        raise InputError("inputs/outputs", f"unknown signal name: {e}") from None
+    out = np.empty((speeds.size, omega.size, len(oo), len(ii)), complex)
+    for k, w in enumerate(speeds):
+        A, B, C, D = fam.at(w)
+        r = resolvent(A, B[:, ii], C[oo], D[np.ix_(oo, ii)], fam.dt, method)
+        out[k] = r.response(omega)
+    return out
+
+
+def loop_system(
+    design: Design,
+    speed: float,
+    channel: str,
+    loop: str = "sensor",
+    controller: ct.LTI | None = None,
+    balanced: bool = True,
+) -> ct.StateSpace:
+    """SISO loop transfer function of one channel with the other three loops closed.
+
+    ``L = -c (sI - A + b c)^-1 b`` from the closed-loop sensitivity ``S = 1 + c (sI - A)^-1 b``
+    (so ``S = 1/(1 + L)``). Broken at the sensor (``loop="sensor"``) or at the amplifier input
+    (``"input"``). Balanced realization by default; continuous or discrete as the design.
+
+    Parameters
+    ----------
+    design : Design
+    speed : float
+        Rotor speed (rad/s).
+    channel : {"xu", "xd", "yu", "yd"}
+    loop : {"sensor", "input"}
+    controller : control.LTI, optional
+    balanced : bool
+        Return the balanced realization (recommended).
+
+    Returns
+    -------
+    control.StateSpace
+
+    Examples
+    --------
+    >>> import amb_design as amb
+    >>> from amb_design.analysis import loop_system
+    >>> L = loop_system(amb.load_design(), 314.16, "xu")
+    >>> L.ninputs, L.noutputs, L.nstates
+    (1, 1, 20)
+    """
+    j = _check_channel(channel)
+    ins, outs = _check_loop(loop)
+    fam = speed_family(design, controller, speed_ref=max(abs(float(speed)), 1.0))
+    A, B, C, D = fam.at(float(speed)) if balanced else fam.raw(float(speed))
+    b = B[:, [fam.inputs.index(ins[j])]]
+    c = C[[fam.outputs.index(outs[j])]]
+    d = D[fam.outputs.index(outs[j]), fam.inputs.index(ins[j])]
+    if not np.isclose(d, 1.0):
+        raise InputError("loop", f"expected a unit feedthrough d -> signal; got {d:g}")
+    return ct.ss(A - b @ c, b, -c, np.zeros((1, 1)), fam.dt if fam.dt else 0)
+
+
+@dataclass(frozen=True)
+class LoopResponse:
+    """Per-channel loop responses over speed and frequency (see :func:`loop_responses`).
+
+    Attributes
+    ----------
+    speeds : ndarray (S,)
+        rad/s.
+    omega : ndarray (F,)
+        rad/s.
+    S : ndarray (S, F, 4) complex
+        ISO 14839-3 sensitivity of each channel at the sensor, ``d_sensor_c -> sensor_c``.
+    Si : ndarray (S, F, 4) complex
+        Input sensitivity at the amplifier input, ``d_amp_c -> amp_in_c``.
+    sigma_max : ndarray (S, F)
+        Largest singular value of the 4x4 output sensitivity ``d_sensor_* -> sensor_*``.
+    dt : float
+        0, or Ts for a sampled design (responses at z = exp(j w Ts)).
+    """
+
+    speeds: np.ndarray
+    omega: np.ndarray
+    S: np.ndarray
+    Si: np.ndarray
+    sigma_max: np.ndarray
+    dt: float = 0.0
+    channels: tuple[str, ...] = CHANNELS
+
+    @property
+    def L(self) -> np.ndarray:
+        """Loop broken at each sensor (others closed), ``1/S - 1``, (S, F, 4)."""
+        return 1.0 / self.S - 1.0
+
+    @property
+    def Li(self) -> np.ndarray:
+        """Loop broken at each amplifier input, ``1/Si - 1``, (S, F, 4)."""
+        return 1.0 / self.Si - 1.0
+
+    @property
+    def freq_hz(self) -> np.ndarray:
+        """Frequencies (Hz)."""
+        return self.omega / (2 * np.pi)
+
+    def _k(self, speed) -> int:
+        if speed is None:
+            return int(np.argmax(np.max(np.abs(self.S), axis=(1, 2))))
+        return int(np.argmin(np.abs(self.speeds - float(speed))))
+
+    def to_dict(self) -> dict:
+        """Plain dict: ``speeds_rpm``, ``peak_S`` and ``peak_Si`` per channel (max over speeds
+        and frequencies, absolute), ``peak_sigma_max``."""
+        return {
+            "speeds_rpm": [float(x) for x in self.speeds / RPM],
+            "n_freqs": int(self.omega.size),
+            "peak_S": {c: float(np.abs(self.S[..., j]).max()) for j, c in enumerate(CHANNELS)},
+            "peak_Si": {c: float(np.abs(self.Si[..., j]).max()) for j, c in enumerate(CHANNELS)},
+            "peak_sigma_max": float(self.sigma_max.max()),
+        }
+
+    def plot(self, ax=None, speed: float | None = None):
+        """|S| of each channel and sigma_max(S) vs frequency at one speed (default: the speed
+        of the largest peak). Returns the Figure."""
+        fig, ax = _axes(ax)
+        k = self._k(speed)
+        for j, c in enumerate(self.channels):
+            ax.semilogx(self.freq_hz, 20 * np.log10(np.abs(self.S[k, :, j])), label=f"S {c}")
+        ax.semilogx(self.freq_hz, 20 * np.log10(self.sigma_max[k]), "k--", label="sigma_max(S)")
+        ax.set_xlabel("frequency (Hz)")
+        ax.set_ylabel("magnitude (dB)")
+        ax.set_title(f"sensitivity at {self.speeds[k] / RPM:.0f} rpm")
+        ax.grid(True, which="both", alpha=0.3)
+        ax.legend(fontsize="small")
+        return fig
+
+    def plot_bode(
+        self, axes=None, channel: str = "xu", speed: float | None = None, loop: str = "sensor"
+    ):
+        """Bode plot (magnitude and phase) of the loop of one channel at one speed.
+
+        Parameters
+        ----------
+        axes : pair of Axes, optional
+            (magnitude, phase); a new two-panel Figure if None.
+        """
+        j = _check_channel(channel)
+        _check_loop(loop)
+        if axes is None:
+            from matplotlib.figure import Figure
+
+            fig = Figure(figsize=(7, 6))
+            axes = fig.subplots(2, 1, sharex=True)
+        fig = axes[0].figure
+        k = self._k(speed)
+        Lk = (self.L if loop == "sensor" else self.Li)[k, :, j]
+        axes[0].semilogx(self.freq_hz, 20 * np.log10(np.abs(Lk)))
+        axes[0].axhline(0, color="k", lw=0.8)
+        axes[0].set_ylabel("|L| (dB)")
+        axes[0].set_title(f"loop {channel} broken at {loop}, {self.speeds[k] / RPM:.0f} rpm")
+        axes[1].semilogx(self.freq_hz, np.degrees(np.unwrap(np.angle(Lk))))
+        axes[1].set_ylabel("phase (deg)")
+        axes[1].set_xlabel("frequency (Hz)")
+        for a in axes:
+            a.grid(True, which="both", alpha=0.3)
+        return fig
+
+    def plot_nyquist(
+        self,
+        ax=None,
+        channel: str = "xu",
+        speed: float | None = None,
+        loop: str = "sensor",
+        radius: float = 5.0,
+    ):
+        """Nyquist plot of one channel's loop (positive and mirrored negative frequencies).
+
+        Points farther than ``radius`` from the origin are drawn on that circle.
+        """
+        j = _check_channel(channel)
+        _check_loop(loop)
+        fig, ax = _axes(ax)
+        k = self._k(speed)
+        Lk = (self.L if loop == "sensor" else self.Li)[k, :, j]
+        mag = np.abs(Lk)
+        Lc = np.where(mag > radius, Lk / np.maximum(mag, 1e-300) * radius, Lk)
+        ax.plot(Lc.real, Lc.imag, "C0-", label="w > 0")
+        ax.plot(Lc.real, -Lc.imag, "C0--", lw=0.8, label="w < 0")
+        ax.plot([-1], [0], "r+", ms=10)
+        t = np.linspace(0, 2 * np.pi, 200)
+        ax.plot(
+            -1 + np.cos(t) / np.abs(self.S[k, :, j]).max(),
+            np.sin(t) / np.abs(self.S[k, :, j]).max(),
+            "r:",
+            lw=0.8,
+            label="1/max|S|",
+        )
+        ax.set_aspect("equal", adjustable="datalim")
+        ax.set_xlabel("Re L")
+        ax.set_ylabel("Im L")
+        ax.set_title(f"Nyquist {channel} ({loop}), {self.speeds[k] / RPM:.0f} rpm")
+        ax.grid(True, alpha=0.3)
+        ax.legend(fontsize="small")
+        return fig
+
+
+def loop_responses(
+    design: Design,
+    speeds=None,
+    freqs=None,
+    *,
+    controller: ct.LTI | None = None,
+    family: SpeedFamily | None = None,
+) -> LoopResponse:
+    """Sensitivities and loops of every channel over speed and frequency.
+
+    Parameters
+    ----------
+    design : Design
+    speeds : array_like, optional
+        Rotor speeds (rad/s); default 50 over ``design.speed``.
+    freqs : array_like, optional
+        Angular frequencies (rad/s); default 2000 log-spaced, 0.01 Hz - 10 kHz (or Nyquist).
+    controller : control.LTI, optional
+
+    Returns
+    -------
+    LoopResponse
+
+    Examples
+    --------
+    >>> import amb_design as amb
+    >>> from amb_design.analysis import loop_responses
+    >>> r = loop_responses(amb.load_design(), speeds=[0.0], freqs=[10.0, 1000.0])
+    >>> r.S.shape, r.sigma_max.shape
+    ((1, 2, 4), (1, 2))
+    """
+    speeds = default_speeds(design) if speeds is None else check_speeds(speeds)
+    omega = default_omega(design) if freqs is None else check_omega(freqs, design)
+    fam = family or speed_family(design, controller, speed_ref=float(np.max(np.abs(speeds))))
+    ins, outs = (*SENSOR_IN, *AMP_IN), (*SENSOR_OUT, *AMP_OUT)
+    ii, oo = fam.idx_in(ins), fam.idx_out(outs)
+    acc = _LoopAccumulator(speeds, omega, fam.dt)
+    for k, w in enumerate(speeds):
+        A, B, C, D = fam.at(w)
+        res = resolvent(A, B[:, ii], C[oo], D[np.ix_(oo, ii)], fam.dt)
+        acc.add(k, res.response(omega))
+    return acc.result()
+
+
+class _LoopAccumulator:
+    """Collects per-speed 8x8 responses (sensor block, then amplifier block)."""
+
+    def __init__(self, speeds, omega, dt):
+        nS, nF = speeds.size, omega.size
+        self.speeds, self.omega, self.dt = speeds, omega, dt
+        self.S = np.empty((nS, nF, 4), complex)
+        self.Si = np.empty((nS, nF, 4), complex)
+        self.smax = np.empty((nS, nF))
+
+    def add(self, k: int, H: np.ndarray) -> None:
+        d = np.arange(4)
+        self.S[k] = H[:, d, d]
+        self.Si[k] = H[:, 4 + d, 4 + d]
+        So = H[:, :4, :4]
+        ev = np.linalg.eigvalsh(np.conj(np.swapaxes(So, 1, 2)) @ So)
+        self.smax[k] = np.sqrt(np.maximum(ev[:, -1], 0.0))
+
+    def result(self) -> LoopResponse:
+        return LoopResponse(self.speeds, self.omega, self.S, self.Si, self.smax, self.dt)
+
+
+@dataclass(frozen=True)
+class NyquistResult:
+    """Nyquist count of one channel's loop at one speed (see :func:`nyquist_stability`).
+
+    Attributes
+    ----------
+    open_loop_unstable : int
+        P: poles of L with Re s > 0 (|z| > 1 if sampled).
+    encirclements : int
+        N: counter-clockwise encirclements of -1 by L along the Nyquist contour (indented to
+        the right of poles on the imaginary axis).
+    closed_loop_unstable : int
+        Z = P - N, closed-loop poles in the right half plane by the Nyquist criterion.
+    eig_unstable : int
+        Closed-loop eigenvalues with Re s > 0 counted directly, for comparison.
+    """
+
+    channel: str
+    speed: float
+    open_loop_unstable: int
+    encirclements: int
+    closed_loop_unstable: int
+    eig_unstable: int
+
+    @property
+    def stable(self) -> bool:
+        """Nyquist verdict: Z == 0."""
+        return self.closed_loop_unstable == 0
+
+    def to_dict(self) -> dict:
+        """Plain dict of the counts (speed in rpm)."""
+        return {
+            "channel": self.channel,
+            "speed_rpm": float(self.speed / RPM),
+            "P": self.open_loop_unstable,
+            "N": self.encirclements,
+            "Z": self.closed_loop_unstable,
+            "eig_unstable": self.eig_unstable,
+            "stable": self.stable,
+        }
+
+
+def _winding(values: np.ndarray) -> float:
+    ph = np.unwrap(np.angle(values))
+    return (ph[-1] - ph[0]) / (2 * np.pi)
+
+
+def nyquist_stability(
+    design: Design,
+    speed: float,
+    channel: str = "xu",
+    loop: str = "sensor",
+    controller: ct.LTI | None = None,
+    n_points: int = 20000,
+) -> NyquistResult:
+    """Count encirclements of -1 by one channel's loop and compare with the eigenvalues.
+
+    The contour runs up the imaginary axis (continuous) or around the unit circle (sampled),
+    detouring by a small half circle to the right of (outside, for z) any pole on it, with a
+    frequency grid refined near every pole. The winding number of ``1 + L`` is its phase change
+    over the contour (unwrapped); the check that each step changes the phase by less than 0.5 rad
+    guards the count.
+
+    Parameters
+    ----------
+    design : Design
+    speed : float
+        Rotor speed (rad/s).
+    channel : {"xu", "xd", "yu", "yd"}
+    loop : {"sensor", "input"}
+    controller : control.LTI, optional
+    n_points : int
+        Base number of contour points.
+
+    Returns
+    -------
+    NyquistResult
+
+    Examples
+    --------
+    >>> import amb_design as amb
+    >>> from amb_design.analysis import nyquist_stability
+    >>> r = nyquist_stability(amb.load_design(), 314.16, "xu")
+    >>> (r.open_loop_unstable, r.encirclements, r.closed_loop_unstable, r.eig_unstable)
+    (1, 1, 0, 0)
+    """
+    Lsys = loop_system(design, speed, channel, loop, controller)
+    A, b, c = Lsys.A, Lsys.B, Lsys.C
+    dt = Lsys.dt if Lsys.isdtime(strict=True) else 0.0
+    ol = np.linalg.eigvals(A)
+    cl = np.linalg.eigvals(A - b @ c)  # closed loop of L with unit negative feedback
+    if dt:
+        P = int(np.sum(np.abs(ol) > 1 + 1e-9))
+        eig_unst = int(np.sum(np.abs(cl) > 1 + 1e-12))
+        s_ol = np.log(np.where(np.abs(ol) < 1e-300, 1e-300, ol).astype(complex)) / dt
+    else:
+        P = int(np.sum(ol.real > 1e-9 * np.maximum(1, np.abs(ol))))
+        eig_unst = int(np.sum(cl.real > 0))
+        s_ol = ol
+    r = resolvent(A, b, c, np.zeros((1, 1)), dt, "schur")
+    wmax = np.pi / dt if dt else 1e3 * max(np.abs(ol).max(), np.abs(cl).max(), 1.0)
+    # frequency grid: log-spaced, plus dense clusters around each pole's frequency
+    w = [np.logspace(-6, np.log10(wmax), n_points)]
+    for p in np.concatenate(
+        [s_ol, np.log(np.where(np.abs(cl) < 1e-300, 1e-300, cl)) / dt if dt else cl]
+    ):
+        wp = abs(p.imag)
+        if 0 < wp < wmax:
+            width = max(abs(p.real), 1e-9 * wp)
+            w.append(np.clip(wp + width * np.sinh(np.linspace(-12, 12, 400)), 1e-7, wmax))
+    w = np.unique(np.concatenate(w))
+    # positive half of the contour, from w=eps (above the indentation) to wmax
+    on_axis = (
+        np.abs(s_ol.real) <= 1e-9 * np.maximum(1, np.abs(s_ol))
+        if not dt
+        else (np.abs(np.abs(ol) - 1) <= 1e-9)
+    )
+    eps = 1e-6
+    x_pos = np.exp(1j * w * dt) if dt else 1j * w
+    # indentations around poles on the axis (at w = 0 only; others are rare and handled by
+    # the grid refinement, which is adequate unless L has a pole exactly on the axis at w > 0)
+    has_origin = bool(np.any(on_axis & (np.abs(s_ol.imag) < 1e-9)))
+    vals_pos = 1 + r.evaluate(x_pos)[:, 0, 0]
+    if has_origin:
+        th = np.linspace(0, np.pi / 2, 200)
+        x_ind = np.exp(eps * np.exp(1j * th) * dt) if dt else eps * np.exp(1j * th)
+        # half indentation for w in [0+, eps]: from theta=0 (on the real axis) up to pi/2
+        vals_ind = 1 + r.evaluate(x_ind)[:, 0, 0]
+        first = vals_ind
+    else:
+        x0 = np.array([1.0 + 0j]) if dt else np.array([0j])
+        first = 1 + r.evaluate(x0)[:, 0, 0]
+    vals = np.concatenate([first, vals_pos])
+    steps = np.abs(np.diff(np.unwrap(np.angle(vals))))
+    if steps.max() > 0.5:
+        raise InputError("n_points", "Nyquist contour too coarse near a pole; raise n_points")
+    # full contour winding (counter-clockwise contour up the axis): by symmetry twice the half,
+    # plus the closing arc at infinity (L strictly proper -> no contribution) / at Nyquist.
+    # Full contour = twice the half (L(conj x) = conj L(x)). Continuous: up the imaginary axis,
+    # closing at infinity where 1 + L -> 1; sampled: the unit circle counter-clockwise. In both
+    # cases the winding of 1 + L (counter-clockwise) is N = P - Z.
+    N = round(2 * _winding(vals))
+    # Nyquist: Z = P - N (N counter-clockwise)
+    return NyquistResult(channel, float(speed), P, N, P - N, eig_unst)

@@ -1,0 +1,594 @@
+"""Whirl modes over rotor speed: Campbell diagram, damping, root locus over speed, stability.
+
+The closed-loop eigenvalues include the full controller, amplifier, delay and (for a sampled
+design) the sampling: z-plane poles are mapped to ``s = log(z)/Ts``. Each eigenvector's rotor
+part is turned into the orbits of the two bearing planes; its forward and backward circular
+components give a *whirl ratio* ``(F - B)/(F + B)`` in [-1, 1], taken relative to the spin
+(multiplied by ``sign(Omega)``; at standstill relative to the positive spin sense, +z). Exactly
+repeated eigenvalues (an isotropic rotor's translation modes, all modes at standstill) have
+no unique eigenvectors: within each repeated eigenspace the basis is rotated to the vectors
+of extreme whirl ratio, i.e. pure forward and pure backward circular whirl.
+
+Modes are tracked across speeds by an assignment (Hungarian method,
+:func:`scipy.optimize.linear_sum_assignment`) on a cost that adds the eigenvector distance
+``1 - MAC`` and the relative eigenvalue distance. Whirl modes are the tracked branches with
+positive frequency whose participation factors lie mostly (median >= 0.3) in the rotor states.
+
+Free-base rigid-body modes of a coupled base without attitude loop (base states participate
+more than 0.5) are flagged and left out of the stability verdict.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import control as ct
+import numpy as np
+from scipy.optimize import linear_sum_assignment
+
+from ..design import RPM, Design
+from ..errors import InputError
+from ..model import bearing_transform
+from ._core import (
+    BASE_STATES,
+    MECH_STATES,
+    POS_STATES,
+    SpeedFamily,
+    check_speeds,
+    default_speeds,
+    participation,
+    speed_family,
+)
+
+__all__ = ["CampbellResult", "campbell", "eigen_sweep", "first_unstable_speed", "max_growth"]
+
+WHIRL_THRESHOLD = 0.2  # |whirl ratio| below this is tagged "mixed"
+_CLUSTER_RTOL = 1e-7
+
+
+@dataclass(frozen=True)
+class EigenSweep:
+    """All closed-loop eigenvalues over speed, tracked (internal building block).
+
+    Attributes
+    ----------
+    speeds : ndarray (S,)
+        rad/s.
+    s : ndarray (S, n) complex
+        Continuous-equivalent eigenvalues (rad/s), column k is one tracked branch.
+    whirl_ratio : ndarray (S, n)
+        Spin-relative whirl ratio in [-1, 1] (0 for real eigenvalues).
+    tilt_fraction : ndarray (S, n)
+        Share of the bearing-plane orbit energy in tilt (vs translation).
+    mech : ndarray (S, n)
+        Participation of the rotor states.
+    base : ndarray (S, n) bool
+        Free-base rigid-body mode (excluded from stability).
+    """
+
+    speeds: np.ndarray
+    s: np.ndarray
+    whirl_ratio: np.ndarray
+    tilt_fraction: np.ndarray
+    mech: np.ndarray
+    base: np.ndarray
+
+
+def _whirl_forms(fam: SpeedFamily, n: int):
+    """Matrices mapping a balanced state vector to forward/backward bearing-plane amplitudes."""
+    pos = fam.state_idx(POS_STATES)
+    Tm = bearing_transform(fam.design)  # (xu, xd, yu, yd) from (x, beta, y, alpha)
+    M = np.zeros((4, n))
+    M[:, pos] = Tm * fam.scale[pos][None, :]  # undo balancing: physical = T * balanced
+    Pf = np.array([[1, 0, 1j, 0], [0, 1, 0, 1j]]) @ M  # xu + j yu, xd + j yd
+    Pb = np.array([[1, 0, -1j, 0], [0, 1, 0, -1j]]) @ M
+    Ptr = 0.5 * np.array([[1, 1, 0, 0], [0, 0, 1, 1]]) @ M  # translation at the centre
+    Ptl = 0.5 * np.array([[1, -1, 0, 0], [0, 0, 1, -1]]) @ M  # tilt part
+    return Pf, Pb, Ptr, Ptl
+
+
+def _resolve_clusters(lam: np.ndarray, V: np.ndarray, Pf, Pb) -> np.ndarray:
+    """Rotate bases of repeated eigenvalues to pure forward/backward whirl (in place copy)."""
+    V = V.copy()
+    n = lam.size
+    done = np.zeros(n, bool)
+    scale = np.maximum(np.abs(lam), 1.0)
+    for i in range(n):
+        if done[i] or lam[i].imag <= 0:
+            continue
+        J = np.flatnonzero(np.abs(lam - lam[i]) <= _CLUSTER_RTOL * scale[i])
+        done[J] = True
+        if J.size < 2:
+            continue
+        Vc = V[:, J]
+        F, B = Pf @ Vc, Pb @ Vc
+        Q = F.conj().T @ F - B.conj().T @ B
+        W = F.conj().T @ F + B.conj().T @ B
+        W = W + 1e-14 * np.trace(W).real * np.eye(J.size) + 1e-300 * np.eye(J.size)
+        try:
+            import scipy.linalg as sla
+
+            _, G = sla.eigh(Q, W)
+        except (np.linalg.LinAlgError, ValueError):
+            continue
+        Vn = Vc @ G
+        V[:, J] = Vn / np.linalg.norm(Vn, axis=0, keepdims=True)
+    return V
+
+
+def _resolve_all(lam: np.ndarray, V: np.ndarray, Pf, Pb) -> np.ndarray:
+    """:func:`_resolve_clusters` over a stack; pairs are done batched, larger clusters looped."""
+    n = lam.shape[1]
+    scale = np.maximum(np.abs(lam), 1.0)
+    close = np.abs(lam[:, :, None] - lam[:, None, :]) <= _CLUSTER_RTOL * scale[:, :, None]
+    up = lam.imag > 0
+    close &= up[:, :, None] & up[:, None, :]
+    close &= ~np.eye(n, dtype=bool)[None]
+    deg = close.sum(axis=2)
+    if not deg.any():
+        return V
+    V = V.copy()
+    big = np.flatnonzero((deg > 1).any(axis=1))
+    for k in big:
+        V[k] = _resolve_clusters(lam[k], V[k], Pf, Pb)
+    pair = close & (deg == 1)[:, :, None] & (deg == 1)[:, None, :]
+    pair[big] = False
+    ks, ii, jj = np.nonzero(np.triu(pair, 1))
+    if ks.size:
+        Vc = np.stack([V[ks, :, ii], V[ks, :, jj]], axis=-1)  # (P, n, 2)
+        F, B = Pf @ Vc, Pb @ Vc
+        FH, BH = np.conj(np.swapaxes(F, 1, 2)), np.conj(np.swapaxes(B, 1, 2))
+        Q = FH @ F - BH @ B
+        W = FH @ F + BH @ B
+        W = W + (1e-14 * np.trace(W, axis1=1, axis2=2).real + 1e-300)[:, None, None] * np.eye(2)
+        L = np.linalg.cholesky(W)
+        Li = np.linalg.inv(L)
+        M = Li @ Q @ np.conj(np.swapaxes(Li, 1, 2))
+        _, U = np.linalg.eigh(M)
+        G = np.conj(np.swapaxes(Li, 1, 2)) @ U
+        Vn = Vc @ G
+        Vn = Vn / np.linalg.norm(Vn, axis=1, keepdims=True)
+        V[ks, :, ii] = Vn[:, :, 0]
+        V[ks, :, jj] = Vn[:, :, 1]
+    return V
+
+
+def eigen_sweep(fam: SpeedFamily, speeds: np.ndarray) -> EigenSweep:
+    """Eigenvalues at every speed with whirl ratios, participation and tracking."""
+    speeds = check_speeds(speeds)
+    A = fam.A_stack(speeds)
+    S, n = A.shape[0], A.shape[1]
+    lam, V = np.linalg.eig(A)
+    Pf, Pb, Ptr, Ptl = _whirl_forms(fam, n)
+    V = _resolve_all(lam, V, Pf, Pb)
+    V = V / np.linalg.norm(V, axis=1, keepdims=True)
+    s = fam.to_s(lam)
+    # tracking: sequential assignment on eigenvector distance + relative eigenvalue distance
+    for k in range(1, S):
+        mac = np.abs(np.conj(V[k - 1]).T @ V[k]) ** 2
+        a, b = s[k - 1], s[k]
+        dist = np.abs(a[:, None] - b[None, :]) / (np.abs(a)[:, None] + np.abs(b)[None, :] + 1e-9)
+        _, col = linear_sum_assignment((1.0 - mac) + dist)
+        V[k], s[k], lam[k] = V[k][:, col], b[col], lam[k][col]
+    P = participation(V)
+    f2 = np.sum(np.abs(Pf @ V) ** 2, axis=1)
+    b2 = np.sum(np.abs(Pb @ V) ** 2, axis=1)
+    tr = np.sum(np.abs(Ptr @ V) ** 2, axis=1)
+    tl = np.sum(np.abs(Ptl @ V) ** 2, axis=1)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        r = np.where(f2 + b2 > 0, (f2 - b2) / (f2 + b2), 0.0)
+        tilt = np.where(tr + tl > 0, tl / (tr + tl), 0.0)
+    # a branch with negative frequency is the mirror of its conjugate: report the Im > 0 sense
+    r = np.where(s.imag < 0, -r, r)
+    r = np.where(np.abs(s.imag) <= 1e-12 * np.maximum(np.abs(s), 1.0), 0.0, r)
+    sgn = np.where(speeds >= 0, 1.0, -1.0)[:, None]
+    mech = P[:, fam.state_idx(MECH_STATES), :].sum(axis=1)
+    base = np.zeros((S, n), bool)
+    bi = fam.state_idx(BASE_STATES)
+    if fam.free_base and bi:
+        base = P[:, bi, :].sum(axis=1) > 0.5
+    return EigenSweep(speeds, s, sgn * r, tilt, mech, base)
+
+
+def max_growth(fam: SpeedFamily, speeds: np.ndarray) -> np.ndarray:
+    """Largest real part of the closed-loop eigenvalues s (1/s) at each speed.
+
+    Free-base rigid-body modes are excluded (see the module docstring).
+    """
+    speeds = check_speeds(speeds)
+    A = fam.A_stack(speeds)
+    if fam.free_base:
+        lam, V = np.linalg.eig(A)
+        P = participation(V)
+        bi = fam.state_idx(BASE_STATES)
+        is_base = P[:, bi, :].sum(axis=1) > 0.5
+        s = fam.to_s(lam)
+        return np.max(np.where(is_base, -np.inf, s.real), axis=1)
+    return np.max(fam.to_s(np.linalg.eigvals(A)).real, axis=1)
+
+
+def _bisect_unstable(fam: SpeedFamily, lo: float, hi: float, tol: float) -> float:
+    """Smallest speed in (lo, hi] that is unstable, given lo stable and hi unstable."""
+    while hi - lo > tol:
+        mid = 0.5 * (lo + hi)
+        if max_growth(fam, np.array([mid]))[0] > 0:
+            hi = mid
+        else:
+            lo = mid
+    return hi
+
+
+def _first_unstable(fam, speed_min, speed_max, tol, n_grid=200):
+    grid = np.linspace(speed_min, speed_max, n_grid)
+    g = max_growth(fam, grid)
+    bad = np.flatnonzero(g > 0)
+    if bad.size == 0:
+        return None
+    k = bad[0]
+    if k == 0:
+        return float(grid[0])
+    return _bisect_unstable(fam, grid[k - 1], grid[k], tol)
+
+
+def first_unstable_speed(
+    design: Design,
+    speed_max: float | None = None,
+    tol_rpm: float = 1.0,
+    *,
+    speed_min: float | None = None,
+    controller: ct.LTI | None = None,
+    n_grid: int = 200,
+) -> float | None:
+    """The lowest speed (rad/s) at which the closed loop is unstable, or None.
+
+    The range ``[speed_min, speed_max]`` is scanned on ``n_grid`` equally spaced speeds; the
+    first unstable grid speed is bracketed with its stable predecessor and bisected to
+    ``tol_rpm``. The returned speed is unstable and within ``tol_rpm`` of a stable one. An
+    unstable window narrower than the grid spacing can be missed (raise ``n_grid``).
+
+    Parameters
+    ----------
+    design : Design
+    speed_max : float, optional
+        Upper end of the scan (rad/s); default ``design.speed.max``.
+    tol_rpm : float
+        Bisection tolerance (rpm), > 0.
+    speed_min : float, optional
+        Lower end (rad/s); default ``design.speed.min``.
+    controller : control.LTI, optional
+        Replaces the design's PID.
+    n_grid : int
+        Scan points, >= 2.
+
+    Returns
+    -------
+    float or None
+        Speed (rad/s); ``speed_min`` if already unstable there; None if stable throughout.
+
+    Examples
+    --------
+    >>> import amb_design as amb
+    >>> from amb_design.analysis import first_unstable_speed
+    >>> print(first_unstable_speed(amb.load_design()))
+    None
+    >>> weak = amb.load_design().updated({"controller.kP": 0.3})
+    >>> first_unstable_speed(weak)
+    0.0
+    """
+    if not (isinstance(tol_rpm, int | float) and tol_rpm > 0):
+        raise InputError("tol_rpm", f"must be > 0 rpm; got {tol_rpm!r}")
+    if not (isinstance(n_grid, int) and n_grid >= 2):
+        raise InputError("n_grid", f"must be an integer >= 2; got {n_grid!r}")
+    lo = design.speed.min if speed_min is None else float(speed_min)
+    hi = design.speed.max if speed_max is None else float(speed_max)
+    if not (math.isfinite(lo) and math.isfinite(hi) and hi >= lo):
+        raise InputError("speed_max", f"expected finite speed_min <= speed_max; got {lo}, {hi}")
+    fam = speed_family(design, controller, speed_ref=max(abs(lo), abs(hi)))
+    return _first_unstable(fam, lo, hi, tol_rpm * RPM, n_grid)
+
+
+def _whirl_tag(r: float) -> str:
+    if r > WHIRL_THRESHOLD:
+        return "forward"
+    if r < -WHIRL_THRESHOLD:
+        return "backward"
+    return "mixed"
+
+
+@dataclass(frozen=True)
+class CampbellResult:
+    """Whirl modes over speed (see :func:`campbell`).
+
+    Attributes
+    ----------
+    speeds : ndarray (S,)
+        Rotor speeds (rad/s).
+    eigenvalues : ndarray (S, M) complex
+        Tracked whirl-mode eigenvalues s (rad/s), Im > 0, one column per mode.
+    whirl_ratio : ndarray (S, M)
+        Spin-relative whirl ratio: +1 pure forward, -1 pure backward.
+    tilt_fraction : ndarray (S, M)
+        Share of bearing-plane orbit energy in tilt (1 = pure tilt).
+    labels : tuple of str
+        Per mode, e.g. ``"backward tilt"`` (by the majority of speeds).
+    all_eigenvalues : ndarray (S, n) complex
+        Every closed-loop eigenvalue, tracked.
+    base_mode : ndarray (S, n) bool
+        Free-base rigid-body modes, excluded from ``stable``.
+    max_real : ndarray (S,)
+        Largest real part (1/s) of the non-excluded eigenvalues at each speed.
+    min_damping : ndarray (S,)
+        Smallest damping ratio of the non-excluded eigenvalues at each speed.
+    first_unstable_speed : float or None
+        Bisected to ``tol_rpm`` within the speed range (rad/s), None if stable.
+    sampled : bool
+        True when z-poles were mapped by s = log(z)/Ts.
+    """
+
+    speeds: np.ndarray
+    eigenvalues: np.ndarray
+    whirl_ratio: np.ndarray
+    tilt_fraction: np.ndarray
+    labels: tuple[str, ...]
+    all_eigenvalues: np.ndarray
+    base_mode: np.ndarray
+    max_real: np.ndarray
+    min_damping: np.ndarray
+    first_unstable_speed: float | None
+    sampled: bool = False
+    tol_rpm: float = 1.0
+    design_name: str = field(default="")
+
+    # ---- derived ----------------------------------------------------------------------------
+    @property
+    def speeds_rpm(self) -> np.ndarray:
+        """Speeds (rpm)."""
+        return self.speeds / RPM
+
+    @property
+    def freq_hz(self) -> np.ndarray:
+        """Damped natural frequencies Im(s)/(2 pi) (Hz), shape (S, M)."""
+        return self.eigenvalues.imag / (2 * np.pi)
+
+    @property
+    def natural_freq_hz(self) -> np.ndarray:
+        """Undamped natural frequencies |s|/(2 pi) (Hz)."""
+        return np.abs(self.eigenvalues) / (2 * np.pi)
+
+    @property
+    def damping_ratio(self) -> np.ndarray:
+        """Damping ratios -Re(s)/|s|, shape (S, M)."""
+        return -self.eigenvalues.real / np.maximum(np.abs(self.eigenvalues), 1e-300)
+
+    @property
+    def whirl(self) -> np.ndarray:
+        """Tags ``"forward"``, ``"backward"`` or ``"mixed"`` (S, M)."""
+        return np.vectorize(_whirl_tag, otypes=[object])(self.whirl_ratio)
+
+    @property
+    def stable(self) -> bool:
+        """True if every non-excluded eigenvalue has Re(s) < 0 at every speed."""
+        return bool(np.all(self.max_real < 0))
+
+    # ---- export -----------------------------------------------------------------------------
+    def to_dict(self) -> dict:
+        """Plain dict.
+
+        Keys: ``speeds_rpm``; ``modes``: list of {mode, label, speed_rpm, freq_hz, wn_hz,
+        damping_ratio, whirl, whirl_ratio}; ``stability``: {stable, min_damping_ratio,
+        max_real_part, first_unstable_speed_rpm}; ``excluded_base_modes`` (count of free-base
+        rigid-body eigenvalues left out, summed over speeds).
+        """
+        modes = []
+        fz, wn, zt, wh = self.freq_hz, self.natural_freq_hz, self.damping_ratio, self.whirl
+        for j, lab in enumerate(self.labels):
+            for k, w in enumerate(self.speeds_rpm):
+                modes.append(
+                    {
+                        "mode": j,
+                        "label": lab,
+                        "speed_rpm": float(w),
+                        "freq_hz": float(fz[k, j]),
+                        "wn_hz": float(wn[k, j]),
+                        "damping_ratio": float(zt[k, j]),
+                        "whirl": str(wh[k, j]),
+                        "whirl_ratio": float(self.whirl_ratio[k, j]),
+                    }
+                )
+        fu = self.first_unstable_speed
+        return {
+            "speeds_rpm": [float(x) for x in self.speeds_rpm],
+            "modes": modes,
+            "stability": {
+                "stable": self.stable,
+                "min_damping_ratio": float(np.min(self.min_damping)),
+                "max_real_part": float(np.max(self.max_real)),
+                "first_unstable_speed_rpm": None if fu is None else float(fu / RPM),
+                "tol_rpm": float(self.tol_rpm),
+            },
+            "excluded_base_modes": int(self.base_mode.sum()),
+        }
+
+    def _repr_html_(self) -> str:
+        d = self.to_dict()["stability"]
+        rows = "".join(
+            f"<tr><td>{lab}</td><td>{self.freq_hz[0, j]:.2f}</td><td>{self.freq_hz[-1, j]:.2f}"
+            f"</td><td>{np.min(self.damping_ratio[:, j]):.3f}</td></tr>"
+            for j, lab in enumerate(self.labels)
+        )
+        return (
+            f"<b>Campbell</b> {self.speeds_rpm[0]:.0f}-{self.speeds_rpm[-1]:.0f} rpm, "
+            f"stable: {d['stable']}, min damping ratio {d['min_damping_ratio']:.3f}"
+            "<table><tr><th>mode</th><th>f first (Hz)</th><th>f last (Hz)</th>"
+            f"<th>min zeta</th></tr>{rows}</table>"
+        )
+
+    # ---- plots ------------------------------------------------------------------------------
+    def plot(self, ax=None):
+        """Campbell diagram: damped frequency (Hz) vs speed (rpm), with the 1x line.
+
+        Forward whirl is drawn solid, backward dashed; unstable points are marked red.
+        Returns the Figure.
+        """
+        fig, ax = _axes(ax)
+        rpm = self.speeds_rpm
+        colors = [f"C{j}" for j in range(len(self.labels))]
+        for j, lab in enumerate(self.labels):
+            style = "-" if "forward" in lab else "--" if "backward" in lab else ":"
+            ax.plot(rpm, self.freq_hz[:, j], style, color=colors[j], label=lab)
+            bad = self.eigenvalues[:, j].real > 0
+            if bad.any():
+                ax.plot(rpm[bad], self.freq_hz[bad, j], "o", color="red", ms=4)
+        ax.plot(rpm, np.abs(self.speeds) / (2 * np.pi), "k-", lw=0.8, label="1x")
+        ax.set_xlabel("speed (rpm)")
+        ax.set_ylabel("damped natural frequency (Hz)")
+        ax.set_title("Campbell diagram (closed loop)")
+        ax.grid(True, alpha=0.3)
+        ax.legend(fontsize="small")
+        return fig
+
+    def plot_damping(self, ax=None):
+        """Damping ratio of each whirl mode vs speed (rpm). Returns the Figure."""
+        fig, ax = _axes(ax)
+        for j, lab in enumerate(self.labels):
+            ax.plot(self.speeds_rpm, self.damping_ratio[:, j], label=lab)
+        ax.axhline(0.0, color="k", lw=0.8)
+        ax.set_xlabel("speed (rpm)")
+        ax.set_ylabel("damping ratio")
+        ax.grid(True, alpha=0.3)
+        ax.legend(fontsize="small")
+        return fig
+
+    def plot_root_locus(self, ax=None, all_poles: bool = False):
+        """Root locus over speed: whirl-mode poles in the s-plane, coloured by speed (rpm).
+
+        Parameters
+        ----------
+        all_poles : bool
+            Also draw every other closed-loop pole (grey).
+        """
+        fig, ax = _axes(ax)
+        S = self.speeds_rpm
+        ev = self.eigenvalues
+        if all_poles:
+            ax.plot(
+                self.all_eigenvalues.real.ravel(),
+                self.all_eigenvalues.imag.ravel(),
+                ".",
+                color="0.8",
+                ms=2,
+            )
+        for j in range(ev.shape[1]):
+            ax.plot(ev[:, j].real, ev[:, j].imag, "-", color="0.6", lw=0.6)
+            ax.plot(ev[:, j].real, -ev[:, j].imag, "-", color="0.6", lw=0.6)
+        sc = ax.scatter(
+            ev.real.ravel(), ev.imag.ravel(), c=np.repeat(S, ev.shape[1]), s=8, cmap="viridis"
+        )
+        ax.scatter(
+            ev.real.ravel(), -ev.imag.ravel(), c=np.repeat(S, ev.shape[1]), s=8, cmap="viridis"
+        )
+        fig.colorbar(sc, ax=ax, label="speed (rpm)")
+        ax.axvline(0.0, color="k", lw=0.8)
+        ax.set_xlabel("Re s (1/s)")
+        ax.set_ylabel("Im s (rad/s)")
+        ax.set_title("closed-loop poles over speed")
+        ax.grid(True, alpha=0.3)
+        return fig
+
+
+def _axes(ax):
+    if ax is None:
+        from matplotlib.figure import Figure
+
+        fig = Figure(figsize=(7, 4.5))
+        ax = fig.add_subplot(111)
+        return fig, ax
+    return ax.figure, ax
+
+
+def _label(wr: np.ndarray, tilt: np.ndarray) -> str:
+    kind = "tilt" if np.median(tilt) >= 0.5 else "translation"
+    return f"{_whirl_tag(float(np.median(wr)))} {kind}"
+
+
+def campbell(
+    design: Design,
+    speeds=None,
+    controller: ct.LTI | None = None,
+    *,
+    tol_rpm: float = 1.0,
+    family: SpeedFamily | None = None,
+) -> CampbellResult:
+    """Closed-loop whirl modes over rotor speed.
+
+    Parameters
+    ----------
+    design : Design
+    speeds : array_like, optional
+        Rotor speeds (rad/s); default 50 points over ``design.speed``.
+    controller : control.LTI, optional
+        Replaces the design's PID (see :func:`amb_design.closed_loop`).
+    tol_rpm : float
+        Tolerance (rpm) of ``first_unstable_speed`` when the sweep finds an instability.
+    family : SpeedFamily, optional
+        A prebuilt family (internal reuse).
+
+    Returns
+    -------
+    CampbellResult
+
+    Examples
+    --------
+    >>> import amb_design as amb
+    >>> from amb_design.analysis import campbell
+    >>> r = campbell(amb.load_design(), speeds=[0.0, 3000 * amb.RPM])
+    >>> r.labels
+    ('backward tilt', 'forward tilt', 'backward translation', 'forward translation')
+    >>> [round(f, 1) for f in r.freq_hz[1]]
+    [16.0, 114.3, 119.7, 119.7]
+    >>> r.stable
+    True
+    """
+    speeds = default_speeds(design) if speeds is None else check_speeds(speeds)
+    fam = family or speed_family(design, controller, speed_ref=float(np.max(np.abs(speeds))))
+    sw = eigen_sweep(fam, speeds)
+    ok = ~sw.base
+    s = sw.s
+    keep = np.flatnonzero(
+        (np.median(s.imag, axis=0) > 0) & (np.median(sw.mech, axis=0) >= 0.3) & ~sw.base.any(0)
+    )
+    # order by frequency at the first speed, ties forward after backward
+    order = np.lexsort((sw.whirl_ratio[0, keep], np.round(s[0, keep].imag, 6)))
+    keep = keep[order]
+    labels = tuple(_label(sw.whirl_ratio[:, j], sw.tilt_fraction[:, j]) for j in keep)
+    re = np.where(ok, s.real, -np.inf)
+    max_real = re.max(axis=1)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        zeta = np.where(ok, -s.real / np.maximum(np.abs(s), 1e-300), np.inf)
+    min_damp = zeta.min(axis=1)
+    fu = None
+    bad = np.flatnonzero(max_real > 0)
+    if bad.size:
+        k = bad[0]
+        increasing = bool(np.all(np.diff(speeds) > 0))
+        fu = (
+            float(speeds[k])
+            if (k == 0 or not increasing)
+            else _bisect_unstable(fam, float(speeds[k - 1]), float(speeds[k]), tol_rpm * RPM)
+        )
+    return CampbellResult(
+        speeds=speeds,
+        eigenvalues=s[:, keep],
+        whirl_ratio=sw.whirl_ratio[:, keep],
+        tilt_fraction=sw.tilt_fraction[:, keep],
+        labels=labels,
+        all_eigenvalues=s,
+        base_mode=sw.base,
+        max_real=max_real,
+        min_damping=min_damp,
+        first_unstable_speed=fu,
+        sampled=bool(fam.dt),
+        tol_rpm=float(tol_rpm),
+        design_name=design.name,
+    )

@@ -1,0 +1,292 @@
+"""Peak sensitivity per channel over speed and the ISO 14839-3 zone.
+
+The peak of ``|S_c(j w)|`` (loop broken at the sensor of channel c, the others closed) is
+taken over the frequency grid at each speed and then refined by two zooms of 65 points
+between the neighbours of the grid maximum, so it does not depend on the grid spacing. The
+zone is A below the first limit of ``design.limits.sensitivity_zones`` (default 3), B below
+the second (4), C below the third (5), D above; an unstable closed loop is zone D with an
+infinite peak.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import control as ct
+import numpy as np
+
+from ..design import CHANNELS, RPM, Design
+from ._core import (
+    SENSOR_IN,
+    SENSOR_OUT,
+    SpeedFamily,
+    check_omega,
+    check_speeds,
+    default_omega,
+    default_speeds,
+    resolvent,
+    speed_family,
+)
+from .loops import LoopResponse, loop_responses
+from .modes import _axes, max_growth
+
+__all__ = ["SensitivityResult", "iso_zone", "sensitivity", "sensitivity_from_loops"]
+
+
+def iso_zone(peak: float, limits=(3.0, 4.0, 5.0)) -> str:
+    """ISO 14839-3 zone of a peak sensitivity (absolute): "A", "B", "C" or "D".
+
+    Examples
+    --------
+    >>> from amb_design.analysis import iso_zone
+    >>> iso_zone(2.9), iso_zone(3.5), iso_zone(4.5), iso_zone(5.0)
+    ('A', 'B', 'C', 'D')
+    """
+    a, b, c = limits
+    if not np.isfinite(peak):
+        return "D"
+    return "A" if peak < a else "B" if peak < b else "C" if peak < c else "D"
+
+
+def _db(x):
+    with np.errstate(divide="ignore"):
+        return 20.0 * np.log10(x)
+
+
+def refine_peak(res, omega: np.ndarray, mag: np.ndarray, j: int, out_j: int | None = None):
+    """Refine a grid peak of ``|H[:, out_j, j]|`` by two zooms; returns (peak, omega_peak)."""
+    out_j = j if out_j is None else out_j
+    i = int(np.argmax(mag))
+    best, wbest = float(mag[i]), float(omega[i])
+    lo, hi = omega[max(i - 1, 0)], omega[min(i + 1, omega.size - 1)]
+    for _ in range(2):
+        w = np.geomspace(lo, hi, 65)
+        m = np.abs(res.entry(w, out_j, j))
+        k = int(np.argmax(m))
+        if m[k] > best:
+            best, wbest = float(m[k]), float(w[k])
+        lo, hi = w[max(k - 1, 0)], w[min(k + 1, w.size - 1)]
+    return best, wbest
+
+
+@dataclass(frozen=True)
+class SensitivityResult:
+    """Peak sensitivity per channel over speed (see :func:`sensitivity`).
+
+    Attributes
+    ----------
+    speeds : ndarray (S,)
+        rad/s.
+    peak : ndarray (S, 4)
+        Refined peak |S_c| at each speed (absolute; inf where the loop is unstable).
+    peak_omega : ndarray (S, 4)
+        Frequency of that peak (rad/s).
+    limits : tuple of 3 float
+        Zone limits A/B, B/C, C/D (absolute).
+    stable : ndarray (S,) bool
+        Closed-loop stability at each speed.
+    omega : ndarray (F,)
+        Frequency grid (rad/s).
+    magnitude : ndarray (S, F, 4)
+        |S_c(j w)| on the grid.
+    sigma_max_peak : ndarray (S,)
+        Peak over the grid of sigma_max of the 4x4 sensitivity.
+    """
+
+    speeds: np.ndarray
+    peak: np.ndarray
+    peak_omega: np.ndarray
+    limits: tuple[float, float, float]
+    stable: np.ndarray
+    omega: np.ndarray
+    magnitude: np.ndarray
+    sigma_max_peak: np.ndarray
+    channels: tuple[str, ...] = CHANNELS
+
+    # ---- per channel, worst over speed -------------------------------------------------------
+    def channel_summary(self, channel: str) -> dict:
+        """{peak, peak_db, freq_hz, speed_rpm, zone} of one channel, worst over speeds."""
+        j = self.channels.index(channel)
+        k = int(np.argmax(self.peak[:, j]))
+        p = float(self.peak[k, j])
+        return {
+            "peak": p,
+            "peak_db": float(_db(p)),
+            "freq_hz": float(self.peak_omega[k, j] / (2 * np.pi)),
+            "speed_rpm": float(self.speeds[k] / RPM),
+            "zone": iso_zone(p, self.limits),
+        }
+
+    @property
+    def worst(self) -> dict:
+        """Worst channel: {channel, peak, peak_db, freq_hz, speed_rpm, zone}."""
+        rows = {c: self.channel_summary(c) for c in self.channels}
+        c = max(rows, key=lambda n: rows[n]["peak"])
+        return {"channel": c, **rows[c]}
+
+    @property
+    def zone(self) -> str:
+        """Zone of the worst channel."""
+        return self.worst["zone"]
+
+    def to_dict(self) -> dict:
+        """Plain dict.
+
+        Keys: ``channels``: {c: {peak, peak_db, freq_hz, speed_rpm, zone}}; ``worst``:
+        {channel, peak, peak_db, freq_hz, speed_rpm, zone}; ``limits``; ``speeds_rpm``;
+        ``peak_vs_speed``: {c: [peak per speed]}; ``sigma_max_peak`` (worst over speeds);
+        ``stable`` (all speeds). Infinite peaks (unstable) are given as None (JSON has no inf).
+        """
+
+        def f(x):
+            return float(x) if np.isfinite(x) else None
+
+        ch = {}
+        for c in self.channels:
+            r = self.channel_summary(c)
+            ch[c] = {k: (f(v) if isinstance(v, float) else v) for k, v in r.items()}
+        w = self.worst
+        return {
+            "channels": ch,
+            "worst": {k: (f(v) if isinstance(v, float) else v) for k, v in w.items()},
+            "limits": [float(x) for x in self.limits],
+            "speeds_rpm": [float(x) for x in self.speeds / RPM],
+            "peak_vs_speed": {
+                c: [f(x) for x in self.peak[:, j]] for j, c in enumerate(self.channels)
+            },
+            "sigma_max_peak": f(np.max(self.sigma_max_peak)),
+            "stable": bool(np.all(self.stable)),
+        }
+
+    def _repr_html_(self) -> str:
+        rows = "".join(
+            f"<tr><td>{c}</td><td>{r['peak']:.3f}</td><td>{r['peak_db']:.2f}</td>"
+            f"<td>{r['freq_hz']:.1f}</td><td>{r['speed_rpm']:.0f}</td><td>{r['zone']}</td></tr>"
+            for c, r in ((c, self.channel_summary(c)) for c in self.channels)
+        )
+        return (
+            "<b>Sensitivity (ISO 14839-3)</b><table><tr><th>channel</th><th>peak</th>"
+            "<th>dB</th><th>Hz</th><th>rpm</th><th>zone</th></tr>" + rows + "</table>"
+        )
+
+    # ---- plots ------------------------------------------------------------------------------
+    def plot(self, ax=None, speed: float | None = None):
+        """|S_c(j w)| (absolute, log axes) of every channel at the worst speed (or ``speed``),
+        with the zone limits. Returns the Figure."""
+        fig, ax = _axes(ax)
+        if speed is None:
+            k = int(np.argmax(np.where(np.isfinite(self.peak), self.peak, -1).max(axis=1)))
+        else:
+            k = int(np.argmin(np.abs(self.speeds - float(speed))))
+        fhz = self.omega / (2 * np.pi)
+        for kk in range(self.speeds.size):
+            ax.loglog(fhz, self.magnitude[kk, :, 0], color="0.85", lw=0.5)
+        for j, c in enumerate(self.channels):
+            ax.loglog(fhz, self.magnitude[k, :, j], label=f"|S| {c}", lw=1.2)
+        for lim, z in zip(self.limits, "ABC", strict=True):
+            ax.axhline(lim, color="r", ls=":", lw=0.8)
+            ax.text(
+                fhz[0], lim, f" {z}/{chr(ord(z) + 1)}", color="r", va="bottom", fontsize="small"
+            )
+        ax.set_xlabel("frequency (Hz)")
+        ax.set_ylabel("|S| (absolute)")
+        w = self.worst
+        ax.set_title(
+            f"sensitivity at {self.speeds[k] / RPM:.0f} rpm (grey: all speeds); "
+            f"worst {w['peak']:.2f} zone {w['zone']}"
+        )
+        ax.grid(True, which="both", alpha=0.3)
+        ax.legend(fontsize="small")
+        return fig
+
+    def plot_vs_speed(self, ax=None):
+        """Peak |S| of each channel vs speed (rpm), with the zone limits."""
+        fig, ax = _axes(ax)
+        for j, c in enumerate(self.channels):
+            ax.plot(self.speeds / RPM, self.peak[:, j], label=c)
+        for lim in self.limits:
+            ax.axhline(lim, color="r", ls=":", lw=0.8)
+        ax.set_xlabel("speed (rpm)")
+        ax.set_ylabel("peak |S|")
+        ax.grid(True, alpha=0.3)
+        ax.legend(fontsize="small")
+        return fig
+
+
+def sensitivity_from_loops(
+    design: Design,
+    loops: LoopResponse,
+    family: SpeedFamily | None = None,
+    resolvents: list | None = None,
+) -> SensitivityResult:
+    """Peak sensitivities from a :class:`LoopResponse` (refining each peak).
+
+    ``resolvents`` (internal): per-speed factorizations whose entries (j, j), j < 4, are the
+    channel sensitivities.
+    """
+    fam = family or speed_family(design, speed_ref=float(np.max(np.abs(loops.speeds))))
+    g = max_growth(fam, loops.speeds)
+    nS = loops.speeds.size
+    peak = np.empty((nS, 4))
+    pw = np.empty((nS, 4))
+    mag = np.abs(loops.S)
+    ii, oo = fam.idx_in(SENSOR_IN), fam.idx_out(SENSOR_OUT)
+    for k, w in enumerate(loops.speeds):
+        if g[k] > 0:
+            peak[k] = np.inf
+            pw[k] = np.nan
+            continue
+        if resolvents is None:
+            A, B, C, D = fam.at(w)
+            res = resolvent(A, B[:, ii], C[oo], D[np.ix_(oo, ii)], fam.dt)
+        else:
+            res = resolvents[k]
+        for j in range(4):
+            peak[k, j], pw[k, j] = refine_peak(res, loops.omega, mag[k, :, j], j)
+    return SensitivityResult(
+        speeds=loops.speeds,
+        peak=peak,
+        peak_omega=pw,
+        limits=tuple(design.limits.sensitivity_zones),
+        stable=g <= 0,
+        omega=loops.omega,
+        magnitude=mag,
+        sigma_max_peak=loops.sigma_max.max(axis=1),
+    )
+
+
+def sensitivity(
+    design: Design,
+    speeds=None,
+    freqs=None,
+    *,
+    controller: ct.LTI | None = None,
+) -> SensitivityResult:
+    """Peak ISO 14839-3 sensitivity of every channel over speed, and its zone.
+
+    Parameters
+    ----------
+    design : Design
+    speeds : array_like, optional
+        Rotor speeds (rad/s); default 50 over ``design.speed``.
+    freqs : array_like, optional
+        Angular frequencies (rad/s); default 2000 log-spaced, 0.01 Hz - 10 kHz.
+    controller : control.LTI, optional
+
+    Returns
+    -------
+    SensitivityResult
+
+    Examples
+    --------
+    >>> import amb_design as amb
+    >>> from amb_design.analysis import sensitivity
+    >>> r = sensitivity(amb.load_design(), speeds=[0.0])
+    >>> round(r.worst["peak"], 3), r.worst["zone"]
+    (1.53, 'A')
+    """
+    speeds = default_speeds(design) if speeds is None else check_speeds(speeds)
+    omega = default_omega(design) if freqs is None else check_omega(freqs, design)
+    fam = speed_family(design, controller, speed_ref=float(np.max(np.abs(speeds))))
+    lr = loop_responses(design, speeds, omega, family=fam)
+    return sensitivity_from_loops(design, lr, fam)
