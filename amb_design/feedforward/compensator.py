@@ -92,7 +92,7 @@ def torque_distribution(design: Design, Ki: Sequence[float] | None = None) -> np
     >>> T = torque_distribution(d)
     >>> i = T @ [1.0, 0.0]                     # 1 N m about beta
     >>> F = np.array(d.bearings.Ki) * i
-    >>> round(0.02 * F[0] - 0.02 * F[1], 12), round(F[0] + F[1], 12)
+    >>> float(round(0.02 * F[0] - 0.02 * F[1], 12)), float(round(F[0] + F[1], 12))
     (1.0, 0.0)
     """
     b = design.bearings
@@ -543,8 +543,8 @@ def feedforward_compensator(
     >>> K.output_labels
     ['d_amp_xu', 'd_amp_xd', 'd_amp_yu', 'd_amp_yd']
     >>> # static gain from the rate about x to the upper-x amplifier (counts per rad/s):
-    >>> round(float(K.dcgain()[0, 0]), 1)
-    -46639.3
+    >>> round(float(K.dcgain()[0, 0]))     # -Jp*Omega/((l_mu + l_md)*Ki*Kw)
+    -77776
     """
     _check_design(design)
     basis = _check_basis(basis)

@@ -272,7 +272,7 @@ class TradeoffCurve:
 
 # --------------------------------------------------------------------------------------------
 class _LP:
-    """min tau s.t. |h + G v| <= tau on working rows; |hi + Gi v| <= I (or <= tau)."""
+    """min tau s.t. |h + G v| <= tau on working rows; |hi + Gi v| <= limit."""
 
     def __init__(self, q: int, cap: int, cap_i: int, objective: str, limit: float | None):
         self.q, self.cap, self.cap_i, self.objective = q, cap, cap_i, objective
@@ -280,16 +280,13 @@ class _LP:
         self.tau = cp.Variable()
         self.G = cp.Parameter((cap, q))
         self.h = cp.Parameter(cap)
-        cons = []
-        if objective != "current":
-            e = self.G @ self.v + self.h
-            cons += [e <= self.tau, -e <= self.tau]
-        if cap_i:
+        e = self.G @ self.v + self.h  # the objective's rows (tilt, or current)
+        cons = [e <= self.tau, -e <= self.tau]
+        if cap_i:  # current-limit rows
             self.Gi = cp.Parameter((cap_i, q))
             self.hi = cp.Parameter(cap_i)
             ei = self.Gi @ self.v + self.hi
-            bound = self.tau if objective == "current" else limit
-            cons += [ei <= bound, -ei <= bound]
+            cons += [ei <= limit, -ei <= limit]
         self.prob = cp.Problem(cp.Minimize(self.tau), cons)
 
     def solve(self, G, h, Gi=None, hi=None):
@@ -419,9 +416,7 @@ def _solve(
             add(rows_m, seen_m, s, j[s], main)
     cap = max(1024, 2 * len(rows_m))
     cap_i = 0 if lim_n is None or objective == "current" else 1024
-    lp = _LP(q, cap, cap_i, objective if objective != "current" else "current", lim_n)
-    if objective == "current" and lim_n is not None:
-        pass
+    lp = _LP(q, cap, cap_i, objective, lim_n)
     for it in range(1, max_iter + 1):
         if len(rows_m) > lp.cap or (cap_i and len(rows_i) > lp.cap_i):
             lp = _LP(
