@@ -450,6 +450,15 @@ def _modal_response(A, B, C, segs, plan, u_rate, u_acc):
     cond = float(np.max(np.linalg.norm(Vm, axis=(1, 2)) * np.linalg.norm(Vi, axis=(1, 2))))
     beta = Vi @ B  # (S, n, 2)
     gam = np.einsum("pi,sij->spj", C, Vm) if C.ndim == 2 else C @ Vm  # (S, p, n)
+    # A is real: keep one mode of each conjugate pair (weight 2), real modes weight 1
+    w = np.where(lam.imag > 0, 2.0, np.where(lam.imag == 0, 1.0, 0.0))
+    order = np.argsort(-w, axis=1, kind="stable")
+    m = int((w > 0).sum(axis=1).max())
+    order = order[:, :m]
+    lam = np.take_along_axis(lam, order, axis=1)
+    w = np.take_along_axis(w, order, axis=1)
+    beta = np.take_along_axis(beta, order[:, :, None], axis=1)
+    gam = np.take_along_axis(gam, order[:, None, :], axis=2) * w[:, None, :]
     b0, b1 = beta[:, :, 0], beta[:, :, 1]
     z = np.zeros_like(lam)
     ys = []
