@@ -32,7 +32,6 @@ from ..errors import InputError
 __all__ = ["discretize", "simulate_lti"]
 
 _COND_LIMIT = 1e6
-_CHUNK = 4096
 _B01 = np.array([0.0, 1.0])
 
 
@@ -160,35 +159,31 @@ def _modal(Phi, Bx, Cx, Dx, u, z0):
             cols.append(2.0 * Cm[:, j].real)
             cols.append(-2.0 * Cm[:, j].imag)
     Ceff = np.column_stack(cols)
-    Dnz = np.any(Dx)
-    Yt = np.empty((Cx.shape[0], N))
-    zi = [np.array([zm0[j].real if isreal[j] else zm0[j]]) for j in range(keep.size)]
     Bre, Bim = Bm.real, Bm.imag
-    # time chunks keep the working set in cache; each mode's filter state carries over
-    for k0 in range(0, N, _CHUNK):
-        k1 = min(N, k0 + _CHUNK)
-        uc = ut[:, k0:k1]
-        Zc = np.empty((Ceff.shape[1], k1 - k0))
-        r = 0
-        for j in range(keep.size):
-            # lfilter([0, 1], [1, -lam]) with zi = z[k0] returns z[k0..k1-1] and z[k1]
-            if isreal[j]:
-                wj = Bre[j] @ uc
-                Zc[r], zi[j] = ss.lfilter(_B01, [1.0, -lam[j].real], wj, zi=zi[j])
-                r += 1
-            else:
-                wj = np.empty(k1 - k0, complex)
-                wj.real = Bre[j] @ uc
-                wj.imag = Bim[j] @ uc
-                sj, zi[j] = ss.lfilter(_B01, [1.0, -lam[j]], wj, zi=zi[j])
-                Zc[r] = sj.real
-                Zc[r + 1] = sj.imag
-                r += 2
-        Yc = Ceff @ Zc
-        if Dnz:
-            Yc += Dx @ uc
-        Yt[:, k0:k1] = Yc
-    return Yt.T
+    nz = Ceff.shape[1]
+    has_d = bool(np.any(Dx))
+    # modal states, then (when there is feedthrough) the inputs: one product gives the outputs
+    Z = np.empty((nz + (ut.shape[0] if has_d else 0), N))
+    r = 0
+    for j in range(keep.size):
+        # lfilter([0, 1], [1, -lam]) with zi = z[0] returns z[0..N-1]: z[k+1] = lam z[k] + w[k]
+        if isreal[j]:
+            wj = Bre[j] @ ut
+            Z[r], _ = ss.lfilter(_B01, [1.0, -lam[j].real], wj, zi=[zm0[j].real])
+            r += 1
+        else:
+            wj = np.empty(N, complex)
+            wj.real = Bre[j] @ ut
+            wj.imag = Bim[j] @ ut
+            sj, _ = ss.lfilter(_B01, [1.0, -lam[j]], wj, zi=[zm0[j]])
+            Z[r] = sj.real
+            Z[r + 1] = sj.imag
+            r += 2
+    if has_d:
+        Z[nz:] = ut
+        Ceff = np.hstack([Ceff, Dx])
+    # one large product for the outputs (a single BLAS call amortizes its threading)
+    return np.dot(Z.T, np.ascontiguousarray(Ceff.T))
 
 
 def simulate_lti(
@@ -272,9 +267,6 @@ def simulate_lti(
         u = u.reshape(-1, 1)
     if u.shape != (t.size, m):
         raise InputError("u", f"expected shape {(t.size, m)}; got {u.shape}")
-    if not np.all(np.isfinite(u)):
-        row = int(np.argwhere(~np.isfinite(u))[0, 0])
-        raise InputError("u", f"non-finite input at row {row} (t = {t[row]} s)")
     if algorithm not in ("auto", "modal", "loop"):
         raise InputError("algorithm", f"expected 'auto', 'modal' or 'loop'; got {algorithm!r}")
     foh = _holds(method, m)
@@ -282,9 +274,12 @@ def simulate_lti(
     if x0.shape != (n,):
         raise InputError("x0", f"expected {n} states; got {x0.shape}")
 
-    # keep only the inputs that are used
-    used = np.flatnonzero(np.any(u != 0.0, axis=0))
+    # keep only the inputs that are used (a non-finite entry marks its column as used)
+    used = np.flatnonzero(np.einsum("ij,ij->j", u, u) != 0.0)
     u_used = u[:, used]
+    if not np.all(np.isfinite(u_used)):
+        row, col = np.argwhere(~np.isfinite(u_used))[0]
+        raise InputError("u", f"non-finite input at row {row} (t = {t[row]} s), column {used[col]}")
     Dx = D[:, used]
     if n == 0:
         return u_used @ Dx.T
