@@ -91,7 +91,8 @@ def main(argv=None) -> int:
     t_full = per_run * n_runs_full
     print(
         f"control.forced_response brute force: measured {runs} runs ({args.h * 1e3:g} ms grid), "
-        f"{per_run:.2f} s per run; peaks agree with ours to {max(errs):.1e} (relative)"
+        f"{per_run:.2f} s per run; peaks agree with ours to {max(errs):.1e} (relative; "
+        "forced_response interpolates the acceleration step linearly over one step)"
     )
     print(
         f"  EXTRAPOLATED to {args.lambdas} lambdas x {len(sc)} scenarios + "

@@ -101,6 +101,18 @@ def test_nominal_cancellation_and_half(design, maneuver):
     assert np.abs(ys[0.5]).max() / peak0 == pytest.approx(0.5, abs=1e-6)
 
 
+def test_nominal_cancellation_eq21(design):
+    d = design.updated({"base.model": "eq21", "base.JD": 0.5})
+    W = d.speed.nominal
+    prof = maneuver_A()
+    _, y0 = _simulate(amb.closed_loop(d, W), prof, ("beta", "alpha"))
+    S = feedforward_closed_loop(
+        d, W, lam=1.0, sensors=sensor_model(d, "ideal"), inversion_bandwidth=1e7
+    )
+    _, y = _simulate(S, prof, ("beta", "alpha"))
+    assert np.abs(y).max() / np.abs(y0).max() < 1e-6
+
+
 def test_residual_scales_with_inversion_bandwidth(design):
     """What limits the cancellation: the amplifier inverse's bandwidth (residual ~ 1/wb)."""
     W = design.speed.nominal

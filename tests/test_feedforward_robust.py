@@ -36,7 +36,8 @@ def _sim(design, prof, sc, gains, t_eval):
     """Independent: python-control system of the true plant + believed compensator, simulated
     with the maneuver package's exact simulator on a uniform 0.5 ms grid."""
     W = design.speed.nominal
-    td = design.with_params({k: sc[k] for k in ("Jp", "Ki", "amp_time_constant") if k in sc})
+    keys = ("Jp", "Jd", "Ki", "amp_time_constant")
+    td = design.with_params({k: sc[k] for k in keys if k in sc})
     sens = dataclasses.replace(
         sensor_model(design),
         gyro_scale=sc.get("gyro_scale", 1.0),
@@ -75,6 +76,18 @@ def test_affine_structure_against_direct_simulation(design, prof, gains):
         ye = rs.response(gains)[s][[0, 1, 2]][:, on]
         scale = np.abs(rs.Y[s, 0, :3]).max(axis=1, keepdims=True)
         assert np.abs(ye - y).max(axis=1) / scale[:, 0] == pytest.approx(0, abs=1e-7)
+
+
+@pytest.mark.parametrize("model", ["prescribed", "eq21"])
+def test_structured_scaling_with_jd_and_eq21(design, prof, model):
+    d = design.updated({"base.model": model, "base.JD": 0.5})
+    ranges = {"Jd": (0.8, 1.2), "Jp": (0.9, 1.1), "speed": (0.95, 1.05)}
+    sc = mismatch_set(d, ranges=ranges, n=1, seed=13, vertices=False)
+    rs = scenario_responses(d, prof, sc)
+    on, y = _sim(d, prof, sc.scenario(0), {"rate": 0.9, "accel": 1.1}, rs.t)
+    ye = rs.response([0.9, 1.1])[0][[0, 1]][:, on]
+    scale = np.abs(rs.Y[0, 0, :2]).max()
+    assert np.abs(ye - y[:2]).max() / scale < 1e-7
 
 
 def test_combined_equals_superposition(design, prof):
