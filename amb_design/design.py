@@ -359,7 +359,10 @@ class Gates:
     max_zone : str
         Worst ISO 14839-3 sensitivity zone allowed.
     min_gain_margin_db, min_phase_margin_deg, min_disk_margin, min_damping_ratio : float
-        Minimum loop-at-a-time margins and closed-loop damping ratio.
+        Minimum loop-at-a-time margins and closed-loop damping ratio. The margin defaults are
+        the margins a loop is guaranteed by the ISO 14839-3 zone A/B boundary |S| < s_A
+        (``limits.sensitivity_zones[0]``, default 3): gain margin 20 log10(s_A/(s_A - 1)) dB,
+        phase margin 2 asin(1/(2 s_A)), balanced (skew 0) disk margin 1/(s_A + 1/2).
     max_displacement_fraction, max_current_fraction : float
         Maneuver peaks allowed, as fractions of the backup clearance and of the maximum current.
     maneuvers : tuple of str
@@ -370,9 +373,9 @@ class Gates:
 
     stable: bool = True
     max_zone: str = "A"
-    min_gain_margin_db: float | None = 6.0
-    min_phase_margin_deg: float | None = 30.0
-    min_disk_margin: float | None = 0.3
+    min_gain_margin_db: float | None = 3.52
+    min_phase_margin_deg: float | None = 19.19
+    min_disk_margin: float | None = 0.2857
     min_damping_ratio: float | None = 0.05
     max_displacement_fraction: float | None = 0.3
     max_current_fraction: float | None = 1.0
@@ -934,7 +937,12 @@ def design_from_dict(raw: Mapping[str, Any], source: str = "", sha256: str = "")
         "max_ff_worst_tilt_deg": "deg",
     }
     _check_keys(t, set(gate_num) | {"stable", "max_zone", "maneuvers"}, "gates")
-    gkw: dict[str, Any] = {}
+    sA = limits.sensitivity_zones[0]
+    gkw: dict[str, Any] = {
+        "min_gain_margin_db": 20 * math.log10(sA / (sA - 1)) if sA > 1 else 0.0,
+        "min_phase_margin_deg": math.degrees(2 * math.asin(min(1.0, 1 / (2 * sA)))),
+        "min_disk_margin": 1 / (sA + 0.5),
+    }
     for k, unit in gate_num.items():
         if k in t:
             if t[k] is False:

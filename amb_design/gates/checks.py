@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
+import itertools
 import math
+
+import numpy as np
 
 from ..design import RPM, Design
 from .core import ZONES, GateResult, gate
@@ -10,21 +13,52 @@ from .core import ZONES, GateResult, gate
 __all__ = ["GROUPS"]
 
 
+#: Grids of the gate analysis: coarser than the report's, fine enough for peaks (the analysis
+#: refines each peak between grid points).
+GATE_SPEEDS = 21
+GATE_FREQS = 600
+BOX_SAMPLES = 16
+
+
 def _analysis(design: Design) -> dict:
     from ..analysis import analyze
 
-    return analyze(design).to_dict()
+    speeds = np.linspace(design.speed.min, design.speed.max, GATE_SPEEDS)
+    freqs = np.logspace(0.0, np.log10(2 * np.pi * 5000.0), GATE_FREQS)
+    return analyze(
+        design, speeds=speeds, freqs=freqs, input_loops=False, worst_case_check=False
+    ).to_dict()
 
 
 _CACHE: dict = {}
 
 
 def _cached_analysis(design: Design) -> dict:
-    key = (id(design), design.sha256)
+    key = (design.name, design.sha256, id(design))
     if key not in _CACHE:
         _CACHE.clear()
         _CACHE[key] = _analysis(design)
     return _CACHE[key]
+
+
+def _box_points(box: dict, n: int, seed: int = 0) -> list[dict]:
+    """Nominal, every vertex (up to 2^8) and ``n`` seeded random points of the box."""
+    names = sorted(box)
+    lo = np.array([box[k][0] for k in names])
+    hi = np.array([box[k][1] for k in names])
+    pts = [dict(zip(names, (lo + hi) / 2, strict=True))]
+    if len(names) <= 8:
+        for corner in itertools.product(*[(0, 1)] * len(names)):
+            pts.append(
+                {
+                    k: (hi[i] if c else lo[i])
+                    for i, (k, c) in enumerate(zip(names, corner, strict=True))
+                }
+            )
+    rng = np.random.default_rng(seed)
+    for u in rng.random((n, len(names))):
+        pts.append(dict(zip(names, lo + u * (hi - lo), strict=True)))
+    return pts
 
 
 def stability_gates(design: Design) -> tuple[list[GateResult], list[str]]:
@@ -46,36 +80,59 @@ def stability_gates(design: Design) -> tuple[list[GateResult], list[str]]:
                 if fu is not None
                 else f"{design.speed.min_rpm:.0f}-{design.speed.max_rpm:.0f} rpm"
             ),
+            detail=f"max real part {st['max_real_part']:.3g} 1/s",
         )
     )
     if design.uncertainty:
-        from ..analysis import worst_case
+        from ..analysis import max_growth, speed_family
 
-        wc = worst_case(design).to_dict()
+        speeds = np.linspace(design.speed.min, design.speed.max, GATE_SPEEDS)
+        worst, worst_p = -np.inf, None
+        pts = _box_points(dict(design.uncertainty), BOX_SAMPLES)
+        for p in pts:
+            gr = float(np.max(max_growth(speed_family(design.with_params(p)), speeds)))
+            if gr > worst:
+                worst, worst_p = gr, p
         out.append(
             gate(
                 "stable_over_uncertainty_box",
-                "stable" if wc.get("stable", False) else "unstable",
+                "stable" if worst < 0 else "unstable",
                 "==",
                 "stable",
-                where=str(wc.get("worst_params", "")),
-                detail=f"checked on {wc.get('n_checked', 0)} samples",
+                where="worst at " + ", ".join(f"{k}={v:.4g}" for k, v in worst_p.items()),
+                detail=f"max real part {worst:.3g} 1/s over {len(pts)} points x "
+                f"{len(speeds)} speeds",
             )
         )
     return out, notes
 
 
+def _unstable(design: Design) -> bool:
+    return not _cached_analysis(design)["stability"]["stable"]
+
+
+def _unstable_fail(name: str, limit, op: str, unit: str = "") -> GateResult:
+    return GateResult(name, False, "unstable", limit, op, unit, detail="closed loop unstable")
+
+
+def _num(x, spec: str = ".0f") -> str:
+    return "?" if x is None else format(x, spec)
+
+
 def sensitivity_gates(design: Design) -> tuple[list[GateResult], list[str]]:
-    a = _cached_analysis(design)
-    w = a["sensitivity"]["worst"]
     limit = design.gates.max_zone
+    if _unstable(design):
+        return [_unstable_fail("sensitivity_zone", limit, "<=")], []
+    w = _cached_analysis(design)["sensitivity"]["worst"]
     res = GateResult(
         "sensitivity_zone",
         ZONES.index(w["zone"]) <= ZONES.index(limit),
         w["zone"],
         limit,
         "<=",
-        where=(f"channel {w.get('channel', '?')}, {w['freq_hz']:.0f} Hz, {w['speed_rpm']:.0f} rpm"),
+        where=(
+            f"channel {w.get('channel', '?')}, {_num(w['freq_hz'])} Hz, {_num(w['speed_rpm'])} rpm"
+        ),
         detail=f"|S| = {w['peak']:.3f} ({w['peak_db']:.2f} dB)",
     )
     return [res], []
@@ -84,8 +141,18 @@ def sensitivity_gates(design: Design) -> tuple[list[GateResult], list[str]]:
 def margin_gates(design: Design) -> tuple[list[GateResult], list[str]]:
     g = design.gates
     a = _cached_analysis(design)
-    mg = a["margins"]
+    mg = a["margins"]["channels"]
     out = []
+    if _unstable(design):
+        for key, lim, unit in (
+            ("gain_margin_db", g.min_gain_margin_db, "dB"),
+            ("phase_margin_deg", g.min_phase_margin_deg, "deg"),
+            ("disk_margin", g.min_disk_margin, ""),
+            ("damping_ratio", g.min_damping_ratio, ""),
+        ):
+            if lim is not None:
+                out.append(_unstable_fail(f"min_{key}", lim, ">=", unit))
+        return out, []
     for key, lim, unit in (
         ("gain_margin_db", g.min_gain_margin_db, "dB"),
         ("phase_margin_deg", g.min_phase_margin_deg, "deg"),
@@ -93,11 +160,14 @@ def margin_gates(design: Design) -> tuple[list[GateResult], list[str]]:
     ):
         if lim is None:
             continue
-        vals = {ch: (v.get(key) if v.get(key) is not None else math.inf) for ch, v in mg.items()}
+        vals = {ch: (v[key] if v.get(key) is not None else math.inf) for ch, v in mg.items()}
         ch = min(vals, key=vals.get)
-        where = f"channel {ch}"
-        if "speed_rpm" in mg[ch]:
-            where += f", {mg[ch]['speed_rpm']:.0f} rpm"
+        where = f"channel {ch} (loop broken at the sensor)"
+        spd = mg[ch].get(key.rsplit("_", 1)[0] + "_speed_rpm") or mg[ch].get(
+            key.replace("_db", "").replace("_deg", "") + "_speed_rpm"
+        )
+        if spd is not None:
+            where += f", {spd:.0f} rpm"
         out.append(gate(f"min_{key}", float(vals[ch]), ">=", float(lim), unit, where))
     if g.min_damping_ratio is not None:
         st = a["stability"]
@@ -105,7 +175,7 @@ def margin_gates(design: Design) -> tuple[list[GateResult], list[str]]:
         modes = a.get("modes", [])
         if modes:
             m = min(modes, key=lambda r: r["damping_ratio"])
-            where = f"{m['freq_hz']:.1f} Hz {m['whirl']} mode, {m['speed_rpm']:.0f} rpm"
+            where = f"{m['label']} mode {m['freq_hz']:.1f} Hz, {m['speed_rpm']:.0f} rpm"
         out.append(
             gate(
                 "min_damping_ratio",
@@ -118,6 +188,15 @@ def margin_gates(design: Design) -> tuple[list[GateResult], list[str]]:
     return out, []
 
 
+def _axes(design: Design) -> tuple[str, ...]:
+    """One axis suffices for an x/y-symmetric design (the model's rotation symmetry)."""
+    ki, kh, ch = design.bearings.Ki, design.bearings.Kh, design.controller.channels
+    sym = ki[0] == ki[2] and ki[1] == ki[3] and kh[0] == kh[2] and kh[1] == kh[3]
+    sym = sym and ch[0] == ch[2] and ch[1] == ch[3]
+    sym = sym and design.base.pivot_offset == (0.0, 0.0, 0.0)
+    return ("x",) if sym else ("x", "y")
+
+
 def maneuver_gates(design: Design) -> tuple[list[GateResult], list[str]]:
     g = design.gates
     if g.max_displacement_fraction is None and g.max_current_fraction is None:
@@ -126,8 +205,21 @@ def maneuver_gates(design: Design) -> tuple[list[GateResult], list[str]]:
 
     out = []
     notes = []
+    if _unstable(design):
+        for name in g.maneuvers:
+            if g.max_displacement_fraction is not None:
+                out.append(
+                    _unstable_fail(
+                        f"maneuver_{name}_displacement", g.max_displacement_fraction, "<="
+                    )
+                )
+            if g.max_current_fraction is not None:
+                out.append(_unstable_fail(f"maneuver_{name}_current", g.max_current_fraction, "<="))
+        return out, ["maneuvers not simulated: the closed loop is unstable"]
     for name in g.maneuvers:
-        peaks = maneuver_peaks(design, name)  # worst over the speed range
+        # gyroscopic torque grows with speed: the nominal and the top speed govern
+        speeds = sorted({design.speed.nominal, design.speed.max})
+        peaks = maneuver_peaks(design, name, speeds=speeds, axes=_axes(design))
         if g.max_displacement_fraction is not None:
             frac = peaks["peak_bearing_displacement"] / design.bearings.clearance
             out.append(

@@ -1,0 +1,90 @@
+"""CI gates: the seed passes; designs made to fail each gate are caught and the gate named."""
+
+import json
+import subprocess
+import sys
+import xml.etree.ElementTree as ET
+
+import pytest
+
+import amb_design as amb
+from amb_design.gates.__main__ import main
+
+
+def _write(tmp_path, design, name="d.toml"):
+    return str(amb.dump_design(design, tmp_path / name))
+
+
+def _run(tmp_path, path, capsys):
+    junit = tmp_path / "gates.xml"
+    code = main(["--design", path, "--junit", str(junit), "--json", str(tmp_path / "g.json")])
+    out = capsys.readouterr().out
+    return code, out, junit
+
+
+def _failed(tmp_path):
+    data = json.loads((tmp_path / "g.json").read_text())
+    return {g["name"] for g in data["gates"] if not g["passed"]}
+
+
+def test_seed_passes_its_gates(tmp_path, capsys):
+    code, out, junit = _run(tmp_path, "seed_table1", capsys)
+    assert code == 0, out
+    root = ET.parse(junit).getroot()
+    assert root.tag == "testsuite"
+    n = int(root.get("tests"))
+    assert n == len(root.findall("testcase")) >= 10
+    assert root.get("failures") == "0"
+    assert out.count("PASS") == n
+    assert "summary: all" in out
+
+
+# each case: design changes, the gate that must fail
+CASES = [
+    pytest.param({"controller.kP": 0.3}, "stable_over_speed_range", id="kP-cannot-hold-Kh"),
+    pytest.param({"controller.kD": 0.004}, "min_damping_ratio", id="kD-too-small"),
+    pytest.param({"controller.delay": 3.0e-4}, "min_phase_margin_deg", id="delay-eats-phase"),
+    pytest.param({"bearings.clearance_um": 60.0}, "maneuver_B_displacement", id="clearance-for-B"),
+    pytest.param({"bearings.max_current": 0.5}, "maneuver_B_current", id="current-for-B"),
+    pytest.param({"gates.max_zone": "A", "controller.kD": 0.006}, "sensitivity_zone", id="zone"),
+]
+
+
+@pytest.mark.parametrize(("changes", "gate"), CASES)
+def test_design_made_to_fail_names_the_gate(tmp_path, capsys, seed, changes, gate):
+    path = _write(tmp_path, seed.updated(changes))
+    code, out, junit = _run(tmp_path, path, capsys)
+    assert code == 1, out
+    assert gate in _failed(tmp_path), out
+    line = next(x for x in out.splitlines() if gate in x)
+    assert line.startswith("FAIL")
+    root = ET.parse(junit).getroot()
+    assert int(root.get("failures")) == len(_failed(tmp_path)) >= 1
+
+
+def test_broken_design_exits_2(tmp_path, capsys):
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[rotor]\nmass = -1\n")
+    assert main(["--design", str(bad)]) == 2
+    assert "cannot evaluate" in capsys.readouterr().err
+
+
+def test_disabled_gate_is_not_run(tmp_path, capsys, seed):
+    d = seed.updated(
+        {"gates.max_displacement_fraction": False, "gates.max_current_fraction": False}
+    )
+    code, out, _ = _run(tmp_path, _write(tmp_path, d), capsys)
+    assert code == 0
+    assert "maneuver_" not in out
+
+
+def test_command_line_exit_status(tmp_path, seed):
+    path = _write(tmp_path, seed.updated({"controller.kP": 0.3}))
+    r = subprocess.run(
+        [sys.executable, "-m", "amb_design.gates", "--design", path],
+        capture_output=True,
+        text=True,
+        check=False,
+    )
+    assert r.returncode == 1
+    assert "FAIL  stable_over_speed_range" in r.stdout
