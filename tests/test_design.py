@@ -95,7 +95,7 @@ BAD = [
     # speed range empty or negative
     ("speed.max_rpm", 0.0, r"speed\.max_rpm: must be > speed\.min_rpm .*empty"),
     ("speed.min_rpm", -100.0, r"speed\.min_rpm: must be >= 0 rpm; got -100"),
-    ("speed.nominal_rpm", 9000.0, r"speed\.nominal_rpm: must lie in \[0, 6000\] rpm"),
+    ("speed.nominal_rpm", 9000.0, r"speed\.nominal_rpm: must lie in \[0, 4000\] rpm"),
     # per-channel tables and boxes
     ("bearings.Ki", {"xu": 125.0, "xd": 125.0, "yu": 125.0}, r"bearings\.Ki\.yd: missing"),
     ("uncertainty", {"Ki": [1.1, 0.9]}, r"uncertainty\.Ki: low must be <= high"),
