@@ -364,7 +364,10 @@ class Gates:
         (``limits.sensitivity_zones[0]``, default 3): gain margin 20 log10(s_A/(s_A - 1)) dB,
         phase margin 2 asin(1/(2 s_A)), balanced (skew 0) disk margin 1/(s_A + 1/2).
     max_displacement_fraction, max_current_fraction : float
-        Maneuver peaks allowed, as fractions of the backup clearance and of the maximum current.
+        Maneuver peaks allowed: radial bearing displacement as a fraction of the backup
+        clearance (default 0.3, the ISO 14839-2 style A/B boundary), and control current as a
+        fraction of the linear range min(bias, max_current - bias) that keeps both coils of a
+        differential pair within [0, max_current] (default 1.0).
     maneuvers : tuple of str
         Maneuvers the maneuver gates run.
     max_ff_worst_tilt_deg : float or None

@@ -45,7 +45,7 @@ CASES = [
     pytest.param({"controller.kD": 0.004}, "min_damping_ratio", id="kD-too-small"),
     pytest.param({"controller.delay": 3.0e-4}, "min_phase_margin_deg", id="delay-eats-phase"),
     pytest.param({"bearings.clearance_um": 60.0}, "maneuver_B_displacement", id="clearance-for-B"),
-    pytest.param({"bearings.max_current": 0.5}, "maneuver_B_current", id="current-for-B"),
+    pytest.param({"bearings.max_current": 0.8}, "maneuver_B_current", id="current-for-B"),
     pytest.param({"gates.max_zone": "A", "controller.kD": 0.006}, "sensitivity_zone", id="zone"),
 ]
 

@@ -238,20 +238,25 @@ def maneuver_gates(design: Design) -> tuple[list[GateResult], list[str]]:
                 )
             )
         if g.max_current_fraction is not None:
-            frac = peaks["peak_coil_current"] / design.bearings.max_current
+            from ..maneuver import current_limit
+
+            lim_a = current_limit(design)
+            ctrl = peaks["peak_coil_current"] - design.bearings.bias_current
             out.append(
                 gate(
                     f"maneuver_{name}_current",
-                    float(frac),
+                    float(ctrl / lim_a) if lim_a > 0 else math.inf,
                     "<=",
                     float(g.max_current_fraction),
-                    "of max current",
+                    "of linear range",
                     where=(
                         f"{peaks['current_channel']}, t = {peaks['current_time']:.2f} s, "
-                        f"{peaks['speed'] / RPM:.0f} rpm"
+                        f"{peaks['current_speed'] / RPM:.0f} rpm"
                     ),
-                    detail=f"{peaks['peak_coil_current']:.3f} A of "
-                    f"{design.bearings.max_current:.3f} A",
+                    detail=f"control {ctrl:.3f} A of {lim_a:.3f} A = min(bias, max - bias): "
+                    f"coils {design.bearings.bias_current - ctrl:.3f} to "
+                    f"{design.bearings.bias_current + ctrl:.3f} A in [0, "
+                    f"{design.bearings.max_current:.3f}] A",
                 )
             )
     return out, notes
