@@ -15,6 +15,13 @@ checked against direct solves of ``(x I - A) X = B`` in ``tests/test_analysis_fr
 
 from __future__ import annotations
 
+import contextlib
+import ctypes
+import functools
+import glob
+import importlib
+import os
+import threading
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -30,6 +37,8 @@ __all__ = ["SpeedFamily", "default_omega", "default_speeds", "speed_family"]
 
 #: Eigenvector-matrix condition number above which the Schur route is used.
 EIG_COND_LIMIT = 1e5
+#: Largest M*N*K of one matrix product in the evaluation loops (keeps BLAS single-threaded).
+_GEMM_CHUNK = 200_000
 
 MECH_STATES = ("x", "beta", "y", "alpha", "x_dot", "beta_dot", "y_dot", "alpha_dot")
 POS_STATES = ("x", "beta", "y", "alpha")
@@ -39,6 +48,85 @@ SENSOR_IN = tuple(f"d_sensor_{c}" for c in CHANNELS)
 SENSOR_OUT = tuple(f"sensor_{c}" for c in CHANNELS)
 AMP_IN = tuple(f"d_amp_{c}" for c in CHANNELS)
 AMP_OUT = tuple(f"amp_in_{c}" for c in CHANNELS)
+
+
+# --------------------------------------------------------------------------------------------
+# BLAS threads. The products here are small (20-40 states, 4-8 channels, <= 2000 frequencies);
+# OpenBLAS still splits some of them over threads, and on a loaded machine (the CI box runs
+# several jobs on 2 cores) its spinning threads make them several times slower than one
+# thread (measured: analyze() 4.3 s -> 1.8 s, worst_case() 11.5 s -> 3.1 s). Public entry
+# points therefore run with one BLAS thread and restore the previous setting on exit; nothing
+# changes at import. Set LIMIT_BLAS_THREADS = False to opt out.
+# --------------------------------------------------------------------------------------------
+LIMIT_BLAS_THREADS = True
+_blas_state = threading.local()
+_blas_controls: list | None = None
+
+
+def _find_blas_controls() -> list:
+    """(get, set) function pairs of the OpenBLAS copies bundled with numpy and scipy."""
+    found = []
+    for mod in ("numpy", "scipy"):
+        try:
+            m = importlib.import_module(mod)
+        except ImportError:  # pragma: no cover
+            continue
+        libdir = os.path.join(os.path.dirname(m.__file__), os.pardir, f"{mod}.libs")
+        for path in glob.glob(os.path.join(libdir, "*openblas*")):
+            try:
+                lib = ctypes.CDLL(path)
+            except OSError:  # pragma: no cover
+                continue
+            for pre in ("scipy_openblas_", "openblas_"):
+                for suf in ("64_", ""):
+                    get = getattr(lib, f"{pre}get_num_threads{suf}", None)
+                    put = getattr(lib, f"{pre}set_num_threads{suf}", None)
+                    if get is not None and put is not None:
+                        get.restype = ctypes.c_int
+                        put.argtypes = [ctypes.c_int]
+                        found.append((get, put))
+                        break
+                else:
+                    continue
+                break
+    return found
+
+
+@contextlib.contextmanager
+def single_blas_thread():
+    """Run the enclosed code with one OpenBLAS thread, restoring the previous count after."""
+    global _blas_controls
+    depth = getattr(_blas_state, "depth", 0)
+    if depth or not LIMIT_BLAS_THREADS:
+        _blas_state.depth = depth + 1
+        try:
+            yield
+        finally:
+            _blas_state.depth = depth
+        return
+    if _blas_controls is None:
+        _blas_controls = _find_blas_controls()
+    saved = [(put, get()) for get, put in _blas_controls]
+    for put, _ in saved:
+        put(1)
+    _blas_state.depth = 1
+    try:
+        yield
+    finally:
+        _blas_state.depth = 0
+        for put, n in saved:
+            put(n)
+
+
+def blas1(func):
+    """Decorator: run ``func`` under :func:`single_blas_thread`."""
+
+    @functools.wraps(func)
+    def wrapper(*args, **kwargs):
+        with single_blas_thread():
+            return func(*args, **kwargs)
+
+    return wrapper
 
 
 def check_speeds(speeds, field: str = "speeds") -> np.ndarray:
@@ -234,7 +322,14 @@ class Resolvent:
         n = self.lam.size
         if self.method == "eig":
             R = (self.left[:, :, None] * self.right[None, :, :]).transpose(1, 0, 2)
-            H = (1.0 / (x[:, None] - self.lam[None, :])) @ R.reshape(n, p * m)
+            R = np.ascontiguousarray(R.reshape(n, p * m))
+            G = 1.0 / (x[:, None] - self.lam[None, :])
+            H = np.empty((x.size, p * m), complex)
+            # chunks small enough for single-threaded BLAS: on a loaded machine the threaded
+            # path of these small products is several times slower
+            rows = max(16, _GEMM_CHUNK // max(n * p * m, 1))
+            for a in range(0, x.size, rows):
+                np.matmul(G[a : a + rows], R, out=H[a : a + rows])
             return H.reshape(x.size, p, m) + self.D
         T, F = self.T, x.size
         X = np.empty((n, m, F), complex)
@@ -249,6 +344,22 @@ class Resolvent:
     def response(self, omega: np.ndarray) -> np.ndarray:
         """Frequency response at ``omega`` (rad/s), shape (len(omega), p, m)."""
         return self.evaluate(self.variable(omega))
+
+    def diag_points(self, omega: np.ndarray, j: np.ndarray) -> np.ndarray:
+        """``H[omega_k, j_k, j_k]`` for paired arrays ``omega`` (rad/s) and ``j`` (indices)."""
+        omega = np.atleast_1d(np.asarray(omega, float))
+        j = np.broadcast_to(np.asarray(j, int), omega.shape)
+        if self.method == "eig":
+            x = self.variable(omega)
+            G = 1.0 / (x[:, None] - self.lam[None, :])
+            jj = np.arange(self.D.shape[1])
+            Rd = self.left[jj].T * self.right[:, jj]  # (n, m): residues of the diagonal
+            return np.einsum("kn,nk->k", G, Rd[:, j]) + self.D[j, j]
+        out = np.empty(omega.size, complex)
+        for jv in np.unique(j):
+            sel = j == jv
+            out[sel] = self.entry(omega[sel], int(jv), int(jv))
+        return out
 
     def entry(self, omega: np.ndarray, i: int, j: int) -> np.ndarray:
         """One entry ``H[:, i, j]`` at ``omega`` (rad/s), cheaper than :meth:`response`."""

@@ -14,6 +14,7 @@ from ._core import (
     AMP_OUT,
     SENSOR_IN,
     SENSOR_OUT,
+    blas1,
     check_omega,
     check_speeds,
     default_omega,
@@ -121,6 +122,7 @@ class AnalysisResult:
         return fig
 
 
+@blas1
 def analyze(
     design: Design,
     speeds=None,
@@ -129,7 +131,7 @@ def analyze(
     controller: ct.LTI | None = None,
     input_loops: bool = True,
     worst_case_check: bool | None = None,
-    n_check: int = 100,
+    n_check: int = 32,
 ) -> AnalysisResult:
     """Campbell, loops, ISO 14839-3 sensitivity, margins (and worst case) in one call.
 
@@ -145,7 +147,9 @@ def analyze(
     input_loops : bool
         Also compute margins with the loops broken at the amplifier inputs.
     worst_case_check : bool, optional
-        Run :func:`worst_case` over ``design.uncertainty``; default: when it is not empty.
+        Run a quick :func:`worst_case` over ``design.uncertainty`` (every vertex evaluated,
+        local search from the nominal and the worst vertex, 5 speeds x 300 frequencies);
+        default: when the box is not empty.
     n_check : int
         Random check points of the worst case.
 
@@ -157,7 +161,7 @@ def analyze(
     --------
     >>> import amb_design as amb
     >>> from amb_design.analysis import analyze
-    >>> r = analyze(amb.load_design(), speeds=[0.0, 314.16], freqs=None)
+    >>> r = analyze(amb.load_design(), speeds=[0.0, 314.16], worst_case_check=False)
     >>> r.stable, r.to_dict()["sensitivity"]["worst"]["zone"]
     (True, 'A')
     """
@@ -188,7 +192,18 @@ def analyze(
     mg = macc.result(20)
     mi = iacc.result(20) if iacc is not None else None
     run_wc = bool(design.uncertainty) if worst_case_check is None else worst_case_check
-    wc = worst_case(design, n_check=n_check) if run_wc else None
+    wc = None
+    if run_wc:
+        # quick variant for gates: every vertex evaluated, local search from the nominal and
+        # the worst vertex, 5 speeds x 300 frequencies; call worst_case() for a full search
+        wc = worst_case(
+            design,
+            speeds=default_speeds(design, 5),
+            freqs=default_omega(design, 300),
+            n_check=n_check,
+            max_vertices=1,
+            maxiter=3,
+        )
     return AnalysisResult(
         design_name=design.name,
         campbell=cb,

@@ -26,6 +26,7 @@ from ._core import (
     SENSOR_IN,
     SENSOR_OUT,
     SpeedFamily,
+    blas1,
     check_omega,
     check_speeds,
     default_omega,
@@ -61,6 +62,7 @@ def _check_loop(loop) -> tuple[tuple[str, ...], tuple[str, ...]]:
     raise InputError("loop", f"expected 'sensor' or 'input'; got {loop!r}")
 
 
+@blas1
 def frequency_responses(
     design: Design,
     speeds,
@@ -312,6 +314,7 @@ class LoopResponse:
         return fig
 
 
+@blas1
 def loop_responses(
     design: Design,
     speeds=None,
@@ -425,6 +428,7 @@ def _winding(values: np.ndarray) -> float:
     return (ph[-1] - ph[0]) / (2 * np.pi)
 
 
+@blas1
 def nyquist_stability(
     design: Design,
     speed: float,

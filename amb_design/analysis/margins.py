@@ -37,7 +37,7 @@ from dataclasses import dataclass
 
 import control as ct
 import numpy as np
-from scipy.optimize import brentq, minimize
+from scipy.optimize import minimize
 
 from ..design import CHANNELS, RPM, Design
 from ..errors import InputError
@@ -47,6 +47,7 @@ from ._core import (
     SENSOR_IN,
     SENSOR_OUT,
     Resolvent,
+    blas1,
     check_omega,
     check_speeds,
     default_omega,
@@ -124,18 +125,141 @@ class SisoMargins:
     skew: float = 0.0
 
 
-def _refine_max(f, omega, vals):
-    i = int(np.argmax(vals))
-    best, wbest = float(vals[i]), float(omega[i])
-    lo, hi = omega[max(i - 1, 0)], omega[min(i + 1, omega.size - 1)]
+def _illinois(f, a, b, fa, fb, xtol=1e-12, iters=80):
+    """Vectorized Illinois (modified regula falsi) on brackets [a, b] with fa*fb <= 0."""
+    a, b, fa, fb = (np.array(v, dtype=float) for v in (a, b, fa, fb))
+    for _ in range(iters):
+        den = fb - fa
+        with np.errstate(divide="ignore", invalid="ignore"):
+            c = b - fb * (b - a) / den
+        lo, hi = np.minimum(a, b), np.maximum(a, b)
+        c = np.where(np.isfinite(c) & (c > lo) & (c < hi), c, 0.5 * (a + b))
+        fc = f(c)
+        same = np.signbit(fc) == np.signbit(fb)
+        a, fa = np.where(same, a, b), np.where(same, 0.5 * fa, fb)
+        b, fb = c, fc
+        if np.all((np.abs(b - a) <= xtol * np.abs(b)) | (fc == 0)):
+            break
+    return b
+
+
+def _zoom_max(f, omega, vals):
+    """Refine the maxima of several sampled curves by two zooms of 65 points.
+
+    ``vals`` is (F, J); ``f(w, cols)`` evaluates curve ``cols[k]`` at ``w[k]``.
+    Returns (peak (J,), omega_peak (J,)).
+    """
+    F, J = vals.shape
+    i = np.argmax(vals, axis=0)
+    best = vals[i, np.arange(J)].astype(float)
+    wbest = omega[i].astype(float)
+    lo = omega[np.maximum(i - 1, 0)]
+    hi = omega[np.minimum(i + 1, F - 1)]
+    cols = np.repeat(np.arange(J), 65)
     for _ in range(2):
-        w = np.geomspace(lo, hi, 65)
-        m = f(w)
-        k = int(np.argmax(m))
-        if m[k] > best:
-            best, wbest = float(m[k]), float(w[k])
-        lo, hi = w[max(k - 1, 0)], w[min(k + 1, w.size - 1)]
+        w = np.exp(np.linspace(np.log(lo), np.log(hi), 65).T)  # (J, 65)
+        m = f(w.ravel(), cols).reshape(J, 65)
+        k = np.argmax(m, axis=1)
+        mk = m[np.arange(J), k]
+        better = mk > best
+        best = np.where(better, mk, best)
+        wbest = np.where(better, w[np.arange(J), k], wbest)
+        lo = w[np.arange(J), np.maximum(k - 1, 0)]
+        hi = w[np.arange(J), np.minimum(k + 1, 64)]
     return best, wbest
+
+
+def _margins_many(res: Resolvent, omega, chans, S_grid, skew) -> list[SisoMargins]:
+    """Margins of the loops ``L_j = 1/S_j - 1`` for the diagonal entries ``chans`` of ``res``,
+    all crossings of all loops refined together (one evaluation per iteration)."""
+    chans = np.asarray(chans, int)
+    J = chans.size
+    Lg = 1.0 / S_grid - 1.0  # (F, J)
+
+    def L_at(w, cols):
+        return 1.0 / res.diag_points(w, chans[cols]) - 1.0
+
+    # phase crossovers: Im L changes sign with Re L < 0 at one end
+    im = Lg.imag
+    i, jj = np.nonzero(np.signbit(im[:-1]) != np.signbit(im[1:]))
+    keep = (Lg[i, jj].real < 0) | (Lg[i + 1, jj].real < 0)
+    i, jj = i[keep], jj[keep]
+    wpc = np.zeros(0)
+    Lpc = np.zeros(0, complex)
+    if i.size:
+        wpc = _illinois(
+            lambda w: L_at(w, jj).imag, omega[i], omega[i + 1], im[i, jj], im[i + 1, jj]
+        )
+        Lpc = L_at(wpc, jj)
+    # gain crossovers: log|L| changes sign
+    lm = np.log(np.abs(Lg))
+    gi, gj = np.nonzero(np.signbit(lm[:-1]) != np.signbit(lm[1:]))
+    wgc = np.zeros(0)
+    Lgc = np.zeros(0, complex)
+    if gi.size:
+        wgc = _illinois(
+            lambda w: np.log(np.abs(L_at(w, gj))),
+            omega[gi],
+            omega[gi + 1],
+            lm[gi, gj],
+            lm[gi + 1, gj],
+        )
+        Lgc = L_at(wgc, gj)
+    # disk margin and peak |S|
+    c = 0.5 * (skew - 1.0)
+    peak_m, _ = _zoom_max(
+        lambda w, cols: np.abs(res.diag_points(w, chans[cols]) + c), omega, np.abs(S_grid + c)
+    )
+    if skew == 1.0:
+        peak_s = peak_m
+    else:
+        peak_s, _ = _zoom_max(
+            lambda w, cols: np.abs(res.diag_points(w, chans[cols])), omega, np.abs(S_grid)
+        )
+    out = []
+    for j in range(J):
+        sel = (jj == j) & (Lpc.real < 0) if i.size else np.zeros(0, bool)
+        gains = list(-1.0 / Lpc[sel].real) if i.size else []
+        wp = list(wpc[sel]) if i.size else []
+        if res.dt:  # the Nyquist frequency: L is real there
+            Ln = L_at(np.array([np.pi / res.dt]), np.array([j]))[0]
+            if Ln.real < 0 and abs(Ln.imag) <= 1e-9 * abs(Ln):
+                gains.append(-1.0 / Ln.real)
+                wp.append(np.pi / res.dt)
+        g = np.asarray(gains)
+        up = float(g[g > 1].min()) if np.any(g > 1) else np.inf
+        lo = float(g[g < 1].max()) if np.any(g < 1) else 0.0
+        with np.errstate(divide="ignore"):
+            gm_db = float(min(20 * np.log10(up), -20 * np.log10(lo)))
+        gsel = gj == j
+        if np.any(gsel):
+            ang = np.angle(Lgc[gsel])
+            wc = wgc[gsel]
+            pm = (ang + 2 * np.pi) % (2 * np.pi) - np.pi  # angle(L) + pi wrapped to [-pi, pi)
+            taus = ((ang + np.pi) % (2 * np.pi)) / wc
+            kk = int(np.argmin(np.abs(pm)))
+            pm_deg, w_pm, tau = float(np.degrees(pm[kk])), float(wc[kk]), float(taus.min())
+        else:
+            pm_deg, w_pm, tau = np.inf, np.nan, np.inf
+        alpha = 1.0 / peak_m[j]
+        dgm, dpm = disk_gain_phase(alpha, skew)
+        out.append(
+            SisoMargins(
+                gm_db,
+                up,
+                lo,
+                np.asarray(wp),
+                pm_deg,
+                w_pm,
+                tau,
+                alpha,
+                dgm,
+                dpm,
+                float(peak_s[j]),
+                skew,
+            )
+        )
+    return out
 
 
 def siso_margins(
@@ -147,79 +271,12 @@ def siso_margins(
 ) -> SisoMargins:
     """Margins of the loop ``L = 1/S - 1`` where ``S = res[:, j, j]`` is a sensitivity.
 
-    Crossings are located on the grid ``omega`` (rad/s) and refined with brentq on the exact
-    response; the disk margin's maximum is refined by zooming.
+    Crossings are located on the grid ``omega`` (rad/s) and refined by a vectorized Illinois
+    (regula falsi) iteration on the exact response to a relative 1e-12 in frequency; the disk
+    margin's maximum is refined by two zooms between the grid neighbours.
     """
-
-    def S_at(w):
-        return res.entry(w, j, j)
-
-    def L_at(w):
-        return 1.0 / S_at(w) - 1.0
-
-    Sg = S_at(omega) if S_grid is None else S_grid
-    Lg = 1.0 / Sg - 1.0
-    # phase crossovers
-    im = Lg.imag
-    gains, wpc = [], []
-    for i in np.flatnonzero(np.signbit(im[:-1]) != np.signbit(im[1:])):
-        if Lg[i].real >= 0 and Lg[i + 1].real >= 0:
-            continue
-        try:
-            w0 = brentq(
-                lambda w: float(L_at(w)[0].imag), omega[i], omega[i + 1], xtol=1e-12, rtol=1e-13
-            )
-        except ValueError:
-            continue
-        L0 = L_at(w0)[0]
-        if L0.real < 0:
-            gains.append(-1.0 / L0.real)
-            wpc.append(w0)
-    if res.dt:  # the Nyquist frequency: L is real there
-        Ln = L_at(np.pi / res.dt)[0]
-        if Ln.real < 0 and abs(Ln.imag) <= 1e-9 * abs(Ln):
-            gains.append(-1.0 / Ln.real)
-            wpc.append(np.pi / res.dt)
-    g = np.asarray(gains)
-    up = float(g[g > 1].min()) if np.any(g > 1) else np.inf
-    lo = float(g[g < 1].max()) if np.any(g < 1) else 0.0
-    with np.errstate(divide="ignore"):
-        gm_db = float(min(20 * np.log10(up), -20 * np.log10(lo)))
-    # gain crossovers
-    lm = np.log(np.abs(Lg))
-    pms, wgc, taus = [], [], []
-    for i in np.flatnonzero(np.signbit(lm[:-1]) != np.signbit(lm[1:])):
-        try:
-            wc = brentq(
-                lambda w: float(np.log(np.abs(L_at(w)[0]))),
-                omega[i],
-                omega[i + 1],
-                xtol=1e-12,
-                rtol=1e-13,
-            )
-        except ValueError:
-            continue
-        ang = float(np.angle(L_at(wc)[0]))
-        pm = (ang + np.pi + np.pi) % (2 * np.pi) - np.pi  # angle(L) + pi wrapped to [-pi, pi)
-        pms.append(pm)
-        wgc.append(wc)
-        taus.append(((ang + np.pi) % (2 * np.pi)) / wc)
-    if pms:
-        kk = int(np.argmin(np.abs(pms)))
-        pm_deg, w_pm, tau = float(np.degrees(pms[kk])), float(wgc[kk]), float(min(taus))
-    else:
-        pm_deg, w_pm, tau = np.inf, np.nan, np.inf
-    # disk margin
-    c = 0.5 * (skew - 1.0)
-    peak_m, _ = _refine_max(lambda w: np.abs(S_at(w) + c), omega, np.abs(Sg + c))
-    peak_s, _ = (
-        (peak_m, None) if skew == 1.0 else _refine_max(lambda w: np.abs(S_at(w)), omega, np.abs(Sg))
-    )
-    alpha = 1.0 / peak_m
-    dgm, dpm = disk_gain_phase(alpha, skew)
-    return SisoMargins(
-        gm_db, up, lo, np.asarray(wpc), pm_deg, w_pm, tau, alpha, dgm, dpm, peak_s, skew
-    )
+    Sg = res.entry(omega, j, j) if S_grid is None else S_grid
+    return _margins_many(res, omega, [j], Sg[:, None], skew)[0]
 
 
 def _osborne(M: np.ndarray, iters: int = 20) -> np.ndarray:
@@ -439,6 +496,7 @@ def _f(x) -> float | None:
     return x if np.isfinite(x) else None
 
 
+@blas1
 def margins(
     design: Design,
     speeds=None,
@@ -517,9 +575,9 @@ class _MarginsAccumulator:
             self.arr["gu"][k] = 1.0
             self.arr["gl"][k] = 1.0
             return
-        for j in range(4):
-            jj = offset + j
-            m = siso_margins(res, self.omega, jj, self.skew, S_grid=H[:, jj, jj])
+        chans = offset + np.arange(4)
+        ms = _margins_many(res, self.omega, chans, H[:, chans, chans], self.skew)
+        for j, m in enumerate(ms):
             vals = (
                 m.gain_margin_db,
                 m.gain_upper,

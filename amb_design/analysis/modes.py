@@ -35,6 +35,7 @@ from ._core import (
     MECH_STATES,
     POS_STATES,
     SpeedFamily,
+    blas1,
     check_speeds,
     default_speeds,
     participation,
@@ -154,6 +155,7 @@ def _resolve_all(lam: np.ndarray, V: np.ndarray, Pf, Pb) -> np.ndarray:
     return V
 
 
+@blas1
 def eigen_sweep(fam: SpeedFamily, speeds: np.ndarray) -> EigenSweep:
     """Eigenvalues at every speed with whirl ratios, participation and tracking."""
     speeds = check_speeds(speeds)
@@ -191,6 +193,7 @@ def eigen_sweep(fam: SpeedFamily, speeds: np.ndarray) -> EigenSweep:
     return EigenSweep(speeds, s, sgn * r, tilt, mech, base)
 
 
+@blas1
 def max_growth(fam: SpeedFamily, speeds: np.ndarray) -> np.ndarray:
     """Largest real part of the closed-loop eigenvalues s (1/s) at each speed.
 
@@ -231,6 +234,7 @@ def _first_unstable(fam, speed_min, speed_max, tol, n_grid=200):
     return _bisect_unstable(fam, grid[k - 1], grid[k], tol)
 
 
+@blas1
 def first_unstable_speed(
     design: Design,
     speed_max: float | None = None,
@@ -512,6 +516,7 @@ def _label(wr: np.ndarray, tilt: np.ndarray) -> str:
     return f"{_whirl_tag(float(np.median(wr)))} {kind}"
 
 
+@blas1
 def campbell(
     design: Design,
     speeds=None,
@@ -545,7 +550,7 @@ def campbell(
     >>> r = campbell(amb.load_design(), speeds=[0.0, 3000 * amb.RPM])
     >>> r.labels
     ('backward tilt', 'forward tilt', 'backward translation', 'forward translation')
-    >>> [round(f, 1) for f in r.freq_hz[1]]
+    >>> r.freq_hz[1].round(1).tolist()
     [16.0, 114.3, 119.7, 119.7]
     >>> r.stable
     True

@@ -20,6 +20,7 @@ from ._core import (
     SENSOR_IN,
     SENSOR_OUT,
     SpeedFamily,
+    blas1,
     check_omega,
     check_speeds,
     default_omega,
@@ -213,6 +214,7 @@ class SensitivityResult:
         return fig
 
 
+@blas1
 def sensitivity_from_loops(
     design: Design,
     loops: LoopResponse,
@@ -255,6 +257,7 @@ def sensitivity_from_loops(
     )
 
 
+@blas1
 def sensitivity(
     design: Design,
     speeds=None,

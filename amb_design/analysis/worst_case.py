@@ -27,8 +27,10 @@ from scipy.optimize import minimize
 from ..design import RPM, UNCERTAIN_PARAMETERS, Design
 from ..errors import DesignError, InputError
 from ._core import (
+    EIG_COND_LIMIT,
     SENSOR_IN,
     SENSOR_OUT,
+    blas1,
     check_omega,
     check_speeds,
     default_omega,
@@ -44,8 +46,13 @@ __all__ = ["WorstCaseResult", "evaluate_point", "worst_case"]
 UNSTABLE_SCORE = 1e6
 
 
+@blas1
 def evaluate_point(design: Design, params: Mapping[str, float], speeds, omega) -> dict:
     """Peak sensitivity and stability of ``design.with_params(params)``.
+
+    All speeds are handled by one batched eigendecomposition (falling back to the Schur route
+    per speed where the eigenvectors are ill conditioned); the peak is refined at the worst
+    (speed, channel).
 
     Returns
     -------
@@ -55,8 +62,11 @@ def evaluate_point(design: Design, params: Mapping[str, float], speeds, omega) -
         part of the closed-loop eigenvalues (1/s).
     """
     d = design.with_params(params)
+    speeds = np.asarray(speeds, float)
     fam = speed_family(d, speed_ref=float(np.max(np.abs(speeds))))
-    g = max_growth(fam, speeds)
+    A = fam.A_stack(speeds)
+    lam, V = np.linalg.eig(A)
+    g = max_growth(fam, speeds) if fam.free_base else fam.to_s(lam).real.max(axis=1)
     growth = float(g.max())
     if growth > 0:
         return {
@@ -68,23 +78,32 @@ def evaluate_point(design: Design, params: Mapping[str, float], speeds, omega) -
             "growth": growth,
         }
     ii, oo = fam.idx_in(SENSOR_IN), fam.idx_out(SENSOR_OUT)
-    best = (-1.0, 0, 0)
-    res_all = []
-    for k, w in enumerate(speeds):
-        A, B, C, D = fam.at(w)
-        res = resolvent(A, B[:, ii], C[oo], D[np.ix_(oo, ii)], fam.dt)
-        res_all.append(res)
-        H = res.response(omega)
-        mags = np.abs(H[:, np.arange(4), np.arange(4)])  # (F, 4)
-        j = int(np.argmax(mags.max(axis=0)))
-        if mags[:, j].max() > best[0]:
-            best = (float(mags[:, j].max()), k, j)
-    _, k, j = best
-    mag = np.abs(res_all[k].entry(omega, j, j))
-    peak, wpk = refine_peak(res_all[k], omega, mag, j)
+    x = np.exp(1j * omega * fam.dt) if fam.dt else 1j * omega
+    mags = np.empty((speeds.size, omega.size, 4))
+    cond = np.linalg.cond(V)
+    mats = [fam.at(w) for w in speeds]
+    for k, (_, B, C, D) in enumerate(mats):
+        Bk, Ck, Dk = B[:, ii], C[oo], D[np.ix_(oo, ii)]
+        if np.isfinite(cond[k]) and cond[k] < EIG_COND_LIMIT:
+            right = np.linalg.solve(V[k], Bk)  # (n, 4)
+            left = Ck @ V[k]  # (4, n)
+            Rd = left.T * right  # residues of the diagonal entries (n, 4)
+            G = 1.0 / (x[:, None] - lam[k][None, :])
+            mags[k] = np.abs(G @ Rd + np.diag(Dk))
+        else:
+            res = resolvent(mats[k][0], Bk, Ck, Dk, fam.dt, "schur")
+            mags[k] = np.abs(
+                res.diag_points(np.repeat(omega, 4), np.tile(np.arange(4), omega.size)).reshape(
+                    omega.size, 4
+                )
+            )
+    k, _, j = np.unravel_index(int(np.argmax(mags)), mags.shape)
+    A_k, B_k, C_k, D_k = mats[k]
+    res = resolvent(A_k, B_k[:, ii], C_k[oo], D_k[np.ix_(oo, ii)], fam.dt)
+    peak, wpk = refine_peak(res, omega, mags[k, :, j], int(j))
     return {
         "peak": peak,
-        "channel": j,
+        "channel": int(j),
         "speed": float(speeds[k]),
         "omega": wpk,
         "stable": True,
@@ -227,6 +246,7 @@ class WorstCaseResult:
         return fig
 
 
+@blas1
 def worst_case(
     design: Design,
     box: Mapping[str, tuple[float, float]] | None = None,
