@@ -657,8 +657,16 @@ def simulate(
     rows = [outs.index(o) for o in want + extra]
     Cs, Ds = C[rows], Dd[rows]
 
+    contact = ""
     if nonlinear:
         Y = _run_saturated(design, speed, A, Bd, Cs, Ds, B, ins, t, U, holds, dt_sys, want)
+        if Y.shape[0] < N:
+            contact = (
+                f"; run stopped at backup-bearing contact, t = {t[Y.shape[0] - 1]:.6g} s "
+                "(beyond it the model does not apply)"
+            )
+            N = Y.shape[0]
+            t, rate, acc = t[:N], rate[:N], acc[:N]
     else:
         Y = simulate_lti(A, Bd, Cs, Ds, t, U, method=holds, dt=dt_sys)
 
@@ -677,18 +685,15 @@ def simulate(
             "grid; rate FOH, acceleration ZOH)"
         )
     else:
-        acc_s = (
-            f"dt = {h:g} s; "
-            + ("; ".join(notes) if notes else "")
-            + (
-                ""
-                if bp_on_grid
-                else "; breakpoints off the grid: the input is the interpolant of "
-                "the profile through the grid samples"
+        parts = [f"dt = {h:g} s", *notes]
+        if not bp_on_grid:
+            parts.append(
+                "breakpoints off the grid: the input is the interpolant of the profile "
+                "through the grid samples"
             )
-        )
+        acc_s = "; ".join(parts)
     if nonlinear:
-        acc_s += "; saturation correction held over each step (first order in dt)"
+        acc_s += "; saturation correction held over each step (first order in dt)" + contact
     return ManeuverResult(
         t=t,
         beta=col["beta"],
@@ -748,12 +753,21 @@ def _run_saturated(design, speed, A, Bd, Cs, Ds, Bfull, ins, t, U, holds, dt_sys
     DU = U @ Di.T
     Ycorr = np.zeros((N, 4))
     PhiT, GgT, CiT = Phi.T, (Gg @ Bi4).T, Ci.T
+    brows = [want.index(c) for c in CHANNELS]
+    CbT, DbU = Cs[brows].T, U @ Ds[brows].T
+    clear2 = design.bearings.clearance**2
+    stop = N
     for k in range(N):
         X[k] = x
         i = x @ CiT + DU[k]
         di = np.clip(i, -lim, lim) - i
         Ycorr[k] = di
+        d = x @ CbT + DbU[k]
+        if d[0] ** 2 + d[2] ** 2 > clear2 or d[1] ** 2 + d[3] ** 2 > clear2:
+            stop = k + 1  # the rotor touches the backup bearing: the model ends here
+            break
         x = x @ PhiT + GU[k] + di @ GgT
+    X, U, Ycorr = X[:stop], U[:stop], Ycorr[:stop]
     Y = X @ Cs.T + U @ Ds.T
     # corrected outputs: clipped current, forces and torques from the clipped current
     for j, c in enumerate(CHANNELS):
