@@ -330,7 +330,8 @@ class Resolvent:
             rows = max(16, _GEMM_CHUNK // max(n * p * m, 1))
             for a in range(0, x.size, rows):
                 np.matmul(G[a : a + rows], R, out=H[a : a + rows])
-            return H.reshape(x.size, p, m) + self.D
+            H += self.D.ravel()
+            return H.reshape(x.size, p, m)
         T, F = self.T, x.size
         X = np.empty((n, m, F), complex)
         for i in range(n - 1, -1, -1):
@@ -344,6 +345,19 @@ class Resolvent:
     def response(self, omega: np.ndarray) -> np.ndarray:
         """Frequency response at ``omega`` (rad/s), shape (len(omega), p, m)."""
         return self.evaluate(self.variable(omega))
+
+    def sub(self, rows, cols) -> Resolvent:
+        """The same factorization restricted to outputs ``rows`` and inputs ``cols``."""
+        rows, cols = list(rows), list(cols)
+        return Resolvent(
+            self.method,
+            self.lam,
+            self.left[rows],
+            self.right[:, cols],
+            self.T,
+            self.D[np.ix_(rows, cols)],
+            self.dt,
+        )
 
     def diag_points(self, omega: np.ndarray, j: np.ndarray) -> np.ndarray:
         """``H[omega_k, j_k, j_k]`` for paired arrays ``omega`` (rad/s) and ``j`` (indices)."""

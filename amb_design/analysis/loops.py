@@ -355,7 +355,8 @@ def loop_responses(
     for k, w in enumerate(speeds):
         A, B, C, D = fam.at(w)
         res = resolvent(A, B[:, ii], C[oo], D[np.ix_(oo, ii)], fam.dt)
-        acc.add(k, res.response(omega))
+        blk = range(4), range(4, 8)
+        acc.add(k, res.sub(blk[0], blk[0]).response(omega), res.sub(blk[1], blk[1]).response(omega))
     return acc.result()
 
 
@@ -369,11 +370,11 @@ class _LoopAccumulator:
         self.Si = np.empty((nS, nF, 4), complex)
         self.smax = np.empty((nS, nF))
 
-    def add(self, k: int, H: np.ndarray) -> None:
+    def add(self, k: int, So: np.ndarray, Sa: np.ndarray) -> None:
+        """Speed index k; 4x4 sensor-block and amplifier-block responses on the grid."""
         d = np.arange(4)
-        self.S[k] = H[:, d, d]
-        self.Si[k] = H[:, 4 + d, 4 + d]
-        So = H[:, :4, :4]
+        self.S[k] = So[:, d, d]
+        self.Si[k] = Sa[:, d, d]
         ev = np.linalg.eigvalsh(np.conj(np.swapaxes(So, 1, 2)) @ So)
         self.smax[k] = np.sqrt(np.maximum(ev[:, -1], 0.0))
 
