@@ -23,7 +23,7 @@ import importlib
 import os
 import threading
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import control as ct
 import numpy as np
@@ -194,6 +194,7 @@ class SpeedFamily:
     scale: np.ndarray
     _affine: tuple | None
     _controller: object
+    _memo: dict = field(default_factory=dict, repr=False, compare=False)
 
     # ---- matrices ---------------------------------------------------------------------------
     def raw(self, speed: float):
@@ -201,10 +202,20 @@ class SpeedFamily:
         if self._affine is not None:
             A0, A1, B0, B1, C, D = self._affine
             return A0 + speed * A1, B0 + speed * B1, C, D
-        if self._controller is None:
-            return closed_loop_family(self.design).at(float(speed))
-        cl = closed_loop(self.design, float(speed), self._controller)
-        return cl.A, cl.B, cl.C, cl.D
+        # sampled designs are rebuilt per speed (exact ZOH); a pure memo of the rebuilds
+        key = float(speed)
+        if key not in self._memo:
+            if len(self._memo) > 4096:
+                self._memo.clear()
+            if self._controller is None:
+                if "family" not in self._memo:
+                    self._memo["family"] = closed_loop_family(self.design)
+                m = self._memo["family"].at(key)
+            else:
+                cl = closed_loop(self.design, key, self._controller)
+                m = (cl.A, cl.B, cl.C, cl.D)
+            self._memo[key] = m
+        return self._memo[key]
 
     def at(self, speed: float):
         """Balanced (A, B, C, D) at ``speed`` (rad/s)."""

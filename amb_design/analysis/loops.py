@@ -201,12 +201,14 @@ class LoopResponse:
     @property
     def L(self) -> np.ndarray:
         """Loop broken at each sensor (others closed), ``1/S - 1``, (S, F, 4)."""
-        return 1.0 / self.S - 1.0
+        with np.errstate(divide="ignore", invalid="ignore"):
+            return 1.0 / self.S - 1.0
 
     @property
     def Li(self) -> np.ndarray:
         """Loop broken at each amplifier input, ``1/Si - 1``, (S, F, 4)."""
-        return 1.0 / self.Si - 1.0
+        with np.errstate(divide="ignore", invalid="ignore"):
+            return 1.0 / self.Si - 1.0
 
     @property
     def freq_hz(self) -> np.ndarray:
@@ -217,6 +219,14 @@ class LoopResponse:
         if speed is None:
             return int(np.argmax(np.max(np.abs(self.S), axis=(1, 2))))
         return int(np.argmin(np.abs(self.speeds - float(speed))))
+
+    def _repr_html_(self) -> str:
+        d = self.to_dict()
+        return (
+            f"<b>Loops</b> {len(d['speeds_rpm'])} speeds x {d['n_freqs']} frequencies; "
+            f"peak |S| {max(d['peak_S'].values()):.3f}, peak |Si| "
+            f"{max(d['peak_Si'].values()):.3f}, peak sigma_max(S) {d['peak_sigma_max']:.3f}"
+        )
 
     def to_dict(self) -> dict:
         """Plain dict: ``speeds_rpm``, ``peak_S`` and ``peak_Si`` per channel (max over speeds

@@ -172,6 +172,11 @@ def _zoom_max(f, omega, vals):
 def _margins_many(res: Resolvent, omega, chans, S_grid, skew) -> list[SisoMargins]:
     """Margins of the loops ``L_j = 1/S_j - 1`` for the diagonal entries ``chans`` of ``res``,
     all crossings of all loops refined together (one evaluation per iteration)."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return _margins_many_impl(res, omega, chans, S_grid, skew)
+
+
+def _margins_many_impl(res, omega, chans, S_grid, skew):
     chans = np.asarray(chans, int)
     J = chans.size
     Lg = 1.0 / S_grid - 1.0  # (F, J)
