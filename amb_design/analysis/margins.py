@@ -454,14 +454,28 @@ class MarginsResult:
 
     def to_dict(self) -> dict:
         """Plain dict: ``loop``, ``skew``, ``speeds_rpm``, ``channels``: {c: channel_summary},
-        ``worst`` (see :attr:`worst`), ``multiloop_disk_margin`` per speed, ``stable``.
+        ``worst`` (see :attr:`worst`), ``multiloop``: {disk_margin (D-scaled lower bound, worst
+        over speeds), disk_margin_unstructured, speed_rpm, disk_gain_margin_db,
+        disk_phase_margin_deg}, ``multiloop_disk_margin`` per speed, ``stable``.
         Infinite margins are None."""
+        k = int(np.argmin(self.multiloop_disk_margin))
         return {
             "loop": self.loop,
             "skew": float(self.skew),
             "speeds_rpm": [float(x) for x in self.speeds / RPM],
             "channels": {c: self.channel_summary(c) for c in self.channels},
             "worst": self.worst,
+            "multiloop": {
+                "disk_margin": _f(self.multiloop_disk_margin[k]),
+                "disk_margin_unstructured": _f(self.multiloop_disk_margin_unstructured.min()),
+                "speed_rpm": float(self.speeds[k] / RPM),
+                "disk_gain_margin_db": _f(
+                    disk_gain_phase(self.multiloop_disk_margin[k], self.skew)[0]
+                ),
+                "disk_phase_margin_deg": _f(
+                    disk_gain_phase(self.multiloop_disk_margin[k], self.skew)[1]
+                ),
+            },
             "multiloop_disk_margin": [_f(x) for x in self.multiloop_disk_margin],
             "stable": bool(np.all(self.stable)),
         }
