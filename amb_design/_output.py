@@ -27,7 +27,7 @@ def figure_bytes(fig, fmt: str) -> bytes:
 
     buf = io.BytesIO()
     with mpl.rc_context({"svg.hashsalt": "amb_design", "svg.fonttype": "none"}):
-        fig.savefig(buf, format=fmt, metadata=_META[fmt], dpi=110, bbox_inches="tight")
+        fig.savefig(buf, format=fmt, metadata=_META[fmt], dpi=110)
     return buf.getvalue()
 
 

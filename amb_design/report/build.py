@@ -24,6 +24,8 @@ __all__ = ["SCHEMA_VERSION", "Report", "ReportOptions", "load_schema", "make_rep
 
 SCHEMA_VERSION = "1.0"
 
+_RC = {"legend.loc": "upper right", "figure.autolayout": True, "path.simplify_threshold": 0.5}
+
 
 def load_schema() -> dict:
     """The JSON schema of ``metrics.json`` shipped with the package."""
@@ -343,13 +345,16 @@ def make_report(
     )
     sections: list[Section] = []
     n = len(SECTIONS)
-    for k, (name, fn) in enumerate(SECTIONS, 1):
-        ts = time.perf_counter()
-        if progress:
-            print(f"report: [{k}/{n}] {name} ...", end="", file=stream, flush=True)
-        sections.append(fn(ctx))
-        if progress:
-            print(f" {time.perf_counter() - ts:.1f} s", file=stream, flush=True)
+    # Report figures: fixed legend placement (the "best" search over long time series costs
+    # seconds per figure) and layout resolved at draw time. Restored on exit.
+    with matplotlib.rc_context(_RC):
+        for k, (name, fn) in enumerate(SECTIONS, 1):
+            ts = time.perf_counter()
+            if progress:
+                print(f"report: [{k}/{n}] {name} ...", end="", file=stream, flush=True)
+            sections.append(fn(ctx))
+            if progress:
+                print(f" {time.perf_counter() - ts:.1f} s", file=stream, flush=True)
     _defaults_for_missing(ctx.metrics)
 
     import jsonschema
@@ -358,7 +363,12 @@ def make_report(
     summary = summary_text(ctx)
 
     names = []
-    with atomic_dir(out) as tmp:
+    if progress:
+        nfig = sum(len(s.figures) for s in sections)
+        print(f"report: writing {nfig} figures (PNG, SVG), metrics.json, index.html ...",
+              end="", file=stream, flush=True)
+    tw = time.perf_counter()
+    with matplotlib.rc_context(_RC), atomic_dir(out) as tmp:
         num = 0
         for s in sections:
             for f in s.figures:
@@ -384,6 +394,8 @@ def make_report(
             schema_version=SCHEMA_VERSION,
         )
         (tmp / "index.html").write_text(page, encoding="utf-8")
+    if progress:
+        print(f" {time.perf_counter() - tw:.1f} s", file=stream, flush=True)
     return Report(out, ctx.metrics, summary, tuple(names), time.perf_counter() - t0)
 
 

@@ -1,0 +1,126 @@
+"""The design report: command, schema, sections and figures, all-or-nothing output."""
+
+import json
+from html.parser import HTMLParser
+
+import jsonschema
+import pytest
+
+import amb_design as amb
+from amb_design.report import load_schema
+from amb_design.report.__main__ import main
+
+SECTION_IDS = [
+    "summary",
+    "design",
+    "assumptions",
+    "modes",
+    "loops",
+    "sensitivity",
+    "margins",
+    "maneuvers",
+    "envelope",
+    "feedforward",
+    "reproduction",
+    "sign-off",
+]
+FIGURES = [
+    "campbell",
+    "damping",
+    "root_locus",
+    "bode_xu",
+    "nyquist_xu",
+    "nyquist_xu_input",
+    "sensitivity",
+    "sensitivity_vs_speed",
+    "margins",
+    "maneuver_A",
+    "maneuver_B",
+    "envelope",
+    "feedforward_tradeoff",
+    "reproduction",
+]
+
+
+class _Collect(HTMLParser):
+    def __init__(self):
+        super().__init__()
+        self.ids, self.imgs, self.scripts, self.links = set(), [], 0, []
+
+    def handle_starttag(self, tag, attrs):
+        a = dict(attrs)
+        if "id" in a:
+            self.ids.add(a["id"])
+        if tag == "img":
+            self.imgs.append(a.get("src", ""))
+        if tag == "script":
+            self.scripts += 1
+        if tag == "link":
+            self.links.append(a.get("href"))
+
+
+@pytest.fixture(scope="module")
+def quick_report(tmp_path_factory):
+    out = tmp_path_factory.mktemp("rep") / "seed"
+    code = main(["--quick", "--out", str(out), "--no-progress"])
+    assert code == 0
+    return out
+
+
+def test_metrics_validate_against_the_shipped_schema(quick_report):
+    m = json.loads((quick_report / "metrics.json").read_text())
+    jsonschema.validate(m, load_schema())
+    assert m["schema_version"] == "1.0"
+    assert m["design"]["name"] == "seed_table1"
+    assert m["stability"]["stable"] is True
+    assert set(m["maneuvers"]) == {"A", "B"}
+    wc = m["feedforward"]["worst_case_peak_tilt_deg"]
+    assert wc["robust"] <= wc["1"] + 1e-12 and wc["1"] < wc["0.5"] < wc["none"]
+
+
+def test_index_html_has_every_section_and_figure(quick_report):
+    p = _Collect()
+    p.feed((quick_report / "index.html").read_text())
+    for s in SECTION_IDS:
+        assert s in p.ids, s
+    for f in FIGURES:
+        assert f"fig-{f}" in p.ids, f
+        assert (quick_report / f"{f}.png").stat().st_size > 1000
+        assert (quick_report / f"{f}.svg").read_text().lstrip().startswith("<?xml")
+    # self-contained: figures embedded, no scripts, no external links
+    assert all(src.startswith("data:image/png;base64,") for src in p.imgs)
+    assert len(p.imgs) == len(FIGURES)
+    assert p.scripts == 0 and not p.links
+
+
+def test_same_design_same_options_same_metrics_bytes(quick_report, tmp_path):
+    out = tmp_path / "again"
+    assert main(["--quick", "--out", str(out), "--no-progress"]) == 0
+    assert (out / "metrics.json").read_bytes() == (quick_report / "metrics.json").read_bytes()
+
+
+def test_bad_design_exits_nonzero_and_writes_nothing(tmp_path, capsys, seed):
+    raw = seed.to_dict()
+    raw["rotor"]["Jd"] = -0.02
+    bad = tmp_path / "bad.toml"
+    amb.dump_design(seed, bad)
+    bad.write_text(bad.read_text().replace("Jd = 0.0237", "Jd = -0.02"))
+    out = tmp_path / "out"
+    assert main(["--design", str(bad), "--out", str(out), "--no-progress"]) == 2
+    err = capsys.readouterr().err
+    assert "rotor.Jd" in err and "-0.02" in err
+    assert not out.exists()
+    assert not any(tmp_path.glob(".out.*"))
+
+
+def test_help_explains_every_option(capsys):
+    with pytest.raises(SystemExit):
+        main(["--help"])
+    text = capsys.readouterr().out
+    for opt in ("--design", "--out", "--speeds", "--quick"):
+        assert opt in text
+
+
+def test_bad_speeds_are_rejected(tmp_path, capsys):
+    assert main(["--speeds", "-5", "--out", str(tmp_path / "o"), "--no-progress"]) == 2
+    assert "speeds" in capsys.readouterr().err
