@@ -193,17 +193,13 @@ def _grid_step(design, speed, dt, start, hold) -> float:
     return h
 
 
-def _ramp(c: np.ndarray, M: int) -> np.ndarray:
-    """Response to a 0 -> 1 ramp over M steps, from the cumulative sum ``c`` of y1."""
-    out = c.copy()
-    out[M:] -= c[:-M]
-    return out / M
-
-
-def _shift(y: np.ndarray, k: int) -> np.ndarray:
-    out = np.zeros_like(y)
-    if k < y.shape[0]:
-        out[k:] = y[: y.shape[0] - k]
+def _ramp(c: np.ndarray, M: int, n: int) -> np.ndarray:
+    """Response to a 0 -> 1 ramp over M steps (first n samples), from the cumsum ``c`` of y1."""
+    m = M
+    out = c[:n].copy()
+    if m < n:
+        out[m:] -= c[: n - m]
+    out /= m
     return out
 
 
@@ -215,11 +211,67 @@ def _peaks(c, h, w, a, start, hold):
     kr = ks + M + kh  # reversal start
     k3 = kr + 2 * M + kh  # final ramp start
     n = min(c.shape[0], k3 + M + round(4.0 / h) + 1)
-    c = c[:n]
-    y = w * (_shift(_ramp(c, M), ks) - 2 * _shift(_ramp(c, 2 * M), kr) + _shift(_ramp(c, M), k3))
-    ru = np.hypot(y[:, 0], y[:, 2])
-    rd = np.hypot(y[:, 1], y[:, 3])
-    return max(ru.max(), rd.max()), np.abs(y[:, 4:]).max()
+    R1, R2 = _ramp(c, M, n), _ramp(c, 2 * M, n)
+    y = np.zeros_like(R1)
+    for k, R, f in ((ks, R1, 1.0), (kr, R2, -2.0), (k3, R1, 1.0)):
+        if k < n:
+            y[k:] += f * R[: n - k]
+    y *= w
+    r2 = max(float(np.max(y[:, 0] ** 2 + y[:, 2] ** 2)), float(np.max(y[:, 1] ** 2 + y[:, 3] ** 2)))
+    return math.sqrt(r2), float(np.abs(y[:, 4:]).max())
+
+
+def _search(g, cap, floor, v0, rtol):
+    """Largest v in (floor, cap] with max(g(v)) <= 1: (v, binding limit), or None if cap is ok.
+
+    Brackets the limit from a start ``v0`` by factors of 2, then regula falsi (Illinois) on
+    ``max(g) - 1`` to ``rtol`` in v.
+    """
+
+    def f(v):
+        gd, gi = g(v)
+        return max(gd, gi) - 1.0, ("displacement" if gd >= gi else "current")
+
+    v = min(max(v0, floor), cap)
+    fv, _ = f(v)
+    if fv <= 0:  # expand upwards; the cap (longest ramps for kind "rate") only if reached
+        lo, flo = v, fv
+        while True:
+            if lo >= cap:
+                return None
+            hi = min(2 * lo, cap)
+            fhi, _ = f(hi)
+            if fhi > 0:
+                break
+            lo, flo = hi, fhi
+    else:  # shrink downwards; the floor (longest ramps for kind "accel") only if reached
+        hi, fhi = v, fv
+        while True:
+            if hi <= floor:
+                return 0.0, "peak rate too large at any acceleration"
+            lo = max(hi / 2, floor)
+            if lo < 1e-9 * v0:
+                return 0.0, f(hi)[1]
+            flo, _ = f(lo)
+            if flo <= 0:
+                break
+            hi, fhi = lo, flo
+    side = 0
+    while hi - lo > rtol * hi:
+        m = hi - fhi * (hi - lo) / (fhi - flo) if fhi != flo else 0.5 * (lo + hi)
+        m = min(max(m, lo + 0.01 * (hi - lo)), hi - 0.01 * (hi - lo))
+        fm, _ = f(m)
+        if fm <= 0:
+            lo, flo = m, fm
+            if side == -1:
+                fhi /= 2
+            side = -1
+        else:
+            hi, fhi = m, fm
+            if side == 1:
+                flo /= 2
+            side = 1
+    return lo, f(hi)[1]
 
 
 def maneuver_envelope(
@@ -306,41 +358,42 @@ def maneuver_envelope(
     floor = 0.0 if kind == "rate" else peak_rate / T_max
     allowed = {a: np.full(speeds.size, np.inf) for a in axes}
     limiting = {a: ["cap"] * speeds.size for a in axes}
+
+    def ramp_time(v):
+        return v / accel if kind == "rate" else peak_rate / v
+
     for i, s in enumerate(speeds):
         h = _grid_step(design, float(s), dt, start, hold)
-        t_end = start + 4 * T_max + 2 * hold + 4.0
-        cx = cy = None
-        if any(a in ("x", "both") for a in axes):
-            cx = np.cumsum(_unit_ramp(design, s, "x", h, t_end), axis=0)
-        if any(a in ("y", "both") for a in axes):
-            cy = np.cumsum(_unit_ramp(design, s, "y", h, t_end), axis=0)
-        for a in axes:
-            c = cx if a == "x" else cy if a == "y" else cx + cy
+        cache: dict[str, tuple[float, np.ndarray]] = {}
 
-            def g(v, c=c, h=h):
+        def cum(axis, T, s=s, h=h, cache=cache):
+            """Cumulative unit-ramp response of ``axis``, long enough for ramp time T."""
+            need = start + 4 * T + 2 * hold + 4.0
+            if axis == "both":
+                cx, cy = cum("x", T), cum("y", T)
+                n = min(cx.shape[0], cy.shape[0])
+                if "both" not in cache or cache["both"][1].shape[0] != n:
+                    cache["both"] = (0.0, cx[:n] + cy[:n])
+                return cache["both"][1]
+            if axis not in cache or cache[axis][0] < need:
+                horizon = min(max(1.5 * need, 30.0), start + 4 * T_max + 2 * hold + 4.0)
+                horizon = max(horizon, need)
+                cache[axis] = (horizon, np.cumsum(_unit_ramp(design, s, axis, h, horizon), 0))
+            return cache[axis][1]
+
+        for a in axes:
+
+            def g(v, a=a, h=h, cum=cum):
                 w, acc = (v, accel) if kind == "rate" else (peak_rate, v)
-                pd, pi = _peaks(c, h, w, acc, start, hold)
+                pd, pi = _peaks(cum(a, ramp_time(v)), h, w, acc, start, hold)
                 return pd / d_lim, pi / i_lim
 
-            hi = cap
-            gd, gi = g(hi)
-            if max(gd, gi) <= 1.0:
+            found = _search(g, cap, floor, peak_rate if kind == "rate" else accel, rtol)
+            if found is None:
                 continue
-            lo = floor
-            if lo > 0 and max(g(lo)) > 1.0:
-                allowed[a][i] = 0.0
-                limiting[a][i] = "peak rate too large at any acceleration"
-                continue
-            # bisection on the largest value with both ratios <= 1
-            while hi - lo > rtol * hi:
-                mid = 0.5 * (lo + hi)
-                if max(g(mid)) <= 1.0:
-                    lo = mid
-                else:
-                    hi = mid
-            allowed[a][i] = lo
-            gd, gi = g(hi)
-            limiting[a][i] = "displacement" if gd >= gi else "current"
+            v, why = found
+            allowed[a][i] = v
+            limiting[a][i] = why
     k_nom = int(np.argmin(np.abs(speeds - sp.nominal)))
     if not math.isclose(speeds[k_nom], sp.nominal, rel_tol=1e-9, abs_tol=1e-9):
         nom = maneuver_envelope(

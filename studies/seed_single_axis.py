@@ -1,0 +1,165 @@
+"""Seed Section 4.2, Figs. 6-7: maneuver A about x at 3000 rpm, and the cross-axis coupling.
+
+Run:  python studies/seed_single_axis.py
+
+Prints our numbers beside the paper's, writes reports/maneuver_single_axis.md and the figure
+reports/figures/maneuver_single_axis.png. Nothing is tuned to the paper's values.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import tempfile
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt
+import numpy as np
+
+import amb_design as amb
+from amb_design.maneuver import maneuver_A, simulate
+from amb_design.seed_paper import PAPER_NUMBERS
+
+ROOT = Path(__file__).resolve().parents[1]
+REPORTS = ROOT / "reports"
+PAPER = {p.key: p for p in PAPER_NUMBERS}
+
+
+def save_fig(fig, name: str) -> str:
+    """Write a figure atomically under reports/figures; return its path relative to reports."""
+    figs = REPORTS / "figures"
+    figs.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{name}.", suffix=".png", dir=figs)
+    os.close(fd)
+    try:
+        fig.savefig(tmp, dpi=110, bbox_inches="tight", metadata={"Software": None})
+        os.replace(tmp, figs / name)
+    finally:
+        Path(tmp).unlink(missing_ok=True)
+    plt.close(fig)
+    return f"figures/{name}"
+
+
+def write_text(path: Path, text: str) -> None:
+    """Write a text file atomically."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
+    with os.fdopen(fd, "w", encoding="utf-8") as fh:
+        fh.write(text)
+    os.replace(tmp, path)
+
+
+def table(rows) -> str:
+    """Markdown table of (quantity, paper, ours) and print it."""
+    lines = ["| quantity | paper | ours |", "| --- | --- | --- |"]
+    for q, p, o in rows:
+        lines.append(f"| {q} | {p} | {o} |")
+        print(f"  {q:<58} paper {p:>8}   ours {o}")
+    return "\n".join(lines)
+
+
+def main() -> None:
+    d = amb.load_design("seed_table1")
+    W = 3000 * amb.RPM
+    r = simulate(d, maneuver_A("x"), speed=W)
+    ph = r.phase_peaks("beta")[0]  # first phase [4 s, 10 s)
+    ph_i = r.phase_peaks("i_xu")[0]
+    st = r.steady
+    i_cross = np.abs(r.current[:, 2]).max()
+    t_cross = r.t[int(np.argmax(np.abs(r.current[:, 2])))]
+    b = d.bearings
+    by_hand = d.rotor.Jp * W * 0.1 / (b.Ki[0] * (b.l_mu + b.l_md))
+    print(f"Seed 4.2 (Figs. 6-7): {d.name}, 3000 rpm, maneuver A about x")
+    rows = [
+        (
+            "first-phase peak tilt beta (deg)",
+            PAPER["s42_peak_tilt"].value,
+            f"{math.degrees(abs(ph[2])):.4g}",
+        ),
+        ("time of that peak (s)", PAPER["s42_time_peak"].value, f"{ph[3]:.3f}"),
+        (
+            "peak x-channel control current i_xu, first phase (A)",
+            PAPER["s42_peak_current"].value,
+            f"{abs(ph_i[2]):.4g} at {ph_i[3]:.3f} s",
+        ),
+        (
+            "x-channel current at the end of the hold (A)",
+            PAPER["s42_steady_current"].value,
+            f"{abs(st['i_xu']):.4g} at {st['time']:.2f} s",
+        ),
+        (
+            "peak y-channel current i_yu (coupling) (A)",
+            PAPER["s42_cross_current"].value,
+            f"{i_cross:.4g} at {t_cross:.3f} s",
+        ),
+        (
+            "peak cross tilt alpha / peak beta",
+            "negligible",
+            f"{np.abs(r.alpha).max() / np.abs(r.beta).max():.3g}",
+        ),
+    ]
+    md_table = table(rows)
+    s = r.summary()
+    print(f"  by hand: Jp*Omega*thetadot/((l_mu+l_md)*Ki) = {by_hand:.4g} A")
+    print(
+        f"  limits: {s['limit_status']}; peak coil current {s['peak_coil_current_a']:.3f} A of "
+        f"{b.max_current:g} A; peak radial displacement {s['peak_bearing_displacement_um']:.1f}"
+        f" um of {b.clearance * 1e6:.0f} um"
+    )
+
+    fig, axes = plt.subplots(3, 1, sharex=True, figsize=(8, 7))
+    axes[0].plot(r.t, np.degrees(r.beta), label=r"$\beta$ (x-direction)")
+    axes[0].plot(r.t, np.degrees(r.alpha), label=r"$\alpha$ (y-direction)")
+    axes[0].set_ylabel("tilt (deg)")
+    axes[0].legend(fontsize=8)
+    axes[0].set_title("Fig. 6 (ours): maneuver A about x, 3000 rpm")
+    axes[1].plot(r.t, r.current[:, 0], label="i_xu")
+    axes[1].plot(r.t, r.current[:, 2], label="i_yu (coupling)")
+    axes[1].set_ylabel("control current (A)")
+    axes[1].legend(fontsize=8)
+    axes[1].set_title("Fig. 7 (ours): control currents", fontsize=9)
+    axes[2].plot(r.t, np.degrees(r.rate[:, 0]))
+    axes[2].set_ylabel("base rate (deg/s)")
+    axes[2].set_xlabel("time (s)")
+    fig_path = save_fig(fig, "maneuver_single_axis.png")
+    full = save_fig(r.plot(), "maneuver_single_axis_limits.png")
+
+    md = f"""# Single-axis maneuver and cross-axis coupling: seed Section 4.2 (Figs. 6-7)
+
+Design `{d.name}` (sha256 {d.sha256[:12]}), 3000 rpm, maneuver A about x (0.1 rad/s^2 to
+0.1 rad/s, reversal at 10 s, end at 18 s). Generated by `python studies/seed_single_axis.py`;
+nothing tuned to the paper. Run: {r.accuracy}.
+
+{md_table}
+
+Check by hand: the steady gyroscopic torque Jp*Omega*thetadot = {d.rotor.Jp * W * 0.1:.3f} N m
+needs Jp*Omega*thetadot/((l_mu+l_md)*Ki) = {by_hand:.4g} A of differential current; the run's
+current at the end of the hold is {abs(st["i_xu"]):.4g} A (the integrator has not fully removed
+the tilt yet: {math.degrees(st["beta"]):.3g} deg left, whose negative-stiffness torque the
+difference carries).
+
+Limits: {s["limit_status"]}; peak coil current {s["peak_coil_current_a"]:.3f} A of
+{b.max_current:g} A (bias {b.bias_current:g} A); peak radial bearing displacement
+{s["peak_bearing_displacement_um"]:.1f} um ({s["displacement_fraction_of_clearance"]:.2f} of the
+{b.clearance * 1e6:.0f} um clearance).
+
+Trend reproduced: a maneuver about x barely moves the other axis (alpha/beta above).
+Why the absolute values differ: with Table 1 read in SI the gyroscopic torque needs about
+0.29 A, and the bearing tilt stiffness turns it into a few hundredths of a degree, not 0.75 deg
+(reading page, "Where the paper's numbers cannot be met"). The paper's peak at ~4.5 s is
+inside the acceleration ramp; ours comes at the end of the ramp ({ph[3]:.2f} s), where the rate
+(and so the gyroscopic torque) is largest.
+
+![Figs. 6-7]({fig_path})
+
+![limits]({full})
+"""
+    write_text(REPORTS / "maneuver_single_axis.md", md)
+    print("wrote reports/maneuver_single_axis.md")
+
+
+if __name__ == "__main__":
+    main()
