@@ -81,6 +81,10 @@ def test_margins_shrink_with_extra_delay_and_multiloop_is_tighter(seed, seed_mar
     assert np.all(slow.delay_margin_s < seed_margins.delay_margin_s)
     m = seed_margins
     assert np.all(m.multiloop_disk_margin <= m.disk_margin.min(axis=1) * (1 + 1e-9))
+    # the bracket [D-scaled lower bound, 1/mu_lower] is valid and, for the seed, tight
+    lo = m.multiloop_disk_margin.min()
+    assert lo <= m.multiloop_disk_margin_upper * (1 + 1e-9)
+    assert m.multiloop_disk_margin_upper == pytest.approx(lo, rel=1e-6)
     assert np.all(m.multiloop_disk_margin >= m.multiloop_disk_margin_unstructured * (1 - 1e-12))
 
 
@@ -88,7 +92,7 @@ def test_multiloop_bound_is_a_valid_d_scaled_bound():
     rng = np.random.default_rng(3)
     M = rng.normal(size=(2, 300, 4, 4)) + 1j * rng.normal(size=(2, 300, 4, 4))
     M[..., 0, :] *= 20.0  # badly scaled rows: D-scaling must help
-    ub, un = multiloop_bound(M)
+    ub, un, _ = multiloop_bound(M)
     np.testing.assert_allclose(un, _smax(M).max(axis=1), rtol=1e-12)
     assert np.all(ub < 0.8 * un)
     # a lower bound of mu: the spectral radius of M (for complex diagonal Delta)

@@ -13,7 +13,7 @@ Loops
 Sensitivity (ISO 14839-3)
     sensitivity, SensitivityResult, iso_zone
 Margins
-    margins, MarginsResult, siso_margins, SisoMargins, disk_gain_phase
+    margins, MarginsResult, siso_margins, SisoMargins, disk_gain_phase, mu_lower_bound
 Worst case over the uncertainty box
     worst_case, WorstCaseResult, evaluate_point
 Everything for report and gates
@@ -42,7 +42,14 @@ from .loops import (
     loop_system,
     nyquist_stability,
 )
-from .margins import MarginsResult, SisoMargins, disk_gain_phase, margins, siso_margins
+from .margins import (
+    MarginsResult,
+    SisoMargins,
+    disk_gain_phase,
+    margins,
+    mu_lower_bound,
+    siso_margins,
+)
 from .modes import CampbellResult, campbell, eigen_sweep, first_unstable_speed, max_growth
 from .sensitivity import SensitivityResult, iso_zone, sensitivity
 from .worst_case import WorstCaseResult, evaluate_point, worst_case
@@ -70,6 +77,7 @@ __all__ = [
     "loop_system",
     "margins",
     "max_growth",
+    "mu_lower_bound",
     "nyquist_stability",
     "resolvent_at",
     "sensitivity",

@@ -320,8 +320,36 @@ def _polish(M: np.ndarray, d0: np.ndarray) -> float:
     return float(np.exp(min(r.fun, f(x0))))
 
 
-def multiloop_bound(Mg: np.ndarray, max_polish: int = 20) -> tuple[np.ndarray, np.ndarray]:
-    """Per-speed upper bounds of max_w mu(M) for M in Mg (S, F, n, n): (D-scaled, unscaled).
+def mu_lower_bound(M: np.ndarray, n_starts: int = 4, seed: int = 0) -> float:
+    """Lower bound of the complex diagonal mu of M: max over diagonal unitary U of rho(M U).
+
+    For complex scalar blocks ``mu(M) = max_U rho(M U)`` (the maximum is not always found, so
+    this is a lower bound); Nelder-Mead over the phases from ``n_starts`` seeded starts.
+    """
+    n = M.shape[0]
+    rng = np.random.default_rng(seed)
+
+    def f(th):
+        U = np.exp(1j * np.concatenate([[0.0], th]))
+        return -float(np.max(np.abs(np.linalg.eigvals(M * U[None, :]))))
+
+    best = -f(np.zeros(n - 1))
+    for _ in range(n_starts):
+        r = minimize(
+            f,
+            rng.uniform(0, 2 * np.pi, n - 1),
+            method="Nelder-Mead",
+            options={"xatol": 1e-9, "fatol": 1e-12, "maxiter": 2000},
+        )
+        best = max(best, -float(r.fun))
+    return best
+
+
+def multiloop_bound(Mg: np.ndarray, max_polish: int = 20):
+    """Per-speed upper bounds of max_w mu(M) for M in Mg (S, F, n, n).
+
+    Returns (D-scaled bound (S,), unscaled bound (S,), frequency index of the D-scaled
+    maximum (S,)).
 
     The unscaled bound is max_w sigma_max(M). Exact singular values are computed only where
     they can matter (``sigma_max <= ||M||_F`` prunes the rest). The D-scaled bound uses Osborne
@@ -373,7 +401,7 @@ def multiloop_bound(Mg: np.ndarray, max_polish: int = 20) -> tuple[np.ndarray, n
         ub[k, f] = min(ub[k, f], _polish(M, _osborne(M)))
         polished[k, f] = True
         per_speed[k] = ub[k].max()
-    return per_speed, un_max
+    return per_speed, un_max, np.argmax(ub, axis=1)
 
 
 @dataclass(frozen=True)
@@ -398,6 +426,10 @@ class MarginsResult:
     multiloop_disk_margin_unstructured : ndarray (S,)
         1 / max sigma_max(S + (skew - 1)/2 I) (more conservative).
     stable : ndarray (S,) bool
+    multiloop_disk_margin_upper : float
+        An upper bound of the true multiloop disk margin, 1/mu_lower at the worst speed and
+        frequency (:func:`mu_lower_bound`); with ``multiloop_disk_margin.min()`` it brackets
+        the true value (on the grid).
     """
 
     speeds: np.ndarray
@@ -415,6 +447,7 @@ class MarginsResult:
     multiloop_disk_margin_unstructured: np.ndarray
     stable: np.ndarray
     channels: tuple[str, ...] = CHANNELS
+    multiloop_disk_margin_upper: float = np.inf
 
     def channel_summary(self, channel: str) -> dict:
         """Worst over speeds of one channel: {gain_margin_db, phase_margin_deg, delay_margin_s,
@@ -468,6 +501,7 @@ class MarginsResult:
             "multiloop": {
                 "disk_margin": _f(self.multiloop_disk_margin[k]),
                 "disk_margin_unstructured": _f(self.multiloop_disk_margin_unstructured.min()),
+                "disk_margin_upper": _f(self.multiloop_disk_margin_upper),
                 "speed_rpm": float(self.speeds[k] / RPM),
                 "disk_gain_margin_db": _f(
                     disk_gain_phase(self.multiloop_disk_margin[k], self.skew)[0]
@@ -611,8 +645,12 @@ class _MarginsAccumulator:
                 self.arr[key][k, j] = v
 
     def result(self, max_polish: int) -> MarginsResult:
-        ub, un = multiloop_bound(self.M, max_polish)
+        ub, un, fidx = multiloop_bound(self.M, max_polish)
         g, arr = self.g, self.arr
+        upper = np.inf
+        if np.all(g <= 0):
+            k = int(np.argmax(ub))
+            upper = 1.0 / mu_lower_bound(self.M[k, fidx[k]])
         return MarginsResult(
             speeds=self.speeds,
             loop=self.loop,
@@ -627,5 +665,6 @@ class _MarginsAccumulator:
             disk_phase_margin_deg=arr["dpm"],
             multiloop_disk_margin=np.where(g > 0, 0.0, 1.0 / ub),
             multiloop_disk_margin_unstructured=np.where(g > 0, 0.0, 1.0 / un),
+            multiloop_disk_margin_upper=float(upper) if np.all(g <= 0) else 0.0,
             stable=g <= 0,
         )
