@@ -402,9 +402,9 @@ def profile_from_csv(path: str | os.PathLike, name: str | None = None) -> RatePr
 
     Examples
     --------
-    >>> import tempfile, os
-    >>> f = os.path.join(tempfile.mkdtemp(), "m.csv")
-    >>> _ = open(f, "w").write("time_s,rate_x_deg_s,rate_y_deg_s\\n0,0,0\\n1,5.7,0\\n2,0,0\\n")
+    >>> import tempfile, pathlib
+    >>> f = pathlib.Path(tempfile.mkdtemp()) / "m.csv"
+    >>> _ = f.write_text("time_s,rate_x_deg_s,rate_y_deg_s\\n0,0,0\\n1,5.7,0\\n2,0,0\\n")
     >>> p = profile_from_csv(f)
     >>> round(float(p.rate(1.0)[0, 0]), 4)
     0.0995

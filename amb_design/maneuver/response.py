@@ -195,6 +195,16 @@ class ManeuverResult:
         return self.bias_current + np.abs(self.current)
 
     @property
+    def coil_pair(self) -> np.ndarray:
+        """(N, 4, 2) currents of the two coils of each pair, ``bias + i`` and ``bias - i`` (A).
+
+        Values below zero or above ``max_current`` are what the linear model asks for; a real
+        amplifier cannot deliver them (see ``crossings`` and ``simulate(nonlinear=True)``).
+        """
+        i = self.current[:, :, None]
+        return self.bias_current + np.concatenate([i, -i], axis=2)
+
+    @property
     def ok(self) -> bool:
         """True when no limit was crossed."""
         return not self.crossings
