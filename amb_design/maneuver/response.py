@@ -19,7 +19,9 @@ profile by at most ``dt * max|jump of accel| / 4`` in rate inside a step that co
 breakpoint. The centripetal input and the coupled-base angle command are quadratic between
 breakpoints; their first-order hold errs by at most ``dt^2/8 * max|second derivative|``. For a
 sampled design the loop is the exact discrete equivalent for inputs held over each period
-(grid step = Ts), i.e. the base rate is seen as a staircase (error ``<= Ts * max|accel|`` in rate).
+(grid step = Ts): the base rate is held at its mean over each period (the midpoint value of the
+linear rate) and the acceleration at its mean, a staircase that misses the continuous rate by at
+most ``Ts * max|accel| / 2`` inside a period.
 """
 
 from __future__ import annotations
@@ -591,7 +593,10 @@ def simulate(
     notes = []
     if model in ("prescribed", "eq21"):
         drive_names += list(_FF_INPUTS)
-        drive_cols += [rate[:, 0], rate[:, 1], acc[:, 0], acc[:, 1]]
+        # sampled loop: inputs are held over each period; hold the period's mean rate (the
+        # midpoint of the linear rate), consistent with the held mean acceleration
+        held = rate if not sampled else np.vstack([0.5 * (rate[1:] + rate[:-1]), rate[-1:]])
+        drive_cols += [held[:, 0], held[:, 1], acc[:, 0], acc[:, 1]]
         holds += ["foh", "foh", "zoh", "zoh"]
         used = "thetadot_x/y (FOH), thetaddot_x/y (ZOH)"
         if model == "prescribed" and (r[0] or r[1]):
@@ -686,8 +691,8 @@ def simulate(
     exact = bool(bp_on_grid and not notes and not nonlinear)
     if sampled:
         acc_s = (
-            "sampled loop: exact at the samples for inputs held over each period (the base "
-            "rate is seen as a staircase)"
+            "sampled loop: exact at the samples for inputs held over each period; the base "
+            "rate is held at its mean over each period (within Ts*max|accel|/2 of it)"
         )
     elif exact:
         acc_s = (
