@@ -14,7 +14,7 @@ Discrete systems (``dt > 0``) run their own recurrence ``x[k+1] = A x[k] + B u[k
 grid spacing equal to ``dt``.
 
 The recurrence itself runs without a Python loop per step: the discrete transition matrix is
-diagonalized and each modal first-order recurrence is run by :func:`scipy.signal.lfilter`
+diagonalized and each modal first-order recurrence is run by :func:`scipy.signal.sosfilt`
 (complex-conjugate modes once, real arithmetic for the output). Where the eigenvector matrix is
 ill-conditioned (``cond > 1e6``: near-defective modes), a plain loop is used instead.
 """
@@ -32,7 +32,6 @@ from ..errors import InputError
 __all__ = ["discretize", "simulate_lti"]
 
 _COND_LIMIT = 1e6
-_B01 = np.array([0.0, 1.0])
 
 
 def _as2d(M, name: str) -> np.ndarray:
@@ -118,7 +117,7 @@ def _loop(Phi, Bx, Cx, Dx, u, z0):
 
 
 def _modal(Phi, Bx, Cx, Dx, u, z0):
-    """Modal recurrence with lfilter; returns None if the eigenvectors are ill-conditioned.
+    """Modal recurrence with sosfilt; returns None if the eigenvectors are ill-conditioned.
 
     Modes whose contribution bound ``|C v| (|b| max|u| / (1 - |lam|) + |z0|)`` is below 1e-15 of
     the largest are dropped (uncontrollable or unobservable from the inputs and outputs given).
@@ -166,16 +165,18 @@ def _modal(Phi, Bx, Cx, Dx, u, z0):
     Z = np.empty((nz + (ut.shape[0] if has_d else 0), N))
     r = 0
     for j in range(keep.size):
-        # lfilter([0, 1], [1, -lam]) with zi = z[0] returns z[0..N-1]: z[k+1] = lam z[k] + w[k]
+        # section q^-1/(1 - lam q^-1), state z[0]: gives z[0..N-1], z[k+1] = lam z[k] + w[k]
         if isreal[j]:
             wj = Bre[j] @ ut
-            Z[r], _ = ss.lfilter(_B01, [1.0, -lam[j].real], wj, zi=[zm0[j].real])
+            sos = np.array([[0.0, 1.0, 0.0, 1.0, -lam[j].real, 0.0]])
+            Z[r], _ = ss.sosfilt(sos, wj, zi=np.array([[zm0[j].real, 0.0]]))
             r += 1
         else:
             wj = np.empty(N, complex)
             wj.real = Bre[j] @ ut
             wj.imag = Bim[j] @ ut
-            sj, _ = ss.lfilter(_B01, [1.0, -lam[j]], wj, zi=[zm0[j]])
+            sos = np.array([[0.0, 1.0, 0.0, 1.0, -lam[j], 0.0]], dtype=complex)
+            sj, _ = ss.sosfilt(sos, wj, zi=np.array([[zm0[j], 0.0]], dtype=complex))
             Z[r] = sj.real
             Z[r + 1] = sj.imag
             r += 2
@@ -217,7 +218,7 @@ def simulate_lti(
         0 for a continuous system; the sampling period (s) of a discrete one, which must equal
         the grid spacing.
     algorithm : {"auto", "modal", "loop"}
-        ``"modal"``: diagonalize and run each mode with ``lfilter`` (fast); ``"loop"``: a plain
+        ``"modal"``: diagonalize and run each mode with ``sosfilt`` (fast); ``"loop"``: a plain
         per-step recurrence. ``"auto"`` uses modal unless the eigenvector matrix has condition
         number above 1e6.
 
