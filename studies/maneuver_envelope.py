@@ -1,9 +1,9 @@
 """The maneuver envelope of the seed design (issue 3; the paper has no such result).
 
-For each rotor speed, the largest peak base rate of the seed-shaped maneuver at 0.1 rad/s^2
-(maneuver A's acceleration), and the largest acceleration at maneuver A's peak rate 0.1 rad/s,
-that keep the radial bearing displacement within zone A/B (0.3 x clearance) and both coils of
-every pair within [0, max_current].
+For each rotor speed of the design's range, the largest peak base rate of the seed-shaped
+maneuver at 0.1 rad/s^2 (maneuver A's acceleration), and the largest acceleration at maneuver
+A's peak rate 0.1 rad/s, that keep the radial bearing displacement within zone A/B
+(0.3 x clearance) and both coils of every pair within [0, max_current].
 
 Run:  python studies/maneuver_envelope.py
 
@@ -27,7 +27,7 @@ from amb_design.maneuver import maneuver_envelope
 
 def main() -> None:
     d = amb.load_design("seed_table1")
-    speeds = np.arange(0.0, 6001.0, 1500.0) * amb.RPM
+    speeds = np.linspace(d.speed.min, d.speed.max, 5)  # the design's speed range
     env_r = maneuver_envelope(d, speeds=speeds, kind="rate", axes=("x", "both"))
     env_a = maneuver_envelope(d, speeds=speeds, kind="accel", axes=("x",))
     lines = [
