@@ -16,7 +16,8 @@ grid spacing equal to ``dt``.
 The recurrence itself runs without a Python loop per step: the discrete transition matrix is
 diagonalized and each modal first-order recurrence is run by :func:`scipy.signal.sosfilt`
 (complex-conjugate modes once, real arithmetic for the output). Where the eigenvector matrix is
-ill-conditioned (``cond > 1e6``: near-defective modes), a plain loop is used instead.
+ill-conditioned (``cond > 1e6``: near-defective modes) or a mode is not strictly stable, a plain
+loop is used instead.
 """
 
 from __future__ import annotations
@@ -220,7 +221,8 @@ def simulate_lti(
     algorithm : {"auto", "modal", "loop"}
         ``"modal"``: diagonalize and run each mode with ``sosfilt`` (fast); ``"loop"``: a plain
         per-step recurrence. ``"auto"`` uses modal unless the eigenvector matrix has condition
-        number above 1e6.
+        number above 1e6 or a mode is on or outside the unit circle (e.g. a free integrator),
+        where it runs the loop.
 
     Returns
     -------
