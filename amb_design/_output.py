@@ -12,7 +12,7 @@ import tempfile
 from pathlib import Path
 from typing import Any
 
-__all__ = ["atomic_dir", "canonical_json", "figure_bytes", "write_atomic"]
+__all__ = ["atomic_dir", "canonical_json", "decimate_lines", "figure_bytes", "write_atomic"]
 
 # Fixed metadata so the same figure gives the same bytes run after run.
 _META = {
@@ -21,13 +21,50 @@ _META = {
 }
 
 
-def figure_bytes(fig, fmt: str) -> bytes:
+def decimate_lines(fig, max_points: int = 4000) -> int:
+    """Thin every long line of ``fig`` to per-bucket min and max, in place.
+
+    Lines whose x data are monotonic and longer than ``max_points`` keep, in each of
+    ``max_points / 2`` equal buckets of samples, the sample with the smallest and the one with
+    the largest y, in time order: every peak and trough stays on the curve, and rendering a
+    22 s, 10 kHz time series costs what 4000 points cost. Returns the number of lines thinned.
+    """
+    import numpy as np
+
+    n_done = 0
+    for ax in fig.axes:
+        for line in ax.get_lines():
+            x = np.asarray(line.get_xdata(orig=True), float)
+            y = np.asarray(line.get_ydata(orig=True), float)
+            if x.ndim != 1 or x.size <= max_points or x.size != y.size:
+                continue
+            dx = np.diff(x)
+            if not (np.all(dx >= 0) or np.all(dx <= 0)):
+                continue
+            nb = max_points // 2
+            L = -(-x.size // nb)  # samples per bucket (ceil)
+            pad = nb * L - x.size
+            yy = np.concatenate([y, np.full(pad, np.nan)]).reshape(nb, L)
+            lo = np.where(np.isnan(yy), np.inf, yy).argmin(axis=1)
+            hi = np.where(np.isnan(yy), -np.inf, yy).argmax(axis=1)
+            base = np.arange(nb) * L
+            keep = np.concatenate([[0], base + lo, base + hi, [x.size - 1]])
+            keep = np.unique(keep[keep < x.size])
+            line.set_data(x[keep], y[keep])
+            n_done += 1
+    return n_done
+
+
+def figure_bytes(fig, fmt: str, dpi: int = 110) -> bytes:
     """Render a matplotlib figure to PNG or SVG bytes, with no timestamps in the file."""
     import matplotlib as mpl
 
     buf = io.BytesIO()
     with mpl.rc_context({"svg.hashsalt": "amb_design", "svg.fonttype": "none"}):
-        fig.savefig(buf, format=fmt, metadata=_META[fmt], dpi=110)
+        fig.savefig(buf, format=fmt, metadata=_META[fmt], dpi=dpi)
+    if fmt == "png":
+        # keep the layout just computed for the next format instead of computing it again
+        fig.set_layout_engine("none")
     return buf.getvalue()
 
 

@@ -240,7 +240,7 @@ def _case_design(design: Design, model: str, jd_case: str) -> Design:
     return design.updated(changes)
 
 
-def _run(design: Design, case: dict, model: str):
+def _run(design: Design, case: dict, model: str, dt: float | None = None):
     from .feedforward import feedforward_compensator
     from .maneuver import maneuver_A, maneuver_B, simulate
 
@@ -250,7 +250,7 @@ def _run(design: Design, case: dict, model: str):
     ff = None
     if case["lam"]:
         ff = feedforward_compensator(d, speed, lam=case["lam"])
-    return simulate(d, prof, speed=speed, feedforward=ff)
+    return simulate(d, prof, speed=speed, feedforward=ff, dt=dt)
 
 
 def _measure(r, measure: str) -> float:
@@ -295,7 +295,8 @@ def reproduce(design: Design, quick: bool = False) -> Reproduction:
     design : Design
         The seed design (``load_design("seed_table1")``); other designs run the same cases.
     quick : bool
-        Unused (every case is cheap); kept for the report's interface.
+        Sample the runs on a 1 ms grid instead of the default step (the runs stay exact at the
+        grid points; sampled peaks move by well under 1 %).
 
     Returns
     -------
@@ -306,7 +307,7 @@ def reproduce(design: Design, quick: bool = False) -> Reproduction:
     def get(case: dict, model: str):
         key = (tuple(sorted(case.items())), model)
         if key not in runs:
-            runs[key] = _run(design, case, model)
+            runs[key] = _run(design, case, model, 1e-3 if quick else None)
         return runs[key]
 
     rows = []

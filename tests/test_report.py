@@ -60,15 +60,23 @@ class _Collect(HTMLParser):
 
 
 @pytest.fixture(scope="module")
-def quick_report(tmp_path_factory):
+def full_report(tmp_path_factory):
+    """The default report of the seed design (what the README's first command makes)."""
     out = tmp_path_factory.mktemp("rep") / "seed"
-    code = main(["--quick", "--out", str(out), "--no-progress"])
-    assert code == 0
+    assert main(["--out", str(out), "--no-progress"]) == 0
     return out
 
 
-def test_metrics_validate_against_the_shipped_schema(quick_report):
-    m = json.loads((quick_report / "metrics.json").read_text())
+@pytest.fixture(scope="module")
+def quick_report(tmp_path_factory):
+    out = tmp_path_factory.mktemp("repq") / "seed"
+    assert main(["--quick", "--out", str(out), "--no-progress"]) == 0
+    return out
+
+
+@pytest.mark.parametrize("which", ["full_report", "quick_report"])
+def test_metrics_validate_against_the_shipped_schema(request, which):
+    m = json.loads((request.getfixturevalue(which) / "metrics.json").read_text())
     jsonschema.validate(m, load_schema())
     assert m["schema_version"] == "1.0"
     assert m["design"]["name"] == "seed_table1"
@@ -78,19 +86,28 @@ def test_metrics_validate_against_the_shipped_schema(quick_report):
     assert wc["robust"] <= wc["1"] + 1e-12 and wc["1"] < wc["0.5"] < wc["none"]
 
 
-def test_index_html_has_every_section_and_figure(quick_report):
+def test_index_html_has_every_section_and_figure(full_report):
     p = _Collect()
-    p.feed((quick_report / "index.html").read_text())
+    p.feed((full_report / "index.html").read_text())
     for s in SECTION_IDS:
         assert s in p.ids, s
     for f in FIGURES:
         assert f"fig-{f}" in p.ids, f
-        assert (quick_report / f"{f}.png").stat().st_size > 1000
-        assert (quick_report / f"{f}.svg").read_text().lstrip().startswith("<?xml")
+        assert (full_report / f"{f}.png").stat().st_size > 1000
+        assert (full_report / f"{f}.svg").read_text().lstrip().startswith("<?xml")
     # self-contained: figures embedded, no scripts, no external links
     assert all(src.startswith("data:image/png;base64,") for src in p.imgs)
     assert len(p.imgs) == len(FIGURES)
     assert p.scripts == 0 and not p.links
+
+
+def test_quick_report_is_png_only_but_complete(quick_report):
+    p = _Collect()
+    p.feed((quick_report / "index.html").read_text())
+    # the quick report skips the worst case over the uncertainty box, and says so
+    assert all(f"fig-{f}" in p.ids for f in FIGURES if f != "worst_case")
+    assert "skipped (--quick)" in (quick_report / "index.html").read_text()
+    assert not list(quick_report.glob("*.svg"))
 
 
 def test_same_design_same_options_same_metrics_bytes(quick_report, tmp_path):

@@ -12,7 +12,7 @@ EPILOG = """\
 outputs (in --out, written all-or-nothing):
   index.html     self-contained report (figures embedded), printable
   metrics.json   the numbers, validated against amb_design/report/metrics.schema.json
-  *.png, *.svg   every figure
+  *.png, *.svg   every figure (PNG only with --quick)
 
 exit status: 0 report written; 2 the report could not be made (bad design, solver failure).
 """
@@ -49,7 +49,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument(
         "--quick",
         action="store_true",
-        help="coarser grids and fewer mismatch scenarios, for a fast look (< 5 s)",
+        help="coarser grids, fewer mismatch scenarios and PNG-only figures, for a fast look",
     )
     ap.add_argument("--no-progress", action="store_true", help="do not print progress")
     args = ap.parse_args(argv)

@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 
 from .. import __version__
-from .._output import atomic_dir, canonical_json, figure_bytes, png_data_uri
+from .._output import atomic_dir, canonical_json, decimate_lines, figure_bytes, png_data_uri
 from ..design import RPM, Design, load_design
 from ..errors import DesignError
 
@@ -24,7 +24,7 @@ __all__ = ["SCHEMA_VERSION", "Report", "ReportOptions", "load_schema", "make_rep
 
 SCHEMA_VERSION = "1.0"
 
-_RC = {"legend.loc": "upper right", "figure.autolayout": True, "path.simplify_threshold": 0.5}
+_RC = {"legend.loc": "upper right", "path.simplify_threshold": 0.5}
 
 
 def load_schema() -> dict:
@@ -303,7 +303,7 @@ def make_report(
     speeds_rpm : sequence of float, optional
         Speeds of the sweeps (rpm); default a grid over the design's speed range.
     quick : bool
-        Coarser grids and smaller scenario sets.
+        Coarser grids, smaller scenario sets, and PNG figures only (no SVG), for a fast look.
     progress : bool
         Print which section is running to ``stream`` (default stderr).
 
@@ -365,8 +365,13 @@ def make_report(
     names = []
     if progress:
         nfig = sum(len(s.figures) for s in sections)
-        print(f"report: writing {nfig} figures (PNG, SVG), metrics.json, index.html ...",
-              end="", file=stream, flush=True)
+        kinds = "PNG" if quick else "PNG and SVG"
+        print(
+            f"report: writing {nfig} figures ({kinds}), metrics.json, index.html ...",
+            end="",
+            file=stream,
+            flush=True,
+        )
     tw = time.perf_counter()
     with matplotlib.rc_context(_RC), atomic_dir(out) as tmp:
         num = 0
@@ -374,9 +379,12 @@ def make_report(
             for f in s.figures:
                 num += 1
                 f.number = num
-                png = figure_bytes(f.fig, "png")
+                decimate_lines(f.fig)
+                f.fig.set_layout_engine("tight")
+                png = figure_bytes(f.fig, "png", dpi=80 if quick else 110)
                 (tmp / f"{f.name}.png").write_bytes(png)
-                (tmp / f"{f.name}.svg").write_bytes(figure_bytes(f.fig, "svg"))
+                if not quick:  # --quick: PNG only
+                    (tmp / f"{f.name}.svg").write_bytes(figure_bytes(f.fig, "svg"))
                 f.uri = png_data_uri(png)
                 plt.close(f.fig)
                 names.append(f.name)
@@ -392,6 +400,7 @@ def make_report(
             summary=summary,
             sections=sections,
             schema_version=SCHEMA_VERSION,
+            svg=not quick,
         )
         (tmp / "index.html").write_text(page, encoding="utf-8")
     if progress:

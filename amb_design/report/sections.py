@@ -350,10 +350,12 @@ def section_envelope(ctx: Context) -> Section:
     from ..maneuver import maneuver_envelope
 
     d = ctx.design
-    n = 4 if ctx.options.quick else 7
+    n = 3 if ctx.options.quick else 9
     speeds = np.union1d(np.linspace(d.speed.min, d.speed.max, n), [d.speed.nominal])
     axes = ("x",) if ctx.options.quick else ("x", "both")
-    env = maneuver_envelope(d, speeds=speeds, kind="rate", axes=axes)
+    # a 1 ms output grid: the runs are exact at the grid points; the sampled peaks then lie
+    # within 1 - cos(pi*f*dt) of the true ones (measured 4e-6 relative on the seed)
+    env = maneuver_envelope(d, speeds=speeds, kind="rate", axes=axes, dt=1e-3)
     e = env.to_dict()
     k = int(np.argmin(np.abs(np.asarray(e["speeds_rpm"]) - d.speed.nominal_rpm)))
     nominal = {ax: e["allowed"][ax][k] for ax in axes}
@@ -416,11 +418,17 @@ def section_feedforward(ctx: Context) -> Section:
         )
     prof = maneuver_A("x")
     n_cert = 500 if ctx.options.quick else d.feedforward.n_certify
+    scen = None
+    if ctx.options.quick:
+        from ..feedforward import mismatch_set
+
+        scen = mismatch_set(d, n=100, seed=d.feedforward.seed)
     try:
-        rob = robust_lambda(d, prof, certify_n=n_cert)
+        rob = robust_lambda(d, prof, certify_n=n_cert, scenarios=scen)
     except InputError as exc:
         return Section("feedforward", "Feedforward of base motion", f"<p>{esc(exc)}</p>")
-    tc = tradeoff_curve(d, prof, robust=rob)
+    lams = np.round(np.linspace(0.0, 1.2, 13 if ctx.options.quick else 61), 6)
+    tc = tradeoff_curve(d, prof, lams=lams, robust=rob, scenarios=scen)
     lam = np.asarray(tc.lam)
     worst = np.asarray(tc.worst_peak_tilt)
     nominal = np.asarray(tc.nominal_peak_tilt)
