@@ -266,10 +266,10 @@ class TuningResult:
                 f"<b>Maneuver {ms['maneuver']}</b> at {ms['speed_rpm']:.0f} rpm, "
                 f"lambda = {ms['lam']:g}: {ok}<table>"
                 "<tr><th></th><th>peak</th><th>limit</th><th>fraction</th></tr>"
-                f"<tr><td>tilt (deg)</td><td>{ms['peak_tilt_deg']:.4f}</td><td></td><td></td></tr>"
+                f"<tr><td>tilt (deg)</td><td>{ms['peak_tilt_deg']:.4g}</td><td></td><td></td></tr>"
                 f"<tr><td>control current (A)</td><td>{ms['peak_current_a']:.3f}</td>"
                 f"<td>{ms['current_limit_a']:.3f}</td><td>{ms['current_fraction']:.2f}</td></tr>"
-                f"<tr><td>bearing displacement (um)</td><td>{ms['peak_displacement_um']:.1f}</td>"
+                f"<tr><td>bearing displacement (um)</td><td>{ms['peak_displacement_um']:.3g}</td>"
                 f"<td>{ms['displacement_limit_um']:.1f} (zone A/B)</td>"
                 f"<td>{ms['displacement_fraction']:.3f} of clearance</td></tr></table>"
             )
@@ -338,7 +338,7 @@ class TuningResult:
             ms = self.maneuver_summary()
             a2.set_title(
                 f"maneuver {ms['maneuver']} at {ms['speed_rpm']:.0f} rpm, lambda {self.lam:g}: "
-                f"peak {ms['peak_tilt_deg']:.4f} deg",
+                f"peak {ms['peak_tilt_deg']:.3g} deg",
                 fontsize="medium",
             )
             a2.legend(fontsize="small")
@@ -351,7 +351,7 @@ class TuningResult:
             a3.set_ylabel("control current (A)")
             a3.set_title(
                 f"currents: peak {ms['peak_current_a']:.3f} A of +-{self.current_limit:.3f} A; "
-                f"displacement {ms['peak_displacement_um']:.1f} um "
+                f"displacement {ms['peak_displacement_um']:.3g} um "
                 f"(A/B {ms['displacement_limit_um']:.0f} um)",
                 fontsize="medium",
             )
