@@ -116,6 +116,8 @@ class TuningResult:
         Control-current magnitude that keeps both coils in ``[0, max_current]`` (A).
     timings_ms : dict
         Wall time of the parts (ms): ``family``, ``sweep``, ``campbell``, ``maneuver``, ``total``.
+    notes : tuple of str
+        What was skipped and why (e.g. no maneuver run when the loop is unstable at its speed).
     """
 
     design: Design
@@ -133,6 +135,7 @@ class TuningResult:
     lam: float
     current_limit: float
     timings_ms: dict = field(default_factory=dict, compare=False)
+    notes: tuple[str, ...] = ()
     channels: tuple[str, ...] = CHANNELS
 
     # ---- summaries ----------------------------------------------------------------------------
@@ -230,6 +233,7 @@ class TuningResult:
             "min_damping_ratio": f(self.min_damping),
             "maneuver": {k: f(v) for k, v in self.maneuver_summary().items()},
             "timings_ms": {k: float(v) for k, v in self.timings_ms.items()},
+            "notes": list(self.notes),
         }
 
     def _repr_html_(self) -> str:
@@ -273,6 +277,8 @@ class TuningResult:
                 f"<td>{ms['displacement_limit_um']:.1f} (zone A/B)</td>"
                 f"<td>{ms['displacement_fraction']:.3f} of clearance</td></tr></table>"
             )
+        for n in self.notes:
+            html += f"<p><i>note: {n}</i></p>"
         if self.timings_ms:
             html += f"<small>evaluated in {self.timings_ms.get('total', 0.0):.0f} ms</small>"
         return html
@@ -359,7 +365,8 @@ class TuningResult:
             a3.grid(True, alpha=0.3)
         else:
             for a in (a2, a3):
-                a.text(0.5, 0.5, "no maneuver run", ha="center", va="center")
+                msg = self.notes[-1] if self.notes else "no maneuver run"
+                a.text(0.5, 0.5, msg, ha="center", va="center", wrap=True)
         fig.tight_layout()
         return fig
 
@@ -756,7 +763,7 @@ def evaluate(
     >>> r.zones
     {'xu': 'A', 'xd': 'A', 'yu': 'A', 'yd': 'A'}
     """
-    from .analysis import campbell, speed_family
+    from .analysis import campbell, max_growth, speed_family
     from .analysis._core import check_speeds, default_speeds, single_blas_thread
     from .maneuver import current_limit
 
@@ -774,6 +781,7 @@ def evaluate(
         raise InputError("speed", f"expected a finite speed (rad/s); got {speed!r}")
     profile = None if maneuver is None else _profile(maneuver, axis)
     tm = {}
+    notes: list[str] = []
     t0 = time.perf_counter()
     with single_blas_thread():
         fam = speed_family(design, speed_ref=max(float(np.max(np.abs(sp))), abs(mspeed)))
@@ -782,7 +790,16 @@ def evaluate(
         t2 = time.perf_counter()
         sw = _sweep(fam, sp, n_freq, margins)
         t3 = time.perf_counter()
-        man = None if profile is None else _maneuver(design, fam, profile, mspeed, lam, dt)
+        man = None
+        if profile is not None:
+            g = camp.max_real if np.any(sp == mspeed) else None
+            g = g[sp == mspeed] if g is not None else max_growth(fam, np.array([mspeed]))
+            if np.all(g <= 0):
+                man = _maneuver(design, fam, profile, mspeed, lam, dt)
+            else:
+                notes.append(
+                    f"maneuver not simulated: the closed loop is unstable at {mspeed / RPM:.0f} rpm"
+                )
         t4 = time.perf_counter()
     stable = camp.max_real <= 0
     peak = np.where(stable[:, None], sw["peak"], np.inf)
@@ -815,6 +832,7 @@ def evaluate(
         lam=float(lam),
         current_limit=current_limit(design),
         timings_ms=tm,
+        notes=tuple(notes),
     )
 
 
