@@ -34,6 +34,7 @@ FIGURES = [
     "sensitivity",
     "sensitivity_vs_speed",
     "margins",
+    "worst_case",
     "maneuver_A",
     "maneuver_B",
     "envelope",
