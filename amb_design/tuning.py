@@ -4,9 +4,10 @@
 the ISO 14839-3 sensitivity peak and zone of every channel over the speed range, the
 loop-at-a-time gain, phase and (balanced) disk margins, the closed-loop whirl modes for a
 Campbell diagram, and the response to a base maneuver (tilt, currents, bearing displacement)
-with its limits at the nominal speed. It takes well under 150 ms for the seed design
-(``benchmarks/bench_tuning.py``), against about 2 s for the reference route
-(:func:`amb_design.analysis.sensitivity` over 50 speeds plus :func:`amb_design.maneuver.simulate`).
+with its limits at the nominal speed. For the seed design one re-evaluation (new design,
+family rebuilt) takes about 60 ms on the 2-core CI machine (``benchmarks/bench_tuning.py``),
+against about 0.6 s for :func:`amb_design.analysis.sensitivity` over 50 speeds plus
+:func:`amb_design.maneuver.simulate`, and 1.1 s with :func:`amb_design.analysis.margins`.
 
 How it is fast, and why the numbers are the reference's:
 
@@ -25,8 +26,10 @@ How it is fast, and why the numbers are the reference's:
 * The maneuver runs through :func:`amb_design.maneuver.simulate_lti` at a 1 ms output step.
   The run is exact at the grid points for the piecewise-linear rate of maneuvers A and B (all
   breakpoints lie on the grid); the step only sets how finely the output is sampled. For the
-  seed design at 3000 rpm the peak tilt and current at 1 ms differ from the default 0.2 ms step
-  of :func:`amb_design.maneuver.simulate` by about 1e-5 relative (the benchmark prints it).
+  seed design at 3000 rpm the peak tilt, current and bearing displacement at 1 ms differ from
+  those at the default 0.2 ms step of :func:`amb_design.maneuver.simulate` by less than 1e-5
+  relative (the benchmark prints it). A fast transient (e.g. the small residue left by
+  lambda = 1) is sampled more coarsely: pass a smaller ``dt`` when that matters.
 
 Examples
 --------
@@ -899,8 +902,8 @@ def tuning_update(
 ) -> tuple[Design, TuningResult]:
     """One step of the tuning app, without widgets: apply ``values`` and evaluate.
 
-    The maneuver runs at ``values["speed_rpm"]`` (the tuned nominal speed) with
-    ``lam = values["lam"]``.
+    The maneuver runs at the tuned nominal speed (``values["speed_rpm"]`` if given) with
+    the feedforward factor ``values["lam"]`` if given, else feedback alone (lambda = 0).
 
     Parameters
     ----------
@@ -969,7 +972,7 @@ def tuning_app(
     design: Design | str = "seed_table1",
     *,
     path: str = "tuned_design.toml",
-    lam: float = 0.0,
+    lam: float | None = None,
     speeds=None,
 ):
     """An ipywidgets app: sliders for kP, kI, kD, N, rotor speed and lambda; the sensitivity
@@ -982,8 +985,9 @@ def tuning_app(
         The starting design (or a preset name / path for :func:`amb_design.load_design`).
     path : str
         Default file name of the tuned design (editable in the app).
-    lam : float
-        Starting feedforward lambda of the maneuver run (0 = feedback alone).
+    lam : float, optional
+        Starting value of the lambda slider (0 = feedback alone); default the design's
+        ``feedforward.lambda``. The written design carries the slider's value.
     speeds : array_like, optional
         Speeds of the sweep (rad/s), default 50 over the design's range.
 
@@ -1011,7 +1015,8 @@ def tuning_app(
     if not isinstance(base, Design):
         raise InputError("design", f"expected a Design or preset name; got {type(design)}")
     vals = tuning_values(base)
-    vals["lam"] = float(lam)
+    if lam is not None:
+        vals["lam"] = float(lam)
     rng = _slider_ranges(vals, base)
     labels = {
         "kP": "kP",

@@ -70,7 +70,8 @@ print("time per part (ms):", {k: round(v, 1) for k, v in result.timings_ms.items
 # accept. (In a static rendering of this notebook the widgets do not respond.)
 
 # %%
-app = tuning_app(design, path="tuned_design.toml")
+# start from feedback alone (lambda = 0; the seed design's own lambda is 1)
+app = tuning_app(design, lam=0.0, path="tuned_design.toml")
 display(app)
 
 # %% [markdown]

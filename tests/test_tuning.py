@@ -271,3 +271,26 @@ def test_tuning_app_updates_and_writes(seed, tmp_path):
     assert "Maneuver" in app.children[0].children[1].value
     app.write(None)
     assert amb.load_design(target) == app.state["design"]
+
+
+def test_ill_conditioned_fallback_route(seed, monkeypatch):
+    """Speeds whose eigenvector matrix is refused take the analysis resolvent route."""
+    import amb_design.tuning as tuning
+
+    sp = np.linspace(0.0, 4000 * RPM, 4)
+    fast = evaluate(seed, speeds=sp, maneuver=None)
+    monkeypatch.setattr(tuning, "_EIG_COND_LIMIT", 0.0)  # every speed falls back
+    slow = evaluate(seed, speeds=sp, maneuver=None)
+    np.testing.assert_allclose(slow.peak, fast.peak, rtol=1e-9)
+    np.testing.assert_allclose(slow.gain_margin_db, fast.gain_margin_db, rtol=1e-9)
+    np.testing.assert_allclose(slow.phase_margin_deg, fast.phase_margin_deg, rtol=1e-9)
+    np.testing.assert_allclose(slow.disk_margin, fast.disk_margin, rtol=1e-9)
+
+
+def test_docstring_examples():
+    import doctest
+
+    import amb_design.tuning as tuning
+
+    res = doctest.testmod(tuning, optionflags=doctest.ELLIPSIS | doctest.NORMALIZE_WHITESPACE)
+    assert res.attempted > 0 and res.failed == 0
