@@ -16,11 +16,7 @@ checked against direct solves of ``(x I - A) X = B`` in ``tests/test_analysis_fr
 from __future__ import annotations
 
 import contextlib
-import ctypes
 import functools
-import glob
-import importlib
-import os
 import threading
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -60,42 +56,13 @@ AMP_OUT = tuple(f"amp_in_{c}" for c in CHANNELS)
 # --------------------------------------------------------------------------------------------
 LIMIT_BLAS_THREADS = True
 _blas_state = threading.local()
-_blas_controls: list | None = None
-
-
-def _find_blas_controls() -> list:
-    """(get, set) function pairs of the OpenBLAS copies bundled with numpy and scipy."""
-    found = []
-    for mod in ("numpy", "scipy"):
-        try:
-            m = importlib.import_module(mod)
-        except ImportError:  # pragma: no cover
-            continue
-        libdir = os.path.join(os.path.dirname(m.__file__), os.pardir, f"{mod}.libs")
-        for path in glob.glob(os.path.join(libdir, "*openblas*")):
-            try:
-                lib = ctypes.CDLL(path)
-            except OSError:  # pragma: no cover
-                continue
-            for pre in ("scipy_openblas_", "openblas_"):
-                for suf in ("64_", ""):
-                    get = getattr(lib, f"{pre}get_num_threads{suf}", None)
-                    put = getattr(lib, f"{pre}set_num_threads{suf}", None)
-                    if get is not None and put is not None:
-                        get.restype = ctypes.c_int
-                        put.argtypes = [ctypes.c_int]
-                        found.append((get, put))
-                        break
-                else:
-                    continue
-                break
-    return found
+_controller = None
 
 
 @contextlib.contextmanager
 def single_blas_thread():
-    """Run the enclosed code with one OpenBLAS thread, restoring the previous count after."""
-    global _blas_controls
+    """Run the enclosed code with one BLAS thread (threadpoolctl), restoring the count after."""
+    global _controller
     depth = getattr(_blas_state, "depth", 0)
     if depth or not LIMIT_BLAS_THREADS:
         _blas_state.depth = depth + 1
@@ -104,18 +71,16 @@ def single_blas_thread():
         finally:
             _blas_state.depth = depth
         return
-    if _blas_controls is None:
-        _blas_controls = _find_blas_controls()
-    saved = [(put, get()) for get, put in _blas_controls]
-    for put, _ in saved:
-        put(1)
+    from threadpoolctl import ThreadpoolController
+
+    if _controller is None:
+        _controller = ThreadpoolController()
     _blas_state.depth = 1
     try:
-        yield
+        with _controller.limit(limits=1, user_api="blas"):
+            yield
     finally:
         _blas_state.depth = 0
-        for put, n in saved:
-            put(n)
 
 
 def blas1(func):
