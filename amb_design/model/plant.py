@@ -14,7 +14,7 @@ Equations, rotor rows, for the default *prescribed* base (body rates are inputs)
 
 with ``a = thetaddot x r`` for a pivot offset r (linear part; the centripetal part, quadratic
 in the rates, enters through the ``accel_x``/``accel_y`` inputs, see
-:func:`amb_design.model.base.centripetal_acceleration`). The ``eq21`` variant scales the bearing
+:func:`amb_design.maneuver.centripetal_acceleration`). The ``eq21`` variant scales the bearing
 torques by ``(1 + Jd/JD)`` and the rate term to ``(Jp + Jd*Jp/JD)*Omega``, with no
 acceleration term (seed Eq. 21). The ``coupled`` variant adds the base angles as coordinates:
 ``JD thetaddot_x = T_x - M_alpha + r_z F_y``, ``JD thetaddot_y = T_y - M_beta - r_z F_x``.
