@@ -180,6 +180,19 @@ def test_written_toml_loads_and_passes_the_gates_cli(seed, tmp_path, capsys):
     assert "summary:" in out
 
 
+@pytest.mark.slow
+def test_written_toml_is_accepted_by_the_report(seed, tmp_path, capsys):
+    from amb_design.report.__main__ import main as report_main
+
+    d = tuned_design(seed, {"kD": 0.03, "lam": 0.5})
+    p = write_tuned_design(d, tmp_path / "tuned.toml")
+    code = report_main(
+        ["--design", str(p), "--out", str(tmp_path / "rep"), "--quick", "--no-progress"]
+    )
+    assert code == 0, capsys.readouterr()
+    assert (tmp_path / "rep" / "index.html").is_file()
+
+
 # ---- result display ---------------------------------------------------------------------------
 @pytest.fixture(scope="module")
 def result(seed):
