@@ -105,9 +105,14 @@ def test_index_html_has_every_section_and_figure(full_report):
 def test_quick_report_is_png_only_but_complete(quick_report):
     p = _Collect()
     p.feed((quick_report / "index.html").read_text())
-    # the quick report skips the worst case over the uncertainty box, and says so
-    assert all(f"fig-{f}" in p.ids for f in FIGURES if f != "worst_case")
-    assert "skipped (--quick)" in (quick_report / "index.html").read_text()
+    # the quick report renders the key figures only and skips the long computations, saying so
+    from amb_design.report.build import QUICK_FIGURES
+
+    assert all(s in p.ids for s in SECTION_IDS)
+    assert {f"fig-{f}" for f in QUICK_FIGURES} <= p.ids
+    assert sorted(x.stem for x in quick_report.glob("*.png")) == sorted(QUICK_FIGURES)
+    text = (quick_report / "index.html").read_text()
+    assert "skipped (--quick)" in text and "Not rerun with --quick" in text
     assert not list(quick_report.glob("*.svg"))
 
 

@@ -58,11 +58,23 @@ class ReportOptions:
 
 @dataclass
 class Figure:
+    """A report figure; ``fig`` is a matplotlib Figure or a callable that makes one (built only
+    when the figure is rendered)."""
+
     name: str
     caption: str
     fig: Any
     number: int = 0
     uri: str = ""
+
+    def figure(self):
+        if callable(self.fig) and not hasattr(self.fig, "savefig"):
+            self.fig = self.fig()
+        return self.fig
+
+
+#: The figures a --quick report renders.
+QUICK_FIGURES = ("campbell", "sensitivity", "maneuver_A", "feedforward_tradeoff")
 
 
 @dataclass
@@ -303,7 +315,9 @@ def make_report(
     speeds_rpm : sequence of float, optional
         Speeds of the sweeps (rpm); default a grid over the design's speed range.
     quick : bool
-        Coarser grids, smaller scenario sets, and PNG figures only (no SVG), for a fast look.
+        A fast look: coarser grids, smaller scenario sets, no worst case over the uncertainty
+        box and no rerun of the seed paper's cases, and only the key figures
+        (``QUICK_FIGURES``), as PNG.
     progress : bool
         Print which section is running to ``stream`` (default stderr).
 
@@ -363,6 +377,9 @@ def make_report(
     summary = summary_text(ctx)
 
     names = []
+    if quick:
+        for s in sections:
+            s.figures = [f for f in s.figures if f.name in QUICK_FIGURES]
     if progress:
         nfig = sum(len(s.figures) for s in sections)
         kinds = "PNG" if quick else "PNG and SVG"
@@ -379,14 +396,15 @@ def make_report(
             for f in s.figures:
                 num += 1
                 f.number = num
-                decimate_lines(f.fig)
-                f.fig.set_layout_engine("tight")
-                png = figure_bytes(f.fig, "png", dpi=80 if quick else 110)
+                fig = f.figure()
+                decimate_lines(fig)
+                fig.set_layout_engine("tight")
+                png = figure_bytes(fig, "png", dpi=80 if quick else 110)
                 (tmp / f"{f.name}.png").write_bytes(png)
                 if not quick:  # --quick: PNG only
-                    (tmp / f"{f.name}.svg").write_bytes(figure_bytes(f.fig, "svg"))
+                    (tmp / f"{f.name}.svg").write_bytes(figure_bytes(fig, "svg"))
                 f.uri = png_data_uri(png)
-                plt.close(f.fig)
+                plt.close(fig)
                 names.append(f.name)
         (tmp / "metrics.json").write_text(canonical_json(ctx.metrics))
         env = Environment(autoescape=select_autoescape(["html"]))

@@ -85,13 +85,15 @@ def section_modes(ctx: Context) -> Section:
     )
     figs = [
         Figure(
-            "campbell", "Campbell diagram: mode frequencies vs speed, with the 1x line", c.plot()
+            "campbell",
+            "Campbell diagram: mode frequencies vs speed, with the 1x line",
+            lambda: c.plot(),
         ),
-        Figure("damping", "Damping ratio of each mode vs speed", c.plot_damping()),
+        Figure("damping", "Damping ratio of each mode vs speed", lambda: c.plot_damping()),
         Figure(
             "root_locus",
             "Root locus over rotor speed (poles coloured by speed)",
-            c.plot_root_locus(),
+            lambda: c.plot_root_locus(),
         ),
     ]
     return Section("modes", "Whirl modes over speed: Campbell, damping, root locus", body, figs)
@@ -106,27 +108,31 @@ def section_loops(ctx: Context) -> Section:
     k = int(np.argmin(np.abs(lp.speeds - sp)))
     spk = float(lp.speeds[k])
     figs = []
-    fig, axes = plt.subplots(2, 1, figsize=(7, 5.5), sharex=True)
-    lp.plot_bode(axes=axes, channel="xu", speed=spk, loop="sensor")
+
+    def bode():
+        fig, axes = plt.subplots(2, 1, figsize=(7, 5.5), sharex=True)
+        lp.plot_bode(axes=axes, channel="xu", speed=spk, loop="sensor")
+        return fig
+
     figs.append(
         Figure(
             "bode_xu",
             f"Bode plot of loop xu broken at the sensor, others closed, {spk / RPM:.0f} rpm",
-            fig,
+            bode,
         )
     )
     figs.append(
         Figure(
             "nyquist_xu",
             f"Nyquist plot of loop xu broken at the sensor, {spk / RPM:.0f} rpm",
-            lp.plot_nyquist(channel="xu", speed=spk, loop="sensor"),
+            lambda: lp.plot_nyquist(channel="xu", speed=spk, loop="sensor"),
         )
     )
     figs.append(
         Figure(
             "nyquist_xu_input",
             f"Nyquist plot of loop xu broken at the amplifier input, {spk / RPM:.0f} rpm",
-            lp.plot_nyquist(channel="xu", speed=spk, loop="input"),
+            lambda: lp.plot_nyquist(channel="xu", speed=spk, loop="input"),
         )
     )
     body = (
@@ -174,10 +180,12 @@ def section_sensitivity(ctx: Context) -> Section:
             "sensitivity",
             "Sensitivity |S| vs frequency at the speed of the worst peak, "
             "with the ISO 14839-3 zone limits",
-            s.plot(),
+            lambda: s.plot(),
         ),
         Figure(
-            "sensitivity_vs_speed", "Peak sensitivity of each channel vs speed", s.plot_vs_speed()
+            "sensitivity_vs_speed",
+            "Peak sensitivity of each channel vs speed",
+            lambda: s.plot_vs_speed(),
         ),
     ]
     return Section("sensitivity", "Sensitivity and ISO 14839-3 zones", body, figs)
@@ -232,7 +240,7 @@ def section_margins(ctx: Context) -> Section:
         )
         + extra
     )
-    figs = [Figure("margins", "Gain and phase margins vs speed", a.margins.plot())]
+    figs = [Figure("margins", "Gain and phase margins vs speed", lambda: a.margins.plot())]
     wc = a.worst_case
     if wc is not None:
         w = wc.to_dict()
@@ -259,7 +267,9 @@ def section_margins(ctx: Context) -> Section:
                 ],
             )
         )
-        figs.append(Figure("worst_case", "Sensitivity peaks over the uncertainty box", wc.plot()))
+        figs.append(
+            Figure("worst_case", "Sensitivity peaks over the uncertainty box", lambda: wc.plot())
+        )
         ctx.metrics["worst_case"] = {
             "worst_found_peak": wf["peak"],
             "worst_found_zone": wf["zone"],
@@ -313,7 +323,7 @@ def section_maneuvers(ctx: Context) -> Section:
                 f"maneuver_{name}",
                 f"Maneuver {name} about x at {sp / RPM:.0f} rpm: tilt, "
                 "control currents and bearing displacement with limits",
-                r.plot(),
+                r.plot,  # bound now: each maneuver plots its own run
             )
         )
         if r.crossings:
@@ -350,8 +360,10 @@ def section_envelope(ctx: Context) -> Section:
     from ..maneuver import maneuver_envelope
 
     d = ctx.design
-    n = 3 if ctx.options.quick else 9
-    speeds = np.union1d(np.linspace(d.speed.min, d.speed.max, n), [d.speed.nominal])
+    if ctx.options.quick:
+        speeds = np.unique([d.speed.nominal, d.speed.max])
+    else:
+        speeds = np.union1d(np.linspace(d.speed.min, d.speed.max, 9), [d.speed.nominal])
     axes = ("x",) if ctx.options.quick else ("x", "both")
     # a 1 ms output grid: the runs are exact at the grid points; the sampled peaks then lie
     # within 1 - cos(pi*f*dt) of the true ones (measured 4e-6 relative on the seed)
@@ -396,7 +408,7 @@ def section_envelope(ctx: Context) -> Section:
         "envelope",
         "Maneuver envelope",
         body,
-        [Figure("envelope", "Allowed maneuver rate vs rotor speed", env.plot())],
+        [Figure("envelope", "Allowed maneuver rate vs rotor speed", lambda: env.plot())],
     )
 
 
@@ -497,7 +509,7 @@ def section_feedforward(ctx: Context) -> Section:
                 "feedforward_tradeoff",
                 "Worst-case and nominal peak tilt vs lambda, "
                 "seed values 0, 0.5, 1 and the robust choice marked",
-                tc.plot(),
+                lambda: tc.plot(),
             )
         ],
     )
@@ -512,13 +524,21 @@ def section_reproduction(ctx: Context) -> Section:
             "Reproduction of the seed paper",
             "<p class='note'>Only for the seed design.</p>",
         )
-    rep = reproduce(ctx.design, quick=ctx.options.quick)
+    if ctx.options.quick:
+        return Section(
+            "reproduction",
+            "Reproduction of the seed paper's Sections 4-5",
+            "<p class='note'>Not rerun with --quick: see the full report or "
+            "<code>reports/seed_reproduction.md</code> "
+            "(<code>python studies/reproduce_seed.py</code>).</p>",
+        )
+    rep = reproduce(ctx.design)
     ctx.metrics["reproduction"] = rep.to_dict()
     return Section(
         "reproduction",
         "Reproduction of the seed paper's Sections 4-5",
         rep.to_html(),
-        [Figure("reproduction", "Paper vs this toolkit", rep.plot())],
+        [Figure("reproduction", "Paper vs this toolkit", lambda: rep.plot())],
     )
 
 
