@@ -187,6 +187,26 @@ def _delay_block(T: float, order: int, names_in, names_out) -> Block:
     )
 
 
+def _wire_to_amplifier(design: Design, blocks: list, wiring: dict, source: dict) -> None:
+    """Wire each channel's controller signal ``source[c] = (signal, gain)`` to the amplifier
+    input, through the continuous Padé delay block when ``controller.delay > 0``."""
+    if design.controller.delay > 0:
+        blocks.append(
+            _delay_block(
+                design.controller.delay,
+                design.controller.pade_order,
+                [f"dl_in_{c}" for c in CHANNELS],
+                [f"dl_out_{c}" for c in CHANNELS],
+            )
+        )
+        for c, (sig, g) in source.items():
+            wiring[f"dl_in_{c}"] = {sig: g}
+            wiring[f"ua_{c}"] = {f"dl_out_{c}": 1.0}
+    else:
+        for c, (sig, g) in source.items():
+            wiring[f"ua_{c}"] = {sig: g}
+
+
 def _mech_block(design: Design, speed: float) -> Block:
     P = plant_at(design, speed)
     return Block(
@@ -237,7 +257,6 @@ def _assemble(design: Design, speed: float, controller: ct.LTI | None):
     if coupled:
         outputs += ["theta_x", "theta_y", "thetadot_x", "thetadot_y"]
     cpm = counts_per_metre(design)
-    delay = design.controller.delay
     wiring: dict[str, dict[str, float]] = {}
     for c in CHANNELS:
         wiring[f"i_{c}"] = {f"i_{c}": 1.0}
@@ -259,20 +278,7 @@ def _assemble(design: Design, speed: float, controller: ct.LTI | None):
 
     if not design.controller.sampled:
         blocks = [mech, amp, outb, ctrl, amp_in_blk]
-        if delay > 0:
-            dl = _delay_block(
-                delay,
-                design.controller.pade_order,
-                [f"dl_in_{c}" for c in CHANNELS],
-                [f"dl_out_{c}" for c in CHANNELS],
-            )
-            blocks.append(dl)
-            for c in CHANNELS:
-                wiring[f"dl_in_{c}"] = {f"v_{c}": -1.0}
-                wiring[f"ua_{c}"] = {f"dl_out_{c}": 1.0}
-        else:
-            for c in CHANNELS:
-                wiring[f"ua_{c}"] = {f"v_{c}": -1.0}
+        _wire_to_amplifier(design, blocks, wiring, {c: (f"v_{c}", -1.0) for c in CHANNELS})
         con = connect(blocks, wiring, exo, outputs)
         return con.A, con.B, con.C, con.D, con.inputs, con.outputs, con.states, 0.0
 
@@ -281,20 +287,7 @@ def _assemble(design: Design, speed: float, controller: ct.LTI | None):
     cont_exo = [*mm_w, *(f"d_sensor_{c}" for c in CHANNELS), *(f"hold_{c}" for c in CHANNELS)]
     cwiring = {k: v for k, v in wiring.items() if not k.startswith(("e_", "ua_", "da_"))}
     blocks = [mech, amp, outb, amp_in_blk]
-    if delay > 0:
-        dl = _delay_block(
-            delay,
-            design.controller.pade_order,
-            [f"dl_in_{c}" for c in CHANNELS],
-            [f"dl_out_{c}" for c in CHANNELS],
-        )
-        blocks.append(dl)
-        for c in CHANNELS:
-            cwiring[f"dl_in_{c}"] = {f"hold_{c}": 1.0}
-            cwiring[f"ua_{c}"] = {f"dl_out_{c}": 1.0}
-    else:
-        for c in CHANNELS:
-            cwiring[f"ua_{c}"] = {f"hold_{c}": 1.0}
+    _wire_to_amplifier(design, blocks, cwiring, {c: (f"hold_{c}", 1.0) for c in CHANNELS})
     # d_amp is held like the DAC output: add it to the held signal
     for c in CHANNELS:
         cwiring[f"da_{c}"] = {}
