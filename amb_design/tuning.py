@@ -346,8 +346,8 @@ class TuningResult:
             a2.set_ylabel("tilt (deg)")
             ms = self.maneuver_summary()
             a2.set_title(
-                f"maneuver {ms['maneuver']} at {ms['speed_rpm']:.0f} rpm, lambda {self.lam:g}: "
-                f"peak {ms['peak_tilt_deg']:.3g} deg",
+                f"maneuver {ms['maneuver']} at {ms['speed_rpm']:.0f} rpm, lambda {self.lam:g}"
+                f"\npeak tilt {ms['peak_tilt_deg']:.3g} deg",
                 fontsize="medium",
             )
             a2.legend(fontsize="small")
@@ -359,9 +359,10 @@ class TuningResult:
             a3.set_xlabel("time (s)")
             a3.set_ylabel("control current (A)")
             a3.set_title(
-                f"currents: peak {ms['peak_current_a']:.3f} A of +-{self.current_limit:.3f} A; "
-                f"displacement {ms['peak_displacement_um']:.3g} um "
-                f"(A/B {ms['displacement_limit_um']:.0f} um)",
+                f"control currents: peak {ms['peak_current_a']:.3f} A "
+                f"of +-{self.current_limit:.3f} A"
+                f"\nbearing displacement {ms['peak_displacement_um']:.3g} um "
+                f"(zone A/B {ms['displacement_limit_um']:.0f} um)",
                 fontsize="medium",
             )
             a3.legend(fontsize="small", ncol=4)
