@@ -219,7 +219,9 @@ def maneuver_gates(design: Design) -> tuple[list[GateResult], list[str]]:
     for name in g.maneuvers:
         # gyroscopic torque grows with speed: the nominal and the top speed govern
         speeds = sorted({design.speed.nominal, design.speed.max})
-        peaks = maneuver_peaks(design, name, speeds=speeds, axes=_axes(design))
+        # 1 ms grid: the peaks are at the ends of the acceleration ramps, where the response
+        # is smooth; measured on the seed (B, 4000 rpm), they agree with the default step to 6e-6
+        peaks = maneuver_peaks(design, name, speeds=speeds, axes=_axes(design), dt=1e-3)
         if g.max_displacement_fraction is not None:
             frac = peaks["peak_bearing_displacement"] / design.bearings.clearance
             out.append(

@@ -442,8 +442,12 @@ def maneuver_peaks(
     name: str = "A",
     speeds: Sequence[float] | None = None,
     axes: Sequence[str] = ("x", "y"),
+    dt: float | None = None,
 ) -> dict:
     """Worst peaks of the seed's maneuver ``name`` ("A" or "B") over speeds and axes.
+
+    ``dt`` is the output step of the runs (s; default :func:`default_dt`); the runs are exact
+    at the grid points, so a coarser step only samples the peaks more sparsely.
 
     Returns a dict: ``peak_bearing_displacement`` (m, radial), ``displacement_channel``
     (``radial_u``/``radial_d`` and axis), ``displacement_time`` (s), ``peak_coil_current``
@@ -466,7 +470,7 @@ def maneuver_peaks(
     best = {"peak_bearing_displacement": -1.0, "peak_coil_current": -1.0, "peak_tilt": 0.0}
     for s in speeds:
         for ax in axes:
-            r = simulate(design, makers[name](ax), speed=float(s))
+            r = simulate(design, makers[name](ax), speed=float(s), dt=dt)
             pk = r.peaks
             for plane in ("radial_u", "radial_d"):
                 v, tt = pk[plane]
