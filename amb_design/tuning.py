@@ -626,91 +626,22 @@ def _profile(maneuver, axis: str):
 
 
 def _maneuver(design: Design, fam, profile, speed: float, lam: float, dt: float):
-    """Maneuver run of a continuous prescribed/eq21 design (else :func:`simulate`)."""
+    """Maneuver run reusing the tuning family's closed loop (see :func:`simulate`'s
+    ``system``); sampled designs rebuild their exact discrete loop."""
     from .feedforward import feedforward_compensator
-    from .maneuver import ManeuverResult, find_crossings, simulate, simulate_lti
+    from .maneuver import simulate
 
     K = feedforward_compensator(design, speed, lam=lam) if lam else None
-    r = design.base.pivot_offset
-    if (
-        fam.dt
-        or design.base.model not in ("prescribed", "eq21")
-        or (design.base.model == "prescribed" and (r[0] or r[1]))
-    ):
-        return simulate(design, profile, speed, dt=None if fam.dt else dt, feedforward=K)
+    if fam.dt:
+        return simulate(design, profile, speed, feedforward=K)
     A, B, C, D = fam.raw(speed)
-    ins, outs = list(fam.inputs), list(fam.outputs)
-    t_end = profile.duration + 4.0
-    N = round(t_end / dt) + 1
-    t = np.arange(N) * dt
-    rate = profile.rate(t)
-    acc = np.zeros_like(rate)
-    acc[:-1] = np.diff(rate, axis=0) / dt  # exact derivative of the held (FOH) rate
-    acc[-1] = profile.accel(t[-1:])[0]
-    drive = [rate[:, 0], rate[:, 1], acc[:, 0], acc[:, 1]]
-    holds = ["foh", "foh", "zoh", "zoh"]
-    cols = [ins.index(nm) for nm in _DRIVE]
-    Bd, Dd = B[:, cols], D[:, cols]
-    if K is not None:
-        kin = list(K.input_labels)
-        names = [*_DRIVE, *(nm for nm in kin if nm not in _DRIVE)]
-        for _ in names[4:]:  # gyro bias inputs: the design's constant bias
-            drive.append(np.full(N, design.feedforward.gyro_bias))
-            holds.append("foh")
-        E = np.zeros((len(kin), len(names)))
-        for a, nm in enumerate(kin):
-            E[a, names.index(nm)] = 1.0
-        Bdrive = np.zeros((A.shape[0], len(names)))
-        Ddrive = np.zeros((D.shape[0], len(names)))
-        Bdrive[:, :4], Ddrive[:, :4] = Bd, Dd
-        acols = [ins.index(o) for o in K.output_labels]
-        Ba, Da = B[:, acols], D[:, acols]
-        nf = K.nstates
-        A = np.block([[A, Ba @ K.C], [np.zeros((nf, A.shape[0])), K.A]])
-        Bd = np.vstack([Bdrive + Ba @ K.D @ E, K.B @ E])
-        C = np.hstack([C, Da @ K.C])
-        Dd = Ddrive + Da @ K.D @ E
-    rows = [outs.index(o) for o in _BASE_OUTPUTS]
-    Y = simulate_lti(A, Bd, C[rows], Dd[rows], t, np.column_stack(drive), method=holds)
-    col = {o: Y[:, k] for k, o in enumerate(_BASE_OUTPUTS)}
-    bearing = np.column_stack([col[c] for c in CHANNELS])
-    current = np.column_stack([col[f"i_{c}"] for c in CHANNELS])
-    q = profile.times[profile.times <= t_end] / dt
-    exact = bool(np.all(np.abs(q - np.round(q)) < 1e-6))
-    acc_s = (
-        f"exact to rounding at the grid points (dt = {dt:g} s; all breakpoints on the grid; "
-        "rate FOH, acceleration ZOH)"
-        if exact
-        else f"dt = {dt:g} s; breakpoints off the grid: the input is the interpolant of the "
-        "profile through the grid samples"
-    )
-    return ManeuverResult(
-        t=t,
-        beta=col["beta"],
-        alpha=col["alpha"],
-        x=col["x"],
-        y=col["y"],
-        bearing=bearing,
-        sensor=np.column_stack([col[f"sensor_{c}"] for c in CHANNELS]),
-        current=current,
-        force=np.column_stack([col[f"F_{c}"] for c in CHANNELS]),
-        torque=np.column_stack([col["M_beta"], col["M_alpha"]]),
-        rate=rate,
-        accel=acc,
-        speed=float(speed),
-        profile=profile,
-        design_name=design.name,
-        bias_current=design.bearings.bias_current,
-        max_current=design.bearings.max_current,
-        clearance=design.bearings.clearance,
-        zones=tuple(design.limits.displacement_zones),
-        crossings=find_crossings(design, t, bearing, current),
-        exact=exact,
-        accuracy=acc_s,
-        inputs_used="thetadot_x/y (FOH), thetaddot_x/y (ZOH)",
-        feedforward="none"
-        if K is None
-        else f"feedforward_compensator, lambda = {lam:g} (LTI series)",
+    return simulate(
+        design,
+        profile,
+        speed,
+        dt=dt,
+        feedforward=K,
+        system=(A, B, C, D, fam.inputs, fam.outputs),
     )
 
 

@@ -145,7 +145,12 @@ def test_tuning_update_applies_values(seed):
     assert d.feedforward.lam == 0.5 and r.lam == 0.5
     assert r.maneuver_speed == pytest.approx(2500 * RPM)
     assert r.maneuver.speed == pytest.approx(2500 * RPM)
-    assert "lambda = 0.5" in r.maneuver.feedforward
+    assert "'feedforward'" in r.maneuver.feedforward
+    # lambda = 0.5 halves the tilt of the same run without feedforward (linearity)
+    _, r_none = tuning_update(seed, {**vals, "lam": 0.0}, speeds=[0.0, 4000 * RPM])
+    peak = np.max(np.abs(r.maneuver.beta[r.maneuver.t < 10]))
+    peak0 = np.max(np.abs(r_none.maneuver.beta[r_none.maneuver.t < 10]))
+    assert peak / peak0 == pytest.approx(0.5, rel=2e-3)
     # a larger kD damps the tilt modes more: the smallest damping ratio grows
     _, r0 = tuning_update(seed, {"kD": 0.02}, speeds=[0.0, 4000 * RPM], maneuver=None)
     _, r1 = tuning_update(seed, {"kD": 0.03}, speeds=[0.0, 4000 * RPM], maneuver=None)

@@ -492,6 +492,7 @@ def simulate(
     feedforward: ct.LTI | np.ndarray | Callable | None = None,
     nonlinear: bool = False,
     controller: ct.LTI | None = None,
+    system: tuple | None = None,
 ) -> ManeuverResult:
     """Simulate the closed loop of ``design`` during the base maneuver ``profile``.
 
@@ -528,6 +529,11 @@ def simulate(
     controller : control.LTI, optional
         Replaces the design's PID (see :func:`amb_design.closed_loop`).
 
+    system : tuple, optional
+        ``(A, B, C, D, inputs, outputs)``: the continuous closed loop of ``design`` at
+        ``speed``, already built (for example ``closed_loop_family(design).at(speed)`` with the
+        family's signal names), to skip rebuilding it in a loop over designs or speeds. Ignored
+        for sampled designs and with ``controller``.
     Returns
     -------
     ManeuverResult
@@ -559,6 +565,18 @@ def simulate(
         A, B, C, D = cl.A, cl.B, cl.C, cl.D
         ins, outs = list(cl.input_labels), list(cl.output_labels)
         dt_sys = float(cl.dt) if sampled else 0.0
+    elif system is not None:
+        if len(system) != 6:
+            raise InputError("system", "expected (A, B, C, D, inputs, outputs)")
+        A, B, C, D = (np.asarray(m, float) for m in system[:4])
+        ins, outs = list(system[4]), list(system[5])
+        if B.shape[1] != len(ins) or C.shape[0] != len(outs):
+            raise InputError(
+                "system",
+                f"B has {B.shape[1]} columns for {len(ins)} inputs, C {C.shape[0]} "
+                f"rows for {len(outs)} outputs",
+            )
+        dt_sys = 0.0
     else:
         fam = closed_loop_family(design)
         A, B, C, D = fam.at(speed)
@@ -636,7 +654,10 @@ def simulate(
                     U = np.column_stack([U, np.full(N, design.feedforward.gyro_bias)])
                     holds.append("foh")
             A, B2, C2, D2 = _ff_series(A, B, C, D, ins, feedforward, drive_names, dt_sys)
-            ff_desc = f"LTI series ({feedforward.ninputs} in, {feedforward.noutputs} out)"
+            ff_desc = (
+                f"LTI series '{feedforward.name}' ({feedforward.ninputs} in, "
+                f"{feedforward.noutputs} out)"
+            )
             Bd, Dd = B2, D2
             C = C2
         else:
