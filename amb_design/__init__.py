@@ -78,6 +78,7 @@ def __getattr__(name: str):
 def __dir__():
     return sorted([*globals(), *_LAZY])
 
+
 __all__ = [
     *sorted(_LAZY),
     "CHANNELS",

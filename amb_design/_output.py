@@ -12,7 +12,26 @@ import tempfile
 from pathlib import Path
 from typing import Any
 
-__all__ = ["atomic_dir", "canonical_json", "decimate_lines", "figure_bytes", "write_atomic"]
+__all__ = [
+    "atomic_dir",
+    "canonical_json",
+    "decimate_lines",
+    "figure_bytes",
+    "public_mode",
+    "write_atomic",
+]
+
+
+def public_mode(directory: bool = False) -> int:
+    """The mode a plain ``open``/``mkdir`` would give under the current umask.
+
+    ``tempfile`` creates private files (0600) and folders (0700); outputs that CI collectors,
+    web servers or colleagues read get the ordinary permissions instead.
+    """
+    mask = os.umask(0)
+    os.umask(mask)
+    return (0o777 if directory else 0o666) & ~mask
+
 
 # Fixed metadata so the same figure gives the same bytes run after run.
 _META = {
@@ -102,6 +121,7 @@ def write_atomic(path: str | os.PathLike, data: bytes | str) -> Path:
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
     try:
+        os.chmod(tmp, public_mode())
         with os.fdopen(fd, "wb") as fh:
             fh.write(data.encode() if isinstance(data, str) else data)
         os.replace(tmp, path)
@@ -130,6 +150,7 @@ class atomic_dir:
     def __enter__(self) -> Path:
         self.target.parent.mkdir(parents=True, exist_ok=True)
         self.tmp = Path(tempfile.mkdtemp(prefix=f".{self.target.name}.", dir=self.target.parent))
+        os.chmod(self.tmp, public_mode(directory=True))
         return self.tmp
 
     def __exit__(self, exc_type, exc, tb) -> bool:

@@ -23,6 +23,7 @@ from __future__ import annotations
 import copy
 import hashlib
 import math
+import numbers
 import os
 import tempfile
 import tomllib
@@ -461,51 +462,61 @@ class Design:
         return design_from_dict(raw, source=self.source or self.name)
 
     def with_params(self, values: Mapping[str, float]) -> Design:
-        """A new design with uncertain parameters applied.
+        """A new, re-validated design with uncertain parameters applied.
 
         Parameters
         ----------
         values : mapping
-            Names from ``UNCERTAIN_PARAMETERS``; factors multiply the nominal value,
-            ``delay`` (s) is added to ``controller.delay``.
-        """
-        import dataclasses as dc
+            Names from ``UNCERTAIN_PARAMETERS``; factors (> 0) multiply the nominal value,
+            ``delay`` (s, >= 0) is added to ``controller.delay``. The change is written into the
+            design's file form too, so ``dump_design`` and ``updated`` keep it.
 
-        rotor, bear, sens, amp, ctrl = (
-            self.rotor,
-            self.bearings,
-            self.sensors,
-            self.amplifier,
-            self.controller,
-        )
+        Raises
+        ------
+        DesignError
+            For an unknown name, a non-finite value, a factor <= 0 or a negative delay.
+
+        Examples
+        --------
+        >>> import amb_design as amb
+        >>> d = amb.load_design().with_params({"Ki": 1.1, "delay": 1e-4})
+        >>> round(d.bearings.Ki[0], 6), d.controller.delay
+        (137.5, 0.0001)
+        """
+        raw = self.to_dict()
+        where = {
+            "Ki": ("bearings", "Ki"),
+            "Kh": ("bearings", "Kh"),
+            "Jp": ("rotor", "Jp"),
+            "Jd": ("rotor", "Jd"),
+            "mass": ("rotor", "mass"),
+            "ks": ("sensors", "ks"),
+            "amp_gain": ("amplifier", "gain"),
+            "amp_time_constant": ("amplifier", "time_constant"),
+        }
         for k, v in values.items():
+            fld = f"uncertainty.{k}"
             if k not in UNCERTAIN_PARAMETERS:
                 raise DesignError(
-                    f"uncertainty.{k}",
-                    f"unknown parameter {k!r}; expected one of {sorted(UNCERTAIN_PARAMETERS)}",
+                    fld, f"unknown parameter {k!r}; expected one of {sorted(UNCERTAIN_PARAMETERS)}"
                 )
+            if isinstance(v, bool) or not isinstance(v, numbers.Real) or not math.isfinite(v):
+                raise DesignError(fld, f"expected a finite number; got {v!r}")
             v = float(v)
-            if k == "Ki":
-                bear = dc.replace(bear, Ki=tuple(x * v for x in bear.Ki))
-            elif k == "Kh":
-                bear = dc.replace(bear, Kh=tuple(x * v for x in bear.Kh))
-            elif k == "Jp":
-                rotor = dc.replace(rotor, Jp=rotor.Jp * v)
-            elif k == "Jd":
-                rotor = dc.replace(rotor, Jd=rotor.Jd * v)
-            elif k == "mass":
-                rotor = dc.replace(rotor, mass=rotor.mass * v)
-            elif k == "ks":
-                sens = dc.replace(sens, ks=sens.ks * v)
-            elif k == "amp_gain":
-                amp = dc.replace(amp, gain=amp.gain * v)
-            elif k == "amp_time_constant":
-                amp = dc.replace(amp, time_constant=amp.time_constant * v)
-            elif k == "delay":
-                ctrl = dc.replace(ctrl, delay=ctrl.delay + v)
-        return dc.replace(
-            self, rotor=rotor, bearings=bear, sensors=sens, amplifier=amp, controller=ctrl
-        )
+            if k == "delay":
+                if v < 0:
+                    raise DesignError(fld, f"an added delay must be >= 0 s; got {v:g}")
+                ctrl = raw.setdefault("controller", {})
+                ctrl["delay"] = float(ctrl.get("delay", 0.0)) + v
+                continue
+            if not v > 0:
+                raise DesignError(fld, f"a factor must be > 0; got {v:g}")
+            sec, key = where[k]
+            cur = raw[sec][key]
+            raw[sec][key] = (
+                {c: float(x) * v for c, x in cur.items()} if isinstance(cur, Mapping) else cur * v
+            )
+        return design_from_dict(raw, source=self.source or self.name)
 
 
 # --------------------------------------------------------------------------------------------
@@ -1098,6 +1109,9 @@ def dump_design(design: Design, path: str | os.PathLike) -> Path:
     text += _dumps(design.to_dict())
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent or ".")
     try:
+        from ._output import public_mode
+
+        os.chmod(tmp, public_mode())
         with os.fdopen(fd, "w", encoding="utf-8") as fh:
             fh.write(text)
         os.replace(tmp, path)

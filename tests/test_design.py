@@ -131,3 +131,53 @@ def test_with_params_rejects_unknown(seed):
         seed.with_params({"Kx": 1.0})
     d = seed.with_params({"Ki": 1.1, "delay": 1e-4})
     assert d.bearings.Ki[0] == pytest.approx(137.5) and d.controller.delay == 1e-4
+
+
+def test_with_params_survives_dump_and_update(tmp_path, seed):
+    d = seed.with_params({"Ki": 0.9, "Kh": 1.2, "delay": 5e-5})
+    assert d.sha256 != seed.sha256
+    again = amb.load_design(amb.dump_design(d, tmp_path / "p.toml"))
+    assert again == d
+    assert again.bearings.Ki[0] == pytest.approx(112.5) and again.controller.delay == 5e-5
+    assert d.updated({"controller.kP": 16.0}).bearings.Kh[0] == pytest.approx(6.0e4)
+
+
+@pytest.mark.parametrize(
+    ("values", "match"),
+    [
+        ({"Ki": -1.0}, "uncertainty.Ki: a factor must be > 0"),
+        ({"Ki": float("nan")}, "uncertainty.Ki: expected a finite number"),
+        ({"delay": -1e-5}, "uncertainty.delay: an added delay must be >= 0 s"),
+        ({"Ki": "1.1"}, "uncertainty.Ki: expected a finite number"),
+    ],
+)
+def test_with_params_rejects_bad_values(seed, values, match):
+    with pytest.raises(DesignError, match=match):
+        seed.with_params(values)
+
+
+from hypothesis import given, settings  # noqa: E402
+from hypothesis import strategies as st  # noqa: E402
+
+
+@settings(max_examples=40, deadline=None)
+@given(
+    kP=st.floats(5.0, 50.0),
+    kD=st.floats(0.0, 0.1),
+    l_md=st.floats(0.005, 0.1),
+    ks=st.floats(100.0, 1e5),
+    rpm=st.floats(0.0, 4000.0),
+)
+def test_any_valid_change_round_trips_through_toml(tmp_path_factory, kP, kD, l_md, ks, rpm):
+    seed = amb.load_design("seed_table1")
+    d = seed.updated(
+        {
+            "controller.kP": kP,
+            "controller.kD": kD,
+            "bearings.l_md": l_md,
+            "sensors.ks": ks,
+            "speed.nominal_rpm": rpm,
+        }
+    )
+    p = amb.dump_design(d, tmp_path_factory.mktemp("h") / "d.toml")
+    assert amb.load_design(p) == d

@@ -88,3 +88,47 @@ def test_command_line_exit_status(tmp_path, seed):
     )
     assert r.returncode == 1
     assert "FAIL  stable_over_speed_range" in r.stdout
+
+
+LIMIT_CASES = [
+    pytest.param({"gates.min_gain_margin_db": 40.0}, "min_gain_margin_db", id="gain-margin"),
+    pytest.param({"gates.min_disk_margin": 0.5}, "min_disk_margin", id="disk-margin"),
+    pytest.param({"uncertainty.Kh": [1.0, 40.0]}, "stable_over_uncertainty_box", id="box-unstable"),
+    pytest.param({"gates.max_ff_worst_tilt_deg": 1e-4}, "feedforward_worst_case_tilt", id="ff"),
+]
+
+
+@pytest.mark.parametrize(("changes", "gate"), LIMIT_CASES)
+def test_each_remaining_gate_can_fail(tmp_path, capsys, seed, changes, gate):
+    code, out, _ = _run(tmp_path, _write(tmp_path, seed.updated(changes)), capsys)
+    assert code == 1, out
+    assert gate in _failed(tmp_path), out
+
+
+def test_solver_failure_exits_2(tmp_path, capsys, seed, monkeypatch):
+    from amb_design import SolverFailure
+    from amb_design.feedforward import robust as rb
+
+    def boom(*a, **k):
+        raise SolverFailure("Clarabel failed: test", status="solver_error")
+
+    monkeypatch.setattr(rb, "robust_lambda", boom)
+    monkeypatch.setattr("amb_design.feedforward.robust_lambda", boom)
+    path = _write(tmp_path, seed.updated({"gates.max_ff_worst_tilt_deg": 1.0}))
+    assert main(["--design", path]) == 2
+    assert "SolverFailure" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize(
+    "changes",
+    [
+        {"controller.Ts": 1e-4, "controller.delay_samples": 1},
+        {"base.model": "coupled", "base.attitude_bandwidth_hz": 0.5},
+        {"base.model": "eq21"},
+    ],
+    ids=["sampled", "coupled", "eq21"],
+)
+def test_gates_evaluate_every_kind_of_design(tmp_path, capsys, seed, changes):
+    code, out, _ = _run(tmp_path, _write(tmp_path, seed.updated(changes)), capsys)
+    assert code in (0, 1), out  # evaluated, whatever the verdict
+    assert "summary:" in out

@@ -204,3 +204,17 @@ def test_eq21_variant_uses_the_papers_coefficients(seed):
     assert mm.Bw[1, mm.w_names.index("thetadot_x")] == pytest.approx((Jp + Jd * Jp / JD) * 100)
     assert np.allclose(mm.Bi[1], (1 + Jd / JD) * ref.Bi[1])
     assert mm.Bw[1, mm.w_names.index("thetaddot_y")] == 0.0
+
+
+def test_asymmetric_sensor_planes_at_dc(seed):
+    """With integral action the measured sensor signals go to zero at DC. A static offset d on the
+    upper x sensor then puts the true upper sensor plane at -d and the lower at 0, so
+    x + l_su*beta = -d and x - l_sd*beta = 0 -- a check of the sensor geometry with l_su != l_sd
+    that does not use the model's transform."""
+    d = seed.updated({"sensors.l_su": 0.030, "sensors.l_sd": 0.018, "bearings.l_md": 0.025})
+    cl = amb.closed_loop(d, 0.0)
+    ls_u, ls_d = 0.030, 0.018
+    g = {o: _fr(cl, o, "d_sensor_xu", [1e-7])[0].real for o in ("x", "beta", "sensor_xu")}
+    assert g["beta"] == pytest.approx(-1 / (ls_u + ls_d), rel=1e-5)
+    assert g["x"] == pytest.approx(-ls_d / (ls_u + ls_d), rel=1e-5)
+    assert abs(g["sensor_xu"]) < 1e-5

@@ -28,9 +28,9 @@ FIGURES = [
     "campbell",
     "damping",
     "root_locus",
-    "bode_xu",
-    "nyquist_xu",
-    "nyquist_xu_input",
+    "bode_loops",
+    "nyquist_loops",
+    "nyquist_input_loops",
     "sensitivity",
     "sensitivity_vs_speed",
     "margins",
@@ -147,3 +147,19 @@ def test_help_explains_every_option(capsys):
 def test_bad_speeds_are_rejected(tmp_path, capsys):
     assert main(["--speeds", "-5", "--out", str(tmp_path / "o"), "--no-progress"]) == 2
     assert "speeds" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize(
+    "changes",
+    [
+        {"controller.Ts": 1e-4, "controller.delay_samples": 1},
+        {"base.model": "coupled", "base.attitude_bandwidth_hz": 0.5},
+        {"base.model": "eq21"},
+    ],
+    ids=["sampled", "coupled", "eq21"],
+)
+def test_quick_report_on_every_kind_of_design(tmp_path, seed, changes):
+    path = amb.dump_design(seed.updated(changes), tmp_path / "d.toml")
+    out = tmp_path / "out"
+    assert main(["--quick", "--design", str(path), "--out", str(out), "--no-progress"]) == 0
+    jsonschema.validate(json.loads((out / "metrics.json").read_text()), load_schema())

@@ -302,8 +302,16 @@ class _LP:
                 Gq[: len(hi)] = Gi
                 hq[: len(hi)] = hi
             self.Gi.value, self.hi.value = Gq, hq
-        self.prob.solve(solver=cp.CLARABEL)
+        _clarabel(self.prob)
         return self.prob
+
+
+def _clarabel(prob) -> None:
+    """Solve with Clarabel, named explicitly; a solver crash becomes a typed SolverFailure."""
+    try:
+        prob.solve(solver=cp.CLARABEL)
+    except cp.error.SolverError as exc:
+        raise SolverFailure(f"Clarabel failed: {exc}", status="solver_error") from exc
 
 
 def _raise_status(prob, limit):
@@ -380,7 +388,7 @@ def _solve(
                 hi = np.array([r[1] for r in rows_i]) / isc
                 extra = [Gi @ v + hi <= lim_n, -(Gi @ v + hi) <= lim_n]
             prob = cp.Problem(cp.Minimize(tau), cons + extra)
-            prob.solve(solver=cp.CLARABEL)
+            _clarabel(prob)
             solve_time += prob.solver_stats.solve_time or 0.0
             _raise_status(prob, current_limit)
             vs = np.asarray(v.value)

@@ -219,9 +219,9 @@ def maneuver_gates(design: Design) -> tuple[list[GateResult], list[str]]:
     for name in g.maneuvers:
         # gyroscopic torque grows with speed: the nominal and the top speed govern
         speeds = sorted({design.speed.nominal, design.speed.max})
-        # 1 ms grid: the peaks are at the ends of the acceleration ramps, where the response
-        # is smooth; measured on the seed (B, 4000 rpm), they agree with the default step to 6e-6
-        peaks = maneuver_peaks(design, name, speeds=speeds, axes=_axes(design), dt=1e-3)
+        # the default step (maneuver.default_dt): Ts for a sampled design, else 40 samples per
+        # period of the fastest lightly damped mode, so sampled peaks are within 0.3 %
+        peaks = maneuver_peaks(design, name, speeds=speeds, axes=_axes(design))
         if g.max_displacement_fraction is not None:
             frac = peaks["peak_bearing_displacement"] / design.bearings.clearance
             out.append(
@@ -269,17 +269,22 @@ def feedforward_gates(design: Design) -> tuple[list[GateResult], list[str]]:
     if lim is None:
         return [], []
     from ..feedforward import robust_lambda
+    from ..maneuver import maneuver_A
 
-    r = robust_lambda(design).to_dict()
+    if _unstable(design):
+        return [_unstable_fail("feedforward_worst_case_tilt", lim, "<=", "deg")], []
+    n = design.feedforward.n_certify
+    r = robust_lambda(design, maneuver_A("x"), certify_n=n).to_dict()
+    cert = r["certification"]
     return [
         gate(
             "feedforward_worst_case_tilt",
-            float(r["certified_worst_deg"]),
+            float(cert["worst_peak_tilt_deg"]),
             "<=",
             float(lim),
             "deg",
-            where=f"lambda = {r['lambda']:.3f}",
-            detail=f"certified on {r.get('n_certify', '?')} scenarios",
+            where=f"robust lambda = {r['lambda']:.4f}, maneuver A about x, nominal speed",
+            detail=f"certified on {cert['n']} fresh scenarios; optimized over {r['n_scenarios']}",
         )
     ], []
 

@@ -22,16 +22,20 @@ acceleration term (seed Eq. 21). The ``coupled`` variant adds the base angles as
 
 from __future__ import annotations
 
+import math
+import numbers
 from dataclasses import dataclass
 
 import control as ct
 import numpy as np
 
 from ..design import CHANNELS, Design
+from ..errors import InputError
 
 __all__ = [
     "MechanicalModel",
     "bearing_transform",
+    "check_speed",
     "mechanical_model",
     "plant_at",
     "sensor_transform",
@@ -92,6 +96,26 @@ class MechanicalModel:
     w_names: tuple[str, ...]
 
 
+def check_speed(speed, field: str = "speed") -> float:
+    """A rotor speed (rad/s) as a float, or a typed error naming it.
+
+    Raises
+    ------
+    InputError
+        If ``speed`` is not a real, finite number (a string, NaN, inf, complex...).
+    """
+    if isinstance(speed, bool) or not isinstance(speed, numbers.Real):
+        raise InputError(
+            field,
+            f"expected a rotor speed in rad/s (a real number); got {type(speed).__name__} "
+            f"{speed!r}",
+        )
+    w = float(speed)
+    if not math.isfinite(w):
+        raise InputError(field, f"expected a finite rotor speed in rad/s; got {w}")
+    return w
+
+
 def mechanical_model(design: Design, speed: float) -> MechanicalModel:
     """Second-order rotor (and base) matrices at rotor speed ``speed`` (rad/s).
 
@@ -101,11 +125,11 @@ def mechanical_model(design: Design, speed: float) -> MechanicalModel:
     speed : float
         Rotor spin speed Omega (rad/s); its sign is the spin direction.
     """
+    W = check_speed(speed)
     r, b = design.rotor, design.bearings
     m, Jp, Jd = r.mass, r.Jp, r.Jd
     JD = design.base.JD
     rz = design.base.pivot_offset[2]
-    W = float(speed)
     Tm = bearing_transform(design)
     H = Tm.T  # generalized forces from bearing forces
     Ki, Kh = np.diag(b.Ki), np.diag(b.Kh)

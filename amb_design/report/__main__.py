@@ -6,7 +6,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from ..errors import DesignError, SolverFailure
+from ..errors import DesignError, InputError, SolverFailure
 
 EPILOG = """\
 outputs (in --out, written all-or-nothing):
@@ -54,6 +54,10 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--no-progress", action="store_true", help="do not print progress")
     args = ap.parse_args(argv)
 
+    import matplotlib
+
+    matplotlib.use("Agg")  # the command line draws off screen; the library leaves the backend
+
     from .build import make_report
 
     try:
@@ -64,8 +68,15 @@ def main(argv: list[str] | None = None) -> int:
             quick=args.quick,
             progress=not args.no_progress,
         )
-    except (DesignError, SolverFailure) as exc:
+    except (DesignError, SolverFailure, InputError) as exc:
         print(f"error: {exc}", file=sys.stderr)
+        print("error: no report was written", file=sys.stderr)
+        return 2
+    except Exception as exc:  # any failure: exit 2, nothing written
+        import traceback
+
+        traceback.print_exc()
+        print(f"error: internal error ({type(exc).__name__}: {exc})", file=sys.stderr)
         print("error: no report was written", file=sys.stderr)
         return 2
     print(rep.summary)

@@ -331,8 +331,6 @@ def make_report(
         For a bad design, before anything is computed or written.
     """
     import matplotlib
-
-    matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     from jinja2 import Environment, select_autoescape
 

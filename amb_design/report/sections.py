@@ -107,39 +107,47 @@ def section_loops(ctx: Context) -> Section:
     sp = ctx.design.speed.nominal
     k = int(np.argmin(np.abs(lp.speeds - sp)))
     spk = float(lp.speeds[k])
-    figs = []
+    rpm = spk / RPM
 
     def bode():
         fig, axes = plt.subplots(2, 1, figsize=(7, 5.5), sharex=True)
-        lp.plot_bode(axes=axes, channel="xu", speed=spk, loop="sensor")
+        for c in CHANNELS:
+            n0 = len(axes[0].get_lines())
+            lp.plot_bode(axes=axes, channel=c, speed=spk, loop="sensor")
+            for ln in axes[0].get_lines()[n0 : n0 + 1]:
+                ln.set_label(c)
+        axes[0].legend(fontsize=8)
+        axes[0].set_title(f"loops broken at the sensor, others closed, {rpm:.0f} rpm")
         return fig
 
-    figs.append(
+    def nyquist(loop):
+        def make():
+            fig, axes = plt.subplots(2, 2, figsize=(9, 8.5))
+            for ax, c in zip(axes.ravel(), CHANNELS, strict=True):
+                lp.plot_nyquist(ax=ax, channel=c, speed=spk, loop=loop)
+            return fig
+
+        return make
+
+    figs = [
         Figure(
-            "bode_xu",
-            f"Bode plot of loop xu broken at the sensor, others closed, {spk / RPM:.0f} rpm",
-            bode,
-        )
-    )
-    figs.append(
+            "bode_loops", f"Bode plots of the four loops broken at the sensor, {rpm:.0f} rpm", bode
+        ),
         Figure(
-            "nyquist_xu",
-            f"Nyquist plot of loop xu broken at the sensor, {spk / RPM:.0f} rpm",
-            lambda: lp.plot_nyquist(channel="xu", speed=spk, loop="sensor"),
-        )
-    )
-    figs.append(
+            "nyquist_loops",
+            f"Nyquist plots of the four loops broken at the sensor, {rpm:.0f} rpm",
+            nyquist("sensor"),
+        ),
         Figure(
-            "nyquist_xu_input",
-            f"Nyquist plot of loop xu broken at the amplifier input, {spk / RPM:.0f} rpm",
-            lambda: lp.plot_nyquist(channel="xu", speed=spk, loop="input"),
-        )
-    )
+            "nyquist_input_loops",
+            f"Nyquist plots of the four loops broken at the amplifier input, {rpm:.0f} rpm",
+            nyquist("input"),
+        ),
+    ]
     body = (
         "<p>Each bearing channel's loop is broken at its sensor signal with the other three "
-        "loops closed (the ISO 14839-3 arrangement) and at its amplifier input. Channels xd, yu "
-        "and yd follow the same pattern for the symmetric seed; all four are in the tables "
-        "below and in metrics.json.</p>"
+        "loops closed (the ISO 14839-3 arrangement) and at its amplifier input; each loop's "
+        "margins are in the margins section and in metrics.json.</p>"
     )
     return Section("loops", "Loops: Bode and Nyquist", body, figs)
 
@@ -360,14 +368,22 @@ def section_envelope(ctx: Context) -> Section:
     from ..maneuver import maneuver_envelope
 
     d = ctx.design
+    if d.base.model == "coupled":
+        ctx.metrics["envelope"] = None
+        return Section(
+            "envelope",
+            "Maneuver envelope",
+            "<p class='note'>The envelope scales a prescribed rate profile; with the coupled "
+            "base the maneuver is a torque or attitude command, so there is none here.</p>",
+        )
     if ctx.options.quick:
         speeds = np.unique([d.speed.nominal, d.speed.max])
     else:
         speeds = np.union1d(np.linspace(d.speed.min, d.speed.max, 9), [d.speed.nominal])
     axes = ("x",) if ctx.options.quick else ("x", "both")
-    # a 1 ms output grid: the runs are exact at the grid points; the sampled peaks then lie
-    # within 1 - cos(pi*f*dt) of the true ones (measured 4e-6 relative on the seed)
-    env = maneuver_envelope(d, speeds=speeds, kind="rate", axes=axes, dt=1e-3)
+    # the default step (40 samples per period of the fastest lightly damped mode; Ts when
+    # sampled): the runs are exact at the grid points, the sampled peaks within 0.3 %
+    env = maneuver_envelope(d, speeds=speeds, kind="rate", axes=axes)
     e = env.to_dict()
     k = int(np.argmin(np.abs(np.asarray(e["speeds_rpm"]) - d.speed.nominal_rpm)))
     nominal = {ax: e["allowed"][ax][k] for ax in axes}
