@@ -40,6 +40,7 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     speeds = args.speeds or list(np.linspace(d.speed.min_rpm, d.speed.max_rpm, 4))
     print(f"design {d.name} ({d.source}); base model {d.base.model}")
+    print("modes: undamped natural frequency |s|/(2 pi) and damping ratio of the four slowest")
     print(
         f"proportional stiffness per channel: {d.loop_gain_per_m[0]:.4g} N/m "
         f"vs negative stiffness {d.bearings.Kh[0]:.4g} N/m"
@@ -49,7 +50,7 @@ def main(argv: list[str] | None = None) -> int:
         modes, maxre = _modes(d, rpm)
         stable = maxre < 0
         ok &= stable
-        txt = ", ".join(f"{f:.1f} Hz (zeta {z:.3f})" for f, z in modes[:4])
+        txt = ", ".join(f"wn {f:.1f} Hz (zeta {z:.3f})" for f, z in modes[:4])
         print(f"{rpm:8.0f} rpm  {'stable  ' if stable else 'UNSTABLE'}  {txt}")
     return 0 if ok else 1
 

@@ -45,10 +45,6 @@ def _tf_roots(d, speed):
     return r
 
 
-def _sorted(p):
-    return np.sort_complex(np.round(p, 6))
-
-
 @pytest.mark.parametrize("rpm", [0.0, 1000.0, 3000.0, 6000.0, 20000.0])
 def test_eigenvalues_match_transfer_function_characteristic_equations(seed, rpm):
     p = amb.closed_loop(seed, rpm * RPM).poles()
@@ -148,7 +144,12 @@ def test_speed_sign_mirrors_whirl(seed):
     W = 3000 * RPM
     p_pos = amb.closed_loop(seed, W).poles()
     p_neg = amb.closed_loop(seed, -W).poles()
-    assert np.allclose(_sorted(p_pos), _sorted(p_neg), rtol=1e-8, atol=1e-6)
+    # same spectrum: match the poles one to one (assignment, not rounding and sorting)
+    from scipy.optimize import linear_sum_assignment
+
+    cost = np.abs(p_pos[:, None] - p_neg[None, :])
+    i, j = linear_sum_assignment(cost)
+    assert np.all(cost[i, j] <= 1e-8 * np.maximum(1.0, np.abs(p_pos[i])))
     # whirl sense: alpha/beta = +-i; the sign flips with the spin direction for each mode
     pos = _tilt_modes(seed, W)
     neg = _tilt_modes(seed, -W)

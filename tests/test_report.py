@@ -113,6 +113,7 @@ def test_quick_report_is_png_only_but_complete(quick_report):
     assert sorted(x.stem for x in quick_report.glob("*.png")) == sorted(QUICK_FIGURES)
     text = (quick_report / "index.html").read_text()
     assert "skipped (--quick)" in text and "Not rerun with --quick" in text
+    assert "Not computed with --quick" in text
     assert not list(quick_report.glob("*.svg"))
 
 

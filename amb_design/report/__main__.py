@@ -49,7 +49,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument(
         "--quick",
         action="store_true",
-        help="coarser grids, fewer mismatch scenarios and PNG-only figures, for a fast look",
+        help="a fast look (< 5 s): coarser grids, fewer mismatch scenarios, no worst case, "
+        "envelope or paper reproduction, key figures only, PNG",
     )
     ap.add_argument("--no-progress", action="store_true", help="do not print progress")
     args = ap.parse_args(argv)

@@ -52,7 +52,7 @@ class ReportOptions:
         """Speeds (rad/s)."""
         if self.speeds_rpm is not None:
             return np.asarray(self.speeds_rpm, float) * RPM
-        n = 13 if self.quick else 41
+        n = 9 if self.quick else 41
         return np.linspace(design.speed.min, design.speed.max, n)
 
 
@@ -74,7 +74,7 @@ class Figure:
 
 
 #: The figures a --quick report renders.
-QUICK_FIGURES = ("campbell", "sensitivity", "maneuver_A", "feedforward_tradeoff")
+QUICK_FIGURES = ("campbell", "sensitivity_vs_speed", "maneuver_A", "feedforward_tradeoff")
 
 
 @dataclass
@@ -316,8 +316,8 @@ def make_report(
         Speeds of the sweeps (rpm); default a grid over the design's speed range.
     quick : bool
         A fast look: coarser grids, smaller scenario sets, no worst case over the uncertainty
-        box and no rerun of the seed paper's cases, and only the key figures
-        (``QUICK_FIGURES``), as PNG.
+        box, no maneuver envelope and no rerun of the seed paper's cases, and only the key
+        figures (``QUICK_FIGURES``), as PNG.
     progress : bool
         Print which section is running to ``stream`` (default stderr).
 
@@ -396,8 +396,9 @@ def make_report(
                 f.number = num
                 fig = f.figure()
                 decimate_lines(fig)
-                fig.set_layout_engine("tight")
-                png = figure_bytes(fig, "png", dpi=80 if quick else 110)
+                if not quick:  # --quick keeps the plot's own layout: one text pass less
+                    fig.set_layout_engine("tight")
+                png = figure_bytes(fig, "png", dpi=72 if quick else 110)
                 (tmp / f"{f.name}.png").write_bytes(png)
                 if not quick:  # --quick: PNG only
                     (tmp / f"{f.name}.svg").write_bytes(figure_bytes(fig, "svg"))

@@ -21,7 +21,7 @@ def _analysis(ctx: Context):
         from ..analysis import analyze
 
         d = ctx.design
-        n_f = 600 if ctx.options.quick else 2000
+        n_f = 400 if ctx.options.quick else 2000
         freqs = np.logspace(0.0, np.log10(2 * np.pi * 5000.0), n_f)
         ctx.cache["analysis"] = analyze(
             d,
@@ -368,6 +368,12 @@ def section_envelope(ctx: Context) -> Section:
     from ..maneuver import maneuver_envelope
 
     d = ctx.design
+    if ctx.options.quick:
+        return Section(
+            "envelope",
+            "Maneuver envelope",
+            "<p class='note'>Not computed with --quick: see the full report.</p>",
+        )
     if d.base.model == "coupled":
         ctx.metrics["envelope"] = None
         return Section(
@@ -450,7 +456,7 @@ def section_feedforward(ctx: Context) -> Section:
     if ctx.options.quick:
         from ..feedforward import mismatch_set
 
-        scen = mismatch_set(d, n=100, seed=d.feedforward.seed)
+        scen = mismatch_set(d, n=36, seed=d.feedforward.seed)  # plus the 64 vertices
     try:
         rob = robust_lambda(d, prof, certify_n=n_cert, scenarios=scen)
     except InputError as exc:
