@@ -451,12 +451,12 @@ def profile_from_csv(path: str | os.PathLike, name: str | None = None) -> RatePr
         k = int(np.flatnonzero(dtt <= 0)[0]) + 1
         raise InputError(
             f"{path}: line {k + 2}, column {rows[0][0].strip()!r}",
-            f"time must increase strictly; got {arr[k, 0]!r} after {arr[k - 1, 0]!r}",
+            f"time must increase strictly; got {float(arr[k, 0]):g} after {float(arr[k - 1, 0]):g}",
         )
     if t[0] < 0:
         raise InputError(
             f"{path}: line 2, column {rows[0][0].strip()!r}",
-            f"time must start at >= 0; got {arr[0, 0]!r}",
+            f"time must start at >= 0; got {float(arr[0, 0]):g}",
         )
     vals = arr[:, 1:] * scales[None, :]
     label = name or os.path.splitext(os.path.basename(path))[0]
