@@ -498,19 +498,10 @@ def _zoom_max(f, omega: np.ndarray, vals: np.ndarray):
 
 
 def _illinois(f, a, b, fa, fb, xtol=1e-12, iters=60):
-    """Vectorized Illinois (modified regula falsi) on brackets [a, b] with fa*fb <= 0."""
-    for _ in range(iters):
-        with np.errstate(divide="ignore", invalid="ignore"):
-            c = b - fb * (b - a) / (fb - fa)
-        lo, hi = np.minimum(a, b), np.maximum(a, b)
-        c = np.where(np.isfinite(c) & (c > lo) & (c < hi), c, 0.5 * (a + b))
-        fc = f(c)
-        same = np.signbit(fc) == np.signbit(fb)
-        a, fa = np.where(same, a, b), np.where(same, 0.5 * fa, fb)
-        b, fb = c, fc
-        if np.all((np.abs(b - a) <= xtol * np.abs(b)) | (fc == 0)):
-            break
-    return b
+    """The analysis package's vectorized Illinois root finder (one implementation)."""
+    from .analysis.margins import _illinois as illinois
+
+    return illinois(f, a, b, fa, fb, xtol=xtol, iters=iters)
 
 
 def _margins(sw: _ModalSweep, omega: np.ndarray, Sg: np.ndarray):
