@@ -515,14 +515,19 @@ class MarginsResult:
         }
 
     def _repr_html_(self) -> str:
+        def g(x, spec):
+            return "-" if x is None else format(x, spec)
+
         rows = "".join(
-            f"<tr><td>{c}</td><td>{r['gain_margin_db']}</td><td>{r['phase_margin_deg']}</td>"
-            f"<td>{r['delay_margin_s']}</td><td>{r['disk_margin']}</td></tr>"
+            f"<tr><td>{c}</td><td>{g(r['gain_margin_db'], '.2f')}</td>"
+            f"<td>{g(r['phase_margin_deg'], '.2f')}</td>"
+            f"<td>{g(None if r['delay_margin_s'] is None else r['delay_margin_s'] * 1e6, '.0f')}"
+            f"</td><td>{g(r['disk_margin'], '.3f')}</td></tr>"
             for c, r in ((c, self.channel_summary(c)) for c in self.channels)
         )
         return (
             f"<b>Margins ({self.loop} loops)</b><table><tr><th>ch</th><th>GM dB</th>"
-            f"<th>PM deg</th><th>DM s</th><th>disk</th></tr>{rows}</table>"
+            f"<th>PM deg</th><th>delay margin us</th><th>disk</th></tr>{rows}</table>"
         )
 
     def plot(self, ax=None):
