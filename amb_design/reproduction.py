@@ -121,14 +121,20 @@ class Reproduction:
         }
 
     def _range_note(self, gap: str) -> str:
-        r = [
-            x.ratio["prescribed"]
-            for x in self.rows
-            if x.gap == gap and x.ratio["prescribed"] not in (None, 0)
-        ]
-        if not r:
+        if gap == "JD":  # a mix of tilts and currents: the relation C vs D is the point
             return ""
-        return f" Measured here, ours/paper (prescribed base): {min(r):.3g} to {max(r):.3g}."
+        rows = [x for x in self.rows if x.gap == gap and x.ratio["prescribed"] not in (None, 0)]
+        main = [x.ratio["prescribed"] for x in rows if x.number.measure != "peak_cross_current"]
+        if not main:
+            return ""
+        note = f" Measured here, ours/paper (prescribed base): {min(main):.3g} to {max(main):.3g}"
+        cross = [x.ratio["prescribed"] for x in rows if x.number.measure == "peak_cross_current"]
+        if cross:
+            note += (
+                f"; the cross-axis coupling current alone comes close ({cross[0]:.3g}), being "
+                "small in both"
+            )
+        return note + "."
 
     def to_markdown(self) -> str:
         """The table, the findings and the explanation of the gaps, as markdown."""
