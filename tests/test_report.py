@@ -164,3 +164,20 @@ def test_quick_report_on_every_kind_of_design(tmp_path, seed, changes):
     out = tmp_path / "out"
     assert main(["--quick", "--design", str(path), "--out", str(out), "--no-progress"]) == 0
     jsonschema.validate(json.loads((out / "metrics.json").read_text()), load_schema())
+
+
+def test_design_section_lists_what_the_file_assumes(full_report, tmp_path, seed):
+    text = (full_report / "index.html").read_text()
+    assert "Values the design file marks ASSUMED" in text
+    for key in ("rotor.mass", "bearings.bias_current", "uncertainty", "feedforward.mismatch"):
+        assert f'<td class="l">{key}</td>' in text, key
+    from amb_design.report.build import _assumed_lines
+
+    f = tmp_path / "mine.toml"
+    f.write_text(
+        amb.dump_design(seed, tmp_path / "x.toml")
+        .read_text()
+        .replace("mass = 5.0", "mass = 7.5  # kg, ASSUMED from CAD\n    # to be weighed")
+    )
+    rows = _assumed_lines(amb.load_design(f))
+    assert rows == [("rotor.mass", "7.5", "kg, ASSUMED from CAD to be weighed")]

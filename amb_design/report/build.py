@@ -222,8 +222,50 @@ def section_design(ctx: Context) -> Section:
                 for k, (lo, hi) in d.uncertainty.items()
             ],
         )
+    assumed = _assumed_lines(d)
+    if assumed:
+        unc += "<h3>Values the design file marks ASSUMED</h3>" + table(
+            ["key", "value", "the file's note"], assumed
+        )
     body = table(["quantity", "value"], rows) + f"<p>{ctrl}</p>" + gains + unc
     return Section("design", "Design summary (units stated)", body)
+
+
+def _assumed_lines(d: Design) -> list[tuple[str, str, str]]:
+    """(key, value, comment) of every line of the design file whose comment says ASSUMED."""
+    import re
+
+    text = ""
+    if d.source.startswith("preset:"):
+        name = d.source.split(":", 1)[1]
+        text = resources.files("amb_design.presets").joinpath(f"{name}.toml").read_text()
+    elif d.source and Path(d.source).is_file():
+        text = Path(d.source).read_text(encoding="utf-8", errors="replace")
+    out: list[list[str]] = []
+    table_name, last, header = "", None, False
+    for line in text.splitlines():
+        m = re.match(r"\s*\[([^\]]+)\]", line)
+        if m:
+            table_name, last, header = m.group(1), None, True
+            continue
+        c = re.match(r"\s*#(.*)$", line)
+        if c:
+            note = c.group(1).strip()
+            if last is not None:  # continuation of a key's comment
+                last[2] += " " + note
+            elif header and "ASSUMED" in note:  # a whole table is assumed
+                last = [table_name, "(the whole table)", note]
+                out.append(last)
+            continue
+        header = False
+        m = re.match(r"\s*([A-Za-z_]\w*)\s*=\s*([^#]+?)\s*#(.*)$", line)
+        if m and "ASSUMED" in m.group(3):
+            key = f"{table_name}.{m.group(1)}" if table_name else m.group(1)
+            last = [key, m.group(2), m.group(3).strip()]
+            out.append(last)
+        elif line.strip():
+            last = None
+    return [(esc(k), esc(v), esc(n)) for k, v, n in out]
 
 
 def section_assumptions(ctx: Context) -> Section:
