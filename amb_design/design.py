@@ -25,7 +25,6 @@ import hashlib
 import math
 import numbers
 import os
-import tempfile
 import tomllib
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -1107,15 +1106,8 @@ def dump_design(design: Design, path: str | os.PathLike) -> Path:
     path = Path(path)
     text = f"# written by amb_design.dump_design from {design.source or design.name}\n"
     text += _dumps(design.to_dict())
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent or ".")
-    try:
-        from ._output import public_mode
+    if not path.parent.is_dir():
+        raise FileNotFoundError(f"no folder {str(path.parent)!r} to write {path.name!r} in")
+    from ._output import write_atomic
 
-        os.chmod(tmp, public_mode())
-        with os.fdopen(fd, "w", encoding="utf-8") as fh:
-            fh.write(text)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-    return path
+    return write_atomic(path, text)

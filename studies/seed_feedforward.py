@@ -10,10 +10,9 @@ reports/figures/feedforward_*.png. Nothing here is tuned to the paper's values.
 from __future__ import annotations
 
 import argparse
+import io
 import math
-import os
 import sys
-import tempfile
 import time
 from pathlib import Path
 
@@ -26,6 +25,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 import amb_design as amb
+from amb_design._output import write_atomic
 from amb_design.feedforward import (
     DEFAULT_MISMATCH,
     feedforward_compensator,
@@ -44,25 +44,15 @@ FIGS = REPORTS / "figures"
 
 
 def _save(fig, name: str) -> str:
-    FIGS.mkdir(parents=True, exist_ok=True)
-    path = FIGS / name
-    fd, tmp = tempfile.mkstemp(prefix=f".{name}.", suffix=".png", dir=FIGS)
-    os.close(fd)
-    try:
-        fig.savefig(tmp, dpi=120, bbox_inches="tight")
-        os.replace(tmp, path)
-    finally:
-        Path(tmp).unlink(missing_ok=True)
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=120, bbox_inches="tight")
+    write_atomic(FIGS / name, buf.getvalue())
     plt.close(fig)
     return f"figures/{name}"
 
 
 def _write(path: Path, text: str) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
-    with os.fdopen(fd, "w", encoding="utf-8") as fh:
-        fh.write(text)
-    os.replace(tmp, path)
+    write_atomic(path, text)
 
 
 def fig14() -> plt.Figure:

@@ -8,9 +8,8 @@ reports/figures/maneuver_single_axis.png. Nothing is tuned to the paper's values
 
 from __future__ import annotations
 
+import io
 import math
-import os
-import tempfile
 from pathlib import Path
 
 import matplotlib
@@ -20,6 +19,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 import amb_design as amb
+from amb_design._output import write_atomic
 from amb_design.maneuver import maneuver_A, simulate
 from amb_design.seed_paper import PAPER_NUMBERS
 
@@ -30,26 +30,16 @@ PAPER = {p.key: p for p in PAPER_NUMBERS}
 
 def save_fig(fig, name: str) -> str:
     """Write a figure atomically under reports/figures; return its path relative to reports."""
-    figs = REPORTS / "figures"
-    figs.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{name}.", suffix=".png", dir=figs)
-    os.close(fd)
-    try:
-        fig.savefig(tmp, dpi=110, bbox_inches="tight", metadata={"Software": None})
-        os.replace(tmp, figs / name)
-    finally:
-        Path(tmp).unlink(missing_ok=True)
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=110, bbox_inches="tight", metadata={"Software": None})
+    write_atomic(REPORTS / "figures" / name, buf.getvalue())
     plt.close(fig)
     return f"figures/{name}"
 
 
 def write_text(path: Path, text: str) -> None:
     """Write a text file atomically."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
-    with os.fdopen(fd, "w", encoding="utf-8") as fh:
-        fh.write(text)
-    os.replace(tmp, path)
+    write_atomic(path, text)
 
 
 def table(rows) -> str:
