@@ -32,16 +32,31 @@ def test_high_speed_asymptotes_and_whirl_tags(seed, rpm):
 
 
 def test_speed_sign_mirrors_absolute_whirl(seed):
+    from scipy.optimize import linear_sum_assignment
+
     fam = speed_family(seed, speed_ref=3000 * amb.RPM)
     W = 3000 * amb.RPM
     a = eigen_sweep(fam, np.array([W]))
     b = eigen_sweep(fam, np.array([-W]))
-    ia = np.argsort(a.s[0].imag + 1e-3 * a.s[0].real)
-    ib = np.argsort(b.s[0].imag + 1e-3 * b.s[0].real)
-    np.testing.assert_allclose(a.s[0][ia], b.s[0][ib], rtol=1e-9, atol=1e-9)
-    up = a.s[0][ia].imag > 1.0
-    # spin-relative tags agree; the absolute rotation sense (ratio * sign(Omega)) flips
-    np.testing.assert_allclose(a.whirl_ratio[0][ia][up], b.whirl_ratio[0][ib][up], atol=1e-6)
+    sa, sb = a.s[0], b.s[0]
+    ra, rb = a.whirl_ratio[0], b.whirl_ratio[0]
+    # Compare the two spectra as multisets, not by a sort: the x and y translation modes of the
+    # symmetric rotor are degenerate (equal eigenvalues), so any sort key ties and rounding picks
+    # the order. Match mode to mode by a minimum-cost assignment on eigenvalue distance
+    # (relative to the mode's magnitude) plus whirl-ratio distance; the degenerate pair then
+    # pairs forward with forward and backward with backward, whatever order eig returns.
+    scale = np.maximum(np.abs(sa), 1.0)[:, None]
+    cost = np.abs(sa[:, None] - sb[None, :]) / scale + np.abs(ra[:, None] - rb[None, :])
+    ia, ib = linear_sum_assignment(cost)
+    # 1e-9 relative: Omega -> -Omega mirrors the gyroscopic matrix exactly, so the spectra agree
+    # to eig's backward error (~1e-13 relative for these semisimple, well-conditioned modes);
+    # four orders of magnitude of margin for any BLAS.
+    np.testing.assert_allclose(sa[ia], sb[ib], rtol=1e-9, atol=1e-9 * np.abs(sa).max())
+    up = sa[ia].imag > 1.0
+    # spin-relative tags agree; the absolute rotation sense (ratio * sign(Omega)) flips.
+    # 1e-6: the ratio is a quotient of eigenvector components computed to ~1e-12; pure forward
+    # or backward whirl of the degenerate pair is +-1 up to that rounding.
+    np.testing.assert_allclose(ra[ia][up], rb[ib][up], atol=1e-6)
 
 
 def test_standstill_frequencies_match_closed_loop_poles(seed):

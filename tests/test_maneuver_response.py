@@ -217,8 +217,16 @@ def test_feedforward_lti_equals_precomputed_signal(design):
     sig = np.column_stack([k * p.rate(t)[:, 0], -k * p.rate(t)[:, 0], 0 * t, 0 * t])
     r2 = simulate(design, p, speed=W3000, feedforward=sig)
     r3 = simulate(design, p, speed=W3000, feedforward=lambda t, rt, ac, sp: sig)
-    np.testing.assert_allclose(r1.beta, r2.beta, atol=1e-12 * np.abs(r1.beta).max())
-    np.testing.assert_allclose(r3.beta, r2.beta, atol=1e-15)
+    # The three runs are the same linear recurrence over 110 001 steps; they differ only in
+    # where the gain k enters (inside the loop's D matrix or as a precomputed input) and in the
+    # evaluation order BLAS picks, so they agree to rounding accumulated over the run, not to
+    # the last ulp (2.4e-12 of the peak measured on one machine; 2.6e-15 rad at a zero crossing
+    # on another). rtol=0: beta crosses zero, where a relative test means nothing; the absolute
+    # tolerance is 1e-9 of the peak tilt, orders of magnitude above rounding and far below the
+    # effect of the feedforward checked on the last line.
+    tol = 1e-9 * np.abs(r1.beta).max()
+    np.testing.assert_allclose(r1.beta, r2.beta, rtol=0, atol=tol)
+    np.testing.assert_allclose(r3.beta, r2.beta, rtol=0, atol=tol)
     r0 = simulate(design, p, speed=W3000)
     assert np.abs(r1.beta).max() != pytest.approx(np.abs(r0.beta).max())
 
