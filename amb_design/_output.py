@@ -1,23 +1,67 @@
-"""Deterministic, all-or-nothing output for the report and the gates."""
+"""Deterministic, all-or-nothing output for the report and the gates.
+
+Report folders (:class:`report_dir`)
+------------------------------------
+A report folder is never merged into and never replaces what amb_design did not write:
+
+* The report writes a marker file of its own, ``.amb_design-report`` (JSON: tool, kind,
+  version, design name and the list of files it wrote). An existing folder is replaced only
+  when it holds that marker and nothing the marker does not list; otherwise the run stops
+  with an :class:`~amb_design.errors.InputError` on ``out`` before anything is computed.
+* A regular file, a symbolic link (dangling or not), a mount point, ``.``, ``..`` or any
+  folder that holds the current working folder is never replaced.
+* The new report is built in a hidden sibling folder of the target (same filesystem,
+  ``.<name>.amb_design-<host>-<pid>-<random>``) and moved into place by ``rename``. On Linux
+  an existing report is swapped with the new one by one ``renameat2(RENAME_EXCHANGE)`` call,
+  so at every instant the target path holds a complete report (the old one, then the new
+  one); a new target is created by ``renameat2(RENAME_NOREPLACE)``, which fails instead of
+  replacing anything that appeared meanwhile. Where ``renameat2`` is missing (not Linux, old
+  kernel or C library, a filesystem that refuses the flags) the fallback is two ``rename``
+  calls (old report to a hidden name, new report to the target, old deleted), with a window
+  of microseconds in which the target path is absent, and a plain ``rename`` for a new
+  target; both fallbacks restore the old report if the second step fails.
+* An error, SIGINT or SIGTERM removes the hidden folder (signals are deferred, never lost,
+  while a rename or the cleanup runs). A run killed by SIGKILL cannot clean up: its hidden
+  folder is recognised by the next run writing into the same parent folder (its name
+  pattern, this host, a process id that no longer runs, and our marker inside or an empty
+  folder) and removed.
+"""
 
 from __future__ import annotations
 
 import base64
+import contextlib
+import ctypes
+import errno
+import hashlib
 import io
 import json
 import math
 import os
-import shutil
+import re
+import signal
+import socket
+import stat
+import sys
 import tempfile
+import threading
+import unicodedata
 from pathlib import Path
 from typing import Any
 
+from .errors import InputError
+
 __all__ = [
-    "atomic_dir",
+    "MARKER",
+    "Interrupted",
     "canonical_json",
     "decimate_lines",
+    "deferred_signals",
     "figure_bytes",
+    "interrupts_raise",
     "public_mode",
+    "report_dir",
+    "safe_name",
     "write_atomic",
 ]
 
@@ -116,52 +160,511 @@ def canonical_json(obj: Any, digits: int = 10) -> str:
 
 
 def write_atomic(path: str | os.PathLike, data: bytes | str) -> Path:
-    """Write a file through a temporary name in the same folder, then rename."""
+    """Write a file through a temporary name in the same folder, then rename.
+
+    An existing regular file is replaced (the caller named it); a symbolic link, a folder or
+    any other kind of entry at ``path`` is not, and raises ``IsADirectoryError`` or
+    ``FileExistsError``.
+    """
     path = Path(path)
+    try:
+        st = os.lstat(path)
+    except FileNotFoundError:
+        pass
+    else:
+        if stat.S_ISDIR(st.st_mode):
+            raise IsADirectoryError(errno.EISDIR, "is a folder, not a file", str(path))
+        if not stat.S_ISREG(st.st_mode):
+            kind = "a symbolic link" if stat.S_ISLNK(st.st_mode) else "not a regular file"
+            raise FileExistsError(errno.EEXIST, f"is {kind}; not replaced", str(path))
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name[:40]}.", dir=path.parent)
     try:
         os.chmod(tmp, public_mode())
         with os.fdopen(fd, "wb") as fh:
             fh.write(data.encode() if isinstance(data, str) else data)
-        os.replace(tmp, path)
+        with deferred_signals():
+            os.replace(tmp, path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise
     return path
 
 
-class atomic_dir:
-    """Build a folder under a temporary name; move it into place only if the block succeeds.
+# --------------------------------------------------------------------------------------------
+# signals
+# --------------------------------------------------------------------------------------------
+_SIGNALS = tuple(getattr(signal, n) for n in ("SIGINT", "SIGTERM", "SIGHUP") if hasattr(signal, n))
+
+
+class Interrupted(BaseException):  # like KeyboardInterrupt: not an error
+    """SIGTERM or SIGHUP (or SIGINT) arrived while :func:`interrupts_raise` was in force.
+
+    A ``BaseException``, like ``KeyboardInterrupt``, so ``except Exception`` does not swallow
+    it; ``exit_code`` is the conventional 128 + signal number (130 SIGINT, 143 SIGTERM).
+    """
+
+    def __init__(self, signum: int):
+        self.signum = int(signum)
+        self.exit_code = 128 + self.signum
+        super().__init__(f"interrupted by {signal.Signals(self.signum).name}")
+
+
+_state = threading.local()
+
+
+def _deferring(signum, frame):
+    _state.pending = getattr(_state, "pending", None) or signum
+
+
+@contextlib.contextmanager
+def deferred_signals():
+    """Hold SIGINT, SIGTERM and SIGHUP while the block runs, then act on the first one.
+
+    For the short steps that must not stop half-way (a rename, the removal of a hidden folder).
+    In the main thread the handlers are swapped for one that only records the signal; on exit
+    the previous handlers come back and a recorded signal is delivered to them
+    (``signal.raise_signal``), so nothing is lost. Elsewhere (signals can only be handled in the
+    main thread) the block runs as is. Nested blocks defer to the outermost.
+    """
+    if threading.current_thread() is not threading.main_thread() or getattr(_state, "depth", 0):
+        _state.depth = getattr(_state, "depth", 0) + 1
+        try:
+            yield
+        finally:
+            _state.depth -= 1
+        return
+    old = {sig: signal.signal(sig, _deferring) for sig in _SIGNALS}
+    _state.depth, _state.pending = 1, None
+    try:
+        yield
+    finally:
+        _state.depth = 0
+        for sig, h in old.items():
+            signal.signal(sig, h)
+        pending, _state.pending = _state.pending, None
+        if pending is not None:
+            signal.raise_signal(pending)
+
+
+@contextlib.contextmanager
+def interrupts_raise():
+    """While the block runs, SIGTERM, SIGHUP and SIGINT raise :class:`Interrupted` (once).
+
+    For command-line entry points: the exception unwinds through every ``with`` block, so
+    temporary output is removed the same way as after an error. Later signals during that
+    cleanup are ignored (the first one already decided the exit status). Main thread only.
+    """
+    raised = False
+
+    def handler(signum, frame):
+        nonlocal raised
+        if raised:
+            return
+        raised = True
+        raise Interrupted(signum)
+
+    old = {sig: signal.signal(sig, handler) for sig in _SIGNALS}
+    try:
+        yield
+    finally:
+        for sig, h in old.items():
+            signal.signal(sig, h)
+
+
+# --------------------------------------------------------------------------------------------
+# report folders
+# --------------------------------------------------------------------------------------------
+#: Name of the marker file a report writes into its folder.
+MARKER = ".amb_design-report"
+_MARKER_MAX_BYTES = 1 << 20
+_TMP_TAG = "amb_design"
+_TMP_RE = re.compile(
+    r"^\.(?P<stem>.*)\.amb_design-(?P<host>[0-9a-f]{8})-(?P<pid>[0-9]+)-(?P<rand>[a-z0-9_]+)$",
+    re.DOTALL,
+)
+#: Longest default folder name made from a design name.
+SAFE_NAME_MAX = 64
+
+
+def safe_name(name: str, default: str = "design") -> str:
+    r"""A folder name made from a design name: one path component, never hidden or special.
+
+    Letters, digits, ``-``, ``_`` and ``.`` of the NFKC-normalized ASCII name are kept; every
+    other run of characters (path separators, spaces, control characters, non-ASCII) becomes
+    one ``_``; leading ``.``, ``-``, ``_`` and trailing ``.``, ``_`` are stripped; the result is
+    cut to 64 characters; what is left empty becomes ``default``.
+
+    Examples
+    --------
+    >>> [safe_name(n) for n in ["seed_table1", "/abs/path", ".", "..", "a/../../b", "\x00\n"]]
+    ['seed_table1', 'abs_path', 'design', 'design', 'a_.._.._b', 'design']
+    >>> safe_name("Schwungrad München v2")
+    'Schwungrad_Munchen_v2'
+    """
+    s = unicodedata.normalize("NFKD", str(name)).encode("ascii", "ignore").decode("ascii")
+    s = re.sub(r"[^A-Za-z0-9._-]+", "_", s)
+    s = s.lstrip(".-_").rstrip("._")[:SAFE_NAME_MAX].rstrip("._")
+    return s or default
+
+
+def _host_tag() -> str:
+    return hashlib.sha256(socket.gethostname().encode("utf-8", "replace")).hexdigest()[:8]
+
+
+def _pid_alive(pid: int) -> bool:
+    if pid <= 0:
+        return True  # not a process id we wrote: leave the folder alone
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    except OSError:  # pragma: no cover - unusual platform
+        return True
+    return True
+
+
+def _read_marker(folder: Path) -> dict | None:
+    """Our marker in ``folder`` (a regular file holding JSON with tool amb_design), or None."""
+    m = folder / MARKER
+    try:
+        st = os.lstat(m)
+        if not stat.S_ISREG(st.st_mode) or st.st_size > _MARKER_MAX_BYTES:
+            return None
+        data = json.loads(m.read_text(encoding="utf-8"))
+    except (OSError, ValueError, RecursionError):
+        return None
+    if not isinstance(data, dict) or data.get("tool") != _TMP_TAG:
+        return None
+    return data
+
+
+def _listing(folder: Path) -> list[os.DirEntry]:
+    with os.scandir(folder) as it:
+        return list(it)
+
+
+def _foreign_entries(folder: Path, marker: dict) -> list[str]:
+    """Entries of a marked report folder that its marker does not list as written by it."""
+    files = marker.get("files")
+    listed = set(files) if isinstance(files, list) else set()
+    out = []
+    for e in _listing(folder):
+        if e.name == MARKER:
+            continue
+        if e.name not in listed or not e.is_file(follow_symlinks=False):
+            out.append(e.name)
+    return sorted(out)
+
+
+def _remove_report(folder: Path, marker: dict | None) -> bool:
+    """Remove a report folder amb_design wrote: the files its marker lists (or, for a folder
+    still being built, its regular files), then the marker, then the folder. Anything else
+    (a sub-folder, a link, a file not listed) stays, and so does the folder; returns whether
+    the folder is gone."""
+    building = marker is None or marker.get("kind") != "report"
+    listed = set(marker.get("files", [])) if marker and not building else set()
+    with deferred_signals():
+        for e in _listing(folder):
+            if e.name == MARKER:
+                continue
+            if e.is_file(follow_symlinks=False) and (building or e.name in listed):
+                with contextlib.suppress(FileNotFoundError):
+                    os.unlink(e.path)
+        with contextlib.suppress(FileNotFoundError):
+            os.unlink(folder / MARKER)
+        try:
+            os.rmdir(folder)
+        except FileNotFoundError:
+            return True
+        except OSError:
+            return False
+    return True
+
+
+def clear_stale(parent: Path) -> list[Path]:
+    """Remove hidden folders that a killed report run left in ``parent``; returns them.
+
+    A folder is one of ours when its name has the pattern of :class:`report_dir`'s temporary
+    folders, it was made on this host (the name holds a hash of the host name) by a process
+    that no longer runs, and it holds our marker (or nothing at all: killed right after it
+    was made). Anything else is left alone.
+    """
+    removed = []
+    host = _host_tag()
+    try:
+        entries = _listing(parent)
+    except OSError:
+        return removed
+    for e in entries:
+        m = _TMP_RE.match(e.name)
+        if not m or m["host"] != host or not e.is_dir(follow_symlinks=False):
+            continue
+        pid = int(m["pid"])
+        if pid == os.getpid() or _pid_alive(pid):
+            continue
+        folder = Path(e.path)
+        marker = _read_marker(folder)
+        try:
+            empty = not _listing(folder)
+        except OSError:
+            continue
+        if (marker is not None or empty) and _remove_report(folder, marker):
+            removed.append(folder)
+    return removed
+
+
+_AT_FDCWD = -100
+_RENAME_NOREPLACE = 1
+_RENAME_EXCHANGE = 2
+_libc = None
+
+
+def _renameat2(src: Path, dst: Path, flags: int) -> bool:
+    """``renameat2(src, dst, flags)``; False where the call or the flag is not supported
+    (the caller falls back to ``rename``), OSError for a real failure."""
+    global _libc
+    if not sys.platform.startswith("linux"):
+        return False
+    try:
+        if _libc is None:
+            _libc = ctypes.CDLL(None, use_errno=True)
+        fn = _libc.renameat2
+    except (OSError, AttributeError):
+        return False
+    fn.argtypes = [ctypes.c_int, ctypes.c_char_p, ctypes.c_int, ctypes.c_char_p, ctypes.c_uint]
+    fn.restype = ctypes.c_int
+    if fn(_AT_FDCWD, os.fsencode(src), _AT_FDCWD, os.fsencode(dst), flags) == 0:
+        return True
+    err = ctypes.get_errno()
+    if err in (errno.ENOSYS, errno.EINVAL, errno.EOPNOTSUPP, errno.ENOTSUP):
+        return False
+    raise OSError(err, os.strerror(err), str(src), None, str(dst))
+
+
+def _refuse(target: Path, why: str) -> InputError:
+    return InputError("out", f"{str(target)!r} {why}; no report was written")
+
+
+def _vet_target(target: str | os.PathLike) -> tuple[Path, dict | None]:
+    """The absolute target and the marker of the report it holds (None when absent).
+
+    Raises InputError("out") for everything a report must not replace.
+    """
+    raw = Path(target)
+    # ".", "..", "/", "a/..": the folder they name; else the last component itself (not the
+    # target of a link there) in its resolved parent
+    full = raw.resolve() if raw.name in ("", ".", "..") else raw.parent.resolve() / raw.name
+    try:
+        st = os.lstat(full)
+    except FileNotFoundError:
+        return full, None
+    except OSError as exc:
+        raise _refuse(full, f"cannot be examined ({exc.strerror})") from None
+    if stat.S_ISLNK(st.st_mode):
+        dest = os.readlink(full)
+        dangling = "dangling " if not os.path.exists(full) else ""
+        raise _refuse(
+            full, f"is a {dangling}symbolic link (to {dest!r}); a report never replaces a link"
+        )
+    if not stat.S_ISDIR(st.st_mode):
+        raise _refuse(full, "is a file, not a folder; a report never replaces a file")
+    try:
+        cwd = Path.cwd().resolve()
+    except OSError:  # the working folder was removed: nothing to protect there
+        cwd = None
+    if cwd is not None and (full == cwd or full in cwd.parents):
+        raise _refuse(full, "holds the current working folder; give a folder beside or below it")
+    if os.path.ismount(full):
+        raise _refuse(full, "is a mount point, which rename cannot replace; give a folder in it")
+    marker = _read_marker(full)
+    if marker is None or marker.get("kind") != "report":
+        raise _refuse(
+            full,
+            f"exists and holds no amb_design report (no valid {MARKER} marker); a report "
+            "replaces only a folder an earlier report wrote: remove it or choose another --out",
+        )
+    foreign = _foreign_entries(full, marker)
+    if foreign:
+        more = f" and {len(foreign) - 3} more" if len(foreign) > 3 else ""
+        raise _refuse(
+            full,
+            f"holds {len(foreign)} entries the earlier report did not write "
+            f"({', '.join(repr(x) for x in foreign[:3])}{more}); move them out or choose "
+            "another --out",
+        )
+    return full, marker
+
+
+def _test_write_delay() -> float:
+    """TEST-ONLY hook: seconds to sleep between files (env AMB_DESIGN_TEST_WRITE_DELAY), so a
+    test can signal a real process while it writes. Not for users; 0 when unset or invalid."""
+    try:
+        v = float(os.environ.get("AMB_DESIGN_TEST_WRITE_DELAY", "0"))
+    except ValueError:
+        return 0.0
+    return v if 0.0 < v <= 60.0 else 0.0
+
+
+class report_dir:  # lower case: a context manager used like a function
+    """Build a report folder under a hidden name; put it in place only if the block succeeds.
+
+    Parameters
+    ----------
+    target : path
+        The report folder. Vetted on entry (see the module docstring): an existing folder must
+        hold an earlier report and nothing else, and is replaced atomically; anything else
+        raises ``InputError("out", ...)`` before the block runs.
+    design : str
+        Design name, recorded in the marker.
+    version : str
+        Tool version, recorded in the marker.
 
     Examples
     --------
     >>> import tempfile, pathlib
     >>> root = pathlib.Path(tempfile.mkdtemp())
-    >>> with atomic_dir(root / "out") as tmp:
+    >>> with report_dir(root / "out", design="demo", version="0") as tmp:
     ...     _ = (tmp / "a.txt").write_text("hello")
     >>> sorted(p.name for p in (root / "out").iterdir())
-    ['a.txt']
+    ['.amb_design-report', 'a.txt']
+    >>> _ = (root / "x.txt").write_text("mine")
+    >>> try:
+    ...     with report_dir(root / "x.txt", design="demo", version="0") as tmp:
+    ...         pass
+    ... except InputError as exc:
+    ...     print(exc.field, "|", str(exc).split("' ", 1)[1])
+    out | is a file, not a folder; a report never replaces a file; no report was written
     """
 
-    def __init__(self, target: str | os.PathLike):
-        self.target = Path(target)
+    def __init__(self, target: str | os.PathLike, design: str = "", version: str = ""):
+        self.requested = Path(target)
+        self.design = str(design)
+        self.version = str(version)
+        self.tmp: Path | None = None
+        self.created: list[Path] = []
+        self.replaced = False
+
+    # -- entry ------------------------------------------------------------------------------
+    def vet(self) -> Path:
+        """Check the target now (raises ``InputError("out")``); returns the absolute target.
+        Entering the block checks it again."""
+        self.target, self.old_marker = _vet_target(self.requested)
+        return self.target
 
     def __enter__(self) -> Path:
-        self.target.parent.mkdir(parents=True, exist_ok=True)
-        self.tmp = Path(tempfile.mkdtemp(prefix=f".{self.target.name}.", dir=self.target.parent))
+        self.vet()
+        parent = self.target.parent
+        missing = []
+        p = parent
+        while not p.exists():
+            missing.append(p)
+            p = p.parent
+        try:
+            for q in reversed(missing):
+                q.mkdir()
+                self.created.append(q)
+        except OSError as exc:
+            self._remove_created()
+            raise _refuse(self.target, f"cannot be made ({exc.strerror}: {q})") from None
+        clear_stale(parent)
+        stem = self.target.name[:40]
+        try:
+            with deferred_signals():
+                self.tmp = Path(
+                    tempfile.mkdtemp(
+                        prefix=f".{stem}.{_TMP_TAG}-{_host_tag()}-{os.getpid()}-", dir=parent
+                    )
+                )
+                (self.tmp / MARKER).write_text(
+                    json.dumps({"tool": _TMP_TAG, "kind": "report-in-progress", "pid": os.getpid()})
+                )
+        except OSError as exc:
+            self._cleanup()
+            raise _refuse(self.target, f"cannot be written ({exc.strerror})") from None
         os.chmod(self.tmp, public_mode(directory=True))
         return self.tmp
 
+    def pause(self) -> None:
+        """Between two files: the test-only delay hook (see ``_test_write_delay``)."""
+        d = _test_write_delay()
+        if d:
+            import time
+
+            time.sleep(d)
+
+    # -- exit -------------------------------------------------------------------------------
     def __exit__(self, exc_type, exc, tb) -> bool:
         if exc_type is not None:
-            shutil.rmtree(self.tmp, ignore_errors=True)
+            self._cleanup()
             return False
-        old = None
-        if self.target.exists():
-            old = self.target.with_name(f".{self.target.name}.old-{os.getpid()}")
-            os.replace(self.target, old)
-        os.replace(self.tmp, self.target)
-        if old is not None:
-            shutil.rmtree(old, ignore_errors=True)
+        try:
+            self._finish()
+        except BaseException:
+            self._cleanup()
+            raise
         return False
+
+    def _remove_created(self) -> None:
+        for q in reversed(self.created):
+            with contextlib.suppress(OSError):
+                q.rmdir()  # only if still empty
+        self.created = []
+
+    def _cleanup(self) -> None:
+        with deferred_signals():
+            if self.tmp is not None and self.tmp.exists():
+                _remove_report(self.tmp, None)
+            self.tmp = None
+            if not self.replaced:
+                self._remove_created()
+
+    def _finish(self) -> None:
+        tmp = self.tmp
+        files = sorted(e.name for e in _listing(tmp) if e.name != MARKER)
+        marker = {
+            "tool": _TMP_TAG,
+            "kind": "report",
+            "version": self.version,
+            "design": self.design,
+            "files": files,
+        }
+        (tmp / MARKER).write_text(json.dumps(marker, indent=2, sort_keys=True) + "\n")
+        with deferred_signals():
+            if self.old_marker is None:
+                try:
+                    done = _renameat2(tmp, self.target, _RENAME_NOREPLACE)
+                except FileExistsError:
+                    raise _refuse(
+                        self.target, "appeared while the report was written; it was left alone"
+                    ) from None
+                if not done:
+                    if os.path.lexists(self.target):
+                        raise _refuse(
+                            self.target,
+                            "appeared while the report was written; it was left alone",
+                        )
+                    os.rename(tmp, self.target)
+                self.tmp, self.replaced = None, True
+                return
+            # replace an earlier report: vet it again (it may have changed meanwhile)
+            _, old_marker = _vet_target(self.target)
+            if _renameat2(tmp, self.target, _RENAME_EXCHANGE):
+                old = tmp  # the hidden name now holds the earlier report
+            else:
+                old = tmp.with_name(tmp.name + "_old")
+                os.rename(self.target, old)
+                try:
+                    os.rename(tmp, self.target)
+                except BaseException:
+                    os.rename(old, self.target)
+                    raise
+            self.tmp, self.replaced = None, True
+            if not _remove_report(old, old_marker):
+                print(
+                    f"warning: the earlier report, moved to {str(old)!r}, holds entries it "
+                    "did not write; left there",
+                    file=sys.stderr,
+                )

@@ -5,6 +5,36 @@ edge units appear only in the file, and only where a key's suffix says so
 (``_rpm``, ``_deg``, ``_um``, ``_hz``). :func:`load_design` reads a file or a built-in preset,
 validates everything *before* anything is computed, and returns a frozen :class:`Design`.
 
+Bounds
+------
+Every file is answered with a :class:`~amb_design.errors.DesignError` naming the field, or
+accepted. Beyond types and signs, the loader refuses up front what the evaluation could not
+finish in bounded time and memory, and the unit slips a number alone gives away:
+
+* the file: at most 1 MiB, tables and arrays nested at most 8 deep, strings at most 10 000
+  characters (``name`` 200, no control characters), arrays and tables at most 1000 entries;
+* every number finite and at most 1e12 in magnitude in its key's unit, a positive physical
+  parameter (mass, inertia, stiffness, gain, time constant, ...) at least 1e-12: products of
+  a dozen parameters stay far inside floating point;
+* ``controller.Ts`` 0 (continuous) or 10 us to 10 ms: a sampled maneuver run holds one sample
+  per ``Ts`` (22 s of maneuver at 10 us are 2.2 million samples, about 1.2 GB); above 10 ms it
+  is taken for a unit slip ("controller.Ts: expects seconds");
+* ``controller.delay_samples`` at most 20 and ``delay_samples * Ts`` at most 10 ms;
+  ``controller.delay`` at most 10 ms; ``controller.pade_order`` 1 to 10 (4 states per order;
+  higher-order Pade coefficients lose all accuracy in floating point);
+* ``speed.max_rpm`` at most 200 000 rpm (the nutation frequency and so the time step of the
+  maneuver runs scale with speed);
+* ``feedforward.n_scenarios`` at most 20 000, ``feedforward.n_certify`` at most 200 000
+  (each scenario is a response over the maneuver), ``feedforward.seed`` 0 to 2**63 - 1;
+* unit slips: ``bearings.clearance_um`` 1 um to 10 mm ("expects micrometres"), distances
+  ``l_mu, l_md, l_su, l_sd, unbalance_radius`` at most 5 m ("expects metres"),
+  ``amplifier.time_constant`` at most 0.1 s and ``feedforward.gyro_delay`` at most 1 s
+  ("expects seconds"); a delay range in ``[uncertainty]`` at most 10 ms, in
+  ``[feedforward.mismatch]`` (``gyro_delay``) at most 1 s; factor ranges at most 1000.
+
+The maneuver runs themselves refuse more than ``amb_design.maneuver.response.MAX_SAMPLES``
+output samples (a continuous design whose fastest lightly damped mode would need a finer step).
+
 Examples
 --------
 >>> import amb_design as amb
@@ -25,7 +55,9 @@ import hashlib
 import math
 import numbers
 import os
+import re
 import tomllib
+import unicodedata
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from importlib import resources
@@ -59,6 +91,29 @@ __all__ = [
 CHANNELS = ("xu", "xd", "yu", "yd")
 
 RPM = 2.0 * math.pi / 60.0  # rad/s per rpm
+
+#: Bounds the loader enforces (see the module docstring for why each is what it is).
+MAX_FILE_BYTES = 1 << 20
+MAX_DEPTH = 8
+MAX_ENTRIES = 1000
+MAX_STRING = 10_000
+MAX_NAME = 200
+MAX_MAGNITUDE = 1e12
+MIN_MAGNITUDE = 1e-12
+MIN_TS = 1e-5  # s
+MAX_TS = 1e-2  # s
+MAX_DELAY = 1e-2  # s, controller.delay and delay_samples * Ts
+MAX_DELAY_SAMPLES = 20
+MAX_PADE_ORDER = 10
+MAX_SPEED_RPM = 200_000.0
+MAX_N_SCENARIOS = 20_000
+MAX_N_CERTIFY = 200_000
+MAX_SEED = 2**63 - 1
+MIN_CLEARANCE_UM, MAX_CLEARANCE_UM = 1.0, 10_000.0
+MAX_DISTANCE = 5.0  # m
+MAX_AMP_TIME_CONSTANT = 0.1  # s
+MAX_GYRO_DELAY = 1.0  # s
+MANEUVER_NAMES = ("A", "B")
 
 BASE_MODELS = ("prescribed", "eq21", "coupled")
 
@@ -433,7 +488,7 @@ class Design:
 
     def to_dict(self) -> dict[str, Any]:
         """The design as a nested dict in file (edge) units; ``design_from_dict`` inverts it."""
-        return copy.deepcopy(dict(self.raw))
+        return copy.deepcopy(dict(self.raw))  # plain and at most MAX_DEPTH deep: validated
 
     def updated(self, changes: Mapping[str, Any]) -> Design:
         """A new, re-validated design with dotted keys changed.
@@ -451,6 +506,10 @@ class Design:
         """
         raw = self.to_dict()
         for key, value in changes.items():
+            if not isinstance(key, str) or not key:
+                raise DesignError(
+                    "changes", f"expected dotted keys like 'rotor.Jd'; got {_show(key)}"
+                )
             parts = key.split(".")
             node = raw
             for p in parts[:-1]:
@@ -499,9 +558,9 @@ class Design:
                 raise DesignError(
                     fld, f"unknown parameter {k!r}; expected one of {sorted(UNCERTAIN_PARAMETERS)}"
                 )
-            if isinstance(v, bool) or not isinstance(v, numbers.Real) or not math.isfinite(v):
-                raise DesignError(fld, f"expected a finite number; got {v!r}")
-            v = float(v)
+            if isinstance(v, bool) or not isinstance(v, numbers.Real) or not _finite(v):
+                raise DesignError(fld, f"expected a finite number; got {_show(v)}")
+            v = _as_float(float(v), fld, "(-)" if k != "delay" else "s")
             if k == "delay":
                 if v < 0:
                     raise DesignError(fld, f"an added delay must be >= 0 s; got {v:g}")
@@ -521,6 +580,80 @@ class Design:
 # --------------------------------------------------------------------------------------------
 # Validation helpers
 # --------------------------------------------------------------------------------------------
+def _show(v: Any, limit: int = 60) -> str:
+    """A short, safe rendering of a value for an error message (no huge reprs, no control
+    characters: ``repr`` escapes them)."""
+    if isinstance(v, bool) or v is None:
+        return repr(v)
+    if isinstance(v, int):
+        digits = v.bit_length() * 0.30103
+        if digits > 30:
+            return f"an integer of about {digits:.0f} digits"
+        return repr(v)
+    if isinstance(v, float):
+        return repr(v)
+    if isinstance(v, str):
+        r = repr(v if len(v) <= limit else v[:limit])
+        return r if len(v) <= limit else f"{r[:-1]}...{r[-1]} ({len(v)} characters)"
+    if isinstance(v, Mapping):
+        return f"a table of {len(v)} entries"
+    if isinstance(v, list | tuple):
+        if len(v) <= 6 and all(isinstance(x, bool | int | float | str) for x in v):
+            r = "[" + ", ".join(_show(x, 20) for x in v) + "]"
+            if len(r) <= 2 * limit:
+                return r
+        return f"an array of {len(v)} entries"
+    return f"a {type(v).__name__}"
+
+
+def _kind(v: Any) -> str:
+    return {dict: "table", list: "array", str: "string", bool: "boolean"}.get(
+        type(v), type(v).__name__
+    )
+
+
+_BIDI = set(range(0x202A, 0x202F)) | set(range(0x2066, 0x206A))
+
+
+def _plain(obj: Any, fld: str, depth: int = 0) -> Any:
+    """A plain copy (dict, list, str, int, float, bool, TOML dates) of a design's nested dict,
+    with the structural bounds checked: depth, number of entries, string length."""
+    if depth > MAX_DEPTH:
+        raise DesignError(fld, f"nested more than {MAX_DEPTH} levels deep")
+    if isinstance(obj, bool):
+        return obj
+    if isinstance(obj, numbers.Integral):
+        return int(obj)
+    if isinstance(obj, numbers.Real):
+        return float(obj)
+    if isinstance(obj, str):
+        if len(obj) > MAX_STRING:
+            raise DesignError(fld, f"a string of at most {MAX_STRING} characters; got {len(obj)}")
+        return obj
+    if isinstance(obj, Mapping):
+        if len(obj) > MAX_ENTRIES:
+            raise DesignError(fld, f"a table of at most {MAX_ENTRIES} entries; got {len(obj)}")
+        out = {}
+        for k, v in obj.items():
+            if not isinstance(k, str):
+                raise DesignError(fld, f"keys must be strings; got {_show(k)}")
+            if len(k) > 100:
+                raise DesignError(fld, f"unknown key {_show(k)} (keys are at most 100 characters)")
+            out[k] = _plain(v, f"{fld}.{k}" if fld else k, depth + 1)
+        return out
+    if isinstance(obj, list | tuple):
+        if len(obj) > MAX_ENTRIES:
+            raise DesignError(fld, f"an array of at most {MAX_ENTRIES} entries; got {len(obj)}")
+        return [_plain(v, f"{fld}[{i}]", depth + 1) for i, v in enumerate(obj)]
+    import datetime
+
+    if isinstance(obj, datetime.date | datetime.time):
+        return obj  # a TOML date or time: kept, and refused by the field that gets it
+    raise DesignError(
+        fld, f"expected a TOML value (table, array, string, number, boolean); got {_show(obj)}"
+    )
+
+
 def _table(raw: Mapping, key: str, path: str, required: bool = True) -> dict:
     fld = f"{path}.{key}" if path else key
     if key not in raw:
@@ -529,17 +662,46 @@ def _table(raw: Mapping, key: str, path: str, required: bool = True) -> dict:
         return {}
     val = raw[key]
     if not isinstance(val, Mapping):
-        raise DesignError(fld, f"expected a table; got {type(val).__name__} {val!r}")
+        raise DesignError(fld, f"expected a table; got {_kind(val)} {_show(val)}")
     return dict(val)
 
 
 def _check_keys(tbl: Mapping, allowed: set[str], path: str) -> None:
     unknown = sorted(set(tbl) - allowed)
     if unknown:
+        k = unknown[0]
+        name = k if len(k) <= 40 and k.isprintable() else _show(k, 40)
         raise DesignError(
-            f"{path}.{unknown[0]}" if path else unknown[0],
-            f"unknown key {unknown[0]!r}; expected one of {sorted(allowed)}",
+            f"{path}.{name}" if path else name,
+            f"unknown key {_show(k, 40)}; expected one of {sorted(allowed)}",
         )
+
+
+def _finite(v: numbers.Real) -> bool:
+    try:
+        return math.isfinite(v)
+    except OverflowError:  # an int too large for a float
+        return False
+
+
+def _as_float(v: Any, fld: str, unit: str, positive: bool = False) -> float:
+    """A finite float of at most MAX_MAGNITUDE (and, when ``positive``, at least
+    MIN_MAGNITUDE), from a TOML number (not a boolean)."""
+    if isinstance(v, bool) or not isinstance(v, int | float):
+        raise DesignError(fld, f"expected a number ({unit}); got {_kind(v)} {_show(v)}")
+    try:
+        x = float(v)
+    except OverflowError:
+        x = math.inf
+    if not math.isfinite(x):
+        raise DesignError(fld, f"must be finite ({unit}); got {_show(v)}")
+    if abs(x) > MAX_MAGNITUDE:
+        raise DesignError(
+            fld, f"must be at most {MAX_MAGNITUDE:g} in magnitude ({unit}); got {x:g}"
+        )
+    if positive and 0 < x < MIN_MAGNITUDE:
+        raise DesignError(fld, f"must be >= {MIN_MAGNITUDE:g} {unit}; got {x:g}")
+    return x
 
 
 def _number(
@@ -551,42 +713,68 @@ def _number(
     default: float | None = None,
     positive: bool = False,
     nonneg: bool = False,
+    maximum: float | None = None,
+    slip: str = "",
 ) -> float:
+    """A number of ``tbl[key]``; ``maximum`` (in the key's unit) bounds it, and ``slip``, when
+    given, names the unit the key expects in the message ("is in seconds")."""
     fld = f"{path}.{key}"
     if key not in tbl:
         if default is None:
             raise DesignError(fld, f"missing; expected a number ({unit})")
         return float(default)
-    v = tbl[key]
-    if isinstance(v, bool) or not isinstance(v, int | float):
-        raise DesignError(fld, f"expected a number ({unit}); got {type(v).__name__} {v!r}")
-    v = float(v)
-    if not math.isfinite(v):
-        raise DesignError(fld, f"must be finite ({unit}); got {v}")
+    v = _as_float(tbl[key], fld, unit, positive=positive)
     if positive and not v > 0:
         raise DesignError(fld, f"must be > 0 {unit}; got {v:g}")
     if nonneg and v < 0:
         raise DesignError(fld, f"must be >= 0 {unit}; got {v:g}")
+    if maximum is not None and v > maximum:
+        if slip:
+            hint = {"seconds": "milli- or microseconds", "metres": "millimetres"}.get(slip, "")
+            raise DesignError(
+                fld,
+                f"expects {slip}; got {v:g} (more than {maximum:g} {unit}"
+                + (f": {hint} given?)" if hint else ")"),
+            )
+        raise DesignError(fld, f"must be <= {maximum:g} {unit}; got {v:g}")
     return v
 
 
-def _integer(tbl: Mapping, key: str, path: str, default: int, minimum: int = 0) -> int:
+def _integer(
+    tbl: Mapping, key: str, path: str, default: int, minimum: int = 0, maximum: int | None = None
+) -> int:
     fld = f"{path}.{key}"
     v = tbl.get(key, default)
     if isinstance(v, bool) or not isinstance(v, int):
-        raise DesignError(fld, f"expected a whole number; got {type(v).__name__} {v!r}")
+        raise DesignError(fld, f"expected a whole number; got {_kind(v)} {_show(v)}")
     if v < minimum:
-        raise DesignError(fld, f"must be >= {minimum}; got {v}")
+        raise DesignError(fld, f"must be >= {minimum}; got {_show(v)}")
+    if maximum is not None and v > maximum:
+        raise DesignError(fld, f"must be <= {maximum}; got {_show(v)}")
     return int(v)
 
 
 def _string(tbl: Mapping, key: str, path: str, default: str, choices=None) -> str:
-    fld = f"{path}.{key}"
+    fld = f"{path}.{key}" if path else key
     v = tbl.get(key, default)
     if not isinstance(v, str):
-        raise DesignError(fld, f"expected a string; got {type(v).__name__} {v!r}")
+        raise DesignError(fld, f"expected a string; got {_kind(v)} {_show(v)}")
     if choices is not None and v not in choices:
-        raise DesignError(fld, f"expected one of {list(choices)}; got {v!r}")
+        raise DesignError(fld, f"expected one of {list(choices)}; got {_show(v)}")
+    return v
+
+
+def _text(tbl: Mapping, key: str, default: str, limit: int, newlines: bool) -> str:
+    """A free-text string: at most ``limit`` characters, no control characters (line breaks
+    and tabs allowed when ``newlines``), no bidirectional overrides."""
+    v = _string(tbl, key, "", default)
+    if len(v) > limit:
+        raise DesignError(key, f"at most {limit} characters; got {len(v)}")
+    ok = "\t\n\r" if newlines else ""
+    for i, ch in enumerate(v):
+        cat = unicodedata.category(ch)
+        if (cat == "Cc" and ch not in ok) or cat == "Cs" or ord(ch) in _BIDI:
+            raise DesignError(key, f"must not hold control characters; got {ch!a} at position {i}")
     return v
 
 
@@ -606,17 +794,11 @@ def _per_channel(tbl: Mapping, key: str, path: str, unit: str) -> tuple[float, .
 
 
 def _range(v: Any, fld: str, unit: str) -> tuple[float, float]:
-    if (
-        not isinstance(v, list | tuple)
-        or len(v) != 2
-        or any(isinstance(x, bool) or not isinstance(x, int | float) for x in v)
-    ):
-        raise DesignError(fld, f"expected [low, high] ({unit}); got {v!r}")
-    lo, hi = float(v[0]), float(v[1])
-    if not (math.isfinite(lo) and math.isfinite(hi)):
-        raise DesignError(fld, f"range must be finite ({unit}); got {v!r}")
+    if not isinstance(v, list | tuple) or len(v) != 2:
+        raise DesignError(fld, f"expected [low, high] ({unit}); got {_show(v)}")
+    lo, hi = (_as_float(x, fld, unit) for x in v)
     if lo > hi:
-        raise DesignError(fld, f"low must be <= high ({unit}); got {v!r}")
+        raise DesignError(fld, f"low must be <= high ({unit}); got [{lo:g}, {hi:g}]")
     return lo, hi
 
 
@@ -629,9 +811,14 @@ def _param_box(tbl: Mapping, path: str, allowed: Mapping[str, str]) -> dict[str,
         unit = "s" if k.endswith("delay") else "factor of nominal"
         lo, hi = _range(v, fld, unit)
         if unit == "s" and lo < 0:
-            raise DesignError(fld, f"a delay range must be >= 0 s; got {v!r}")
-        if unit != "s" and not lo > 0:
-            raise DesignError(fld, f"a factor range must be > 0; got {v!r}")
+            raise DesignError(fld, f"a delay range must be >= 0 s; got [{lo:g}, {hi:g}]")
+        dmax = MAX_GYRO_DELAY if k == "gyro_delay" else MAX_DELAY
+        if unit == "s" and hi > dmax:
+            raise DesignError(fld, f"expects seconds; got [{lo:g}, {hi:g}] (more than {dmax:g} s)")
+        if unit != "s" and not lo >= MIN_MAGNITUDE:
+            raise DesignError(fld, f"a factor range must be > 0; got [{lo:g}, {hi:g}]")
+        if unit != "s" and hi > 1e3:
+            raise DesignError(fld, f"a factor range must be <= 1000; got [{lo:g}, {hi:g}]")
         out[k] = (lo, hi)
     return out
 
@@ -667,6 +854,24 @@ MISMATCH_PARAMETERS = {
 }
 
 
+def _clearance(t: Mapping) -> float:
+    """bearings.clearance_um (um), with the unit slips a value gives away refused."""
+    c = _number(t, "clearance_um", "bearings", unit="um", positive=True)
+    if c < MIN_CLEARANCE_UM:
+        raise DesignError(
+            "bearings.clearance_um",
+            f"expects micrometres; got {c:g} (a clearance under {MIN_CLEARANCE_UM:g} um: "
+            "metres or millimetres given?)",
+        )
+    if c > MAX_CLEARANCE_UM:
+        raise DesignError(
+            "bearings.clearance_um",
+            f"expects micrometres; got {c:g} (a clearance over {MAX_CLEARANCE_UM / 1e3:g} mm: "
+            "nanometres given?)",
+        )
+    return c
+
+
 def design_from_dict(raw: Mapping[str, Any], source: str = "", sha256: str = "") -> Design:
     """Validate a nested dict (as read from TOML, edge units) into a :class:`Design`.
 
@@ -680,12 +885,12 @@ def design_from_dict(raw: Mapping[str, Any], source: str = "", sha256: str = "")
     """
     if not isinstance(raw, Mapping):
         raise DesignError("", f"a design must be a table; got {type(raw).__name__}")
-    raw = copy.deepcopy(dict(raw))
+    raw = _plain(raw, "")
     _check_keys(raw, _TOP_KEYS, "")
-    name = _string(raw, "name", "", "unnamed")
+    name = _text(raw, "name", "unnamed", MAX_NAME, newlines=False)
     if not name.strip():
         raise DesignError("name", "must not be empty")
-    description = _string(raw, "description", "", "")
+    description = _text(raw, "description", "", MAX_STRING, newlines=True)
 
     # rotor
     t = _table(raw, "rotor", "")
@@ -700,7 +905,14 @@ def design_from_dict(raw: Mapping[str, Any], source: str = "", sha256: str = "")
         Jd=_number(t, "Jd", "rotor", unit="kg m^2", positive=True),
         unbalance_mass=_number(t, "unbalance_mass", "rotor", unit="kg", default=0.0, nonneg=True),
         unbalance_radius=_number(
-            t, "unbalance_radius", "rotor", unit="m", default=0.0, nonneg=True
+            t,
+            "unbalance_radius",
+            "rotor",
+            unit="m",
+            default=0.0,
+            nonneg=True,
+            maximum=MAX_DISTANCE,
+            slip="metres",
         ),
         unbalance_phase=math.radians(
             _number(t, "unbalance_phase_deg", "rotor", unit="deg", default=0.0)
@@ -714,8 +926,8 @@ def design_from_dict(raw: Mapping[str, Any], source: str = "", sha256: str = "")
         {"Ki", "Kh", "l_mu", "l_md", "clearance_um", "bias_current", "max_current"},
         "bearings",
     )
-    l_mu = _number(t, "l_mu", "bearings", unit="m")
-    l_md = _number(t, "l_md", "bearings", unit="m")
+    l_mu = _number(t, "l_mu", "bearings", unit="m", maximum=MAX_DISTANCE, slip="metres")
+    l_md = _number(t, "l_md", "bearings", unit="m", maximum=MAX_DISTANCE, slip="metres")
     for key, val in (("l_mu", l_mu), ("l_md", l_md)):
         if not val > 0:
             raise DesignError(
@@ -735,7 +947,7 @@ def design_from_dict(raw: Mapping[str, Any], source: str = "", sha256: str = "")
         Kh=_per_channel(t, "Kh", "bearings", "N/m"),
         l_mu=l_mu,
         l_md=l_md,
-        clearance=_number(t, "clearance_um", "bearings", unit="um", positive=True) * 1e-6,
+        clearance=_clearance(t) * 1e-6,
         bias_current=bias,
         max_current=imax,
     )
@@ -743,8 +955,8 @@ def design_from_dict(raw: Mapping[str, Any], source: str = "", sha256: str = "")
     # sensors
     t = _table(raw, "sensors", "")
     _check_keys(t, {"ks", "l_su", "l_sd", "adc_gain"}, "sensors")
-    l_su = _number(t, "l_su", "sensors", unit="m")
-    l_sd = _number(t, "l_sd", "sensors", unit="m")
+    l_su = _number(t, "l_su", "sensors", unit="m", maximum=MAX_DISTANCE, slip="metres")
+    l_sd = _number(t, "l_sd", "sensors", unit="m", maximum=MAX_DISTANCE, slip="metres")
     for key, val in (("l_su", l_su), ("l_sd", l_sd)):
         if not val > 0:
             raise DesignError(
@@ -764,7 +976,15 @@ def design_from_dict(raw: Mapping[str, Any], source: str = "", sha256: str = "")
     _check_keys(t, {"gain", "time_constant"}, "amplifier")
     amplifier = Amplifier(
         gain=_number(t, "gain", "amplifier", unit="A/count", positive=True),
-        time_constant=_number(t, "time_constant", "amplifier", unit="s", positive=True),
+        time_constant=_number(
+            t,
+            "time_constant",
+            "amplifier",
+            unit="s",
+            positive=True,
+            maximum=MAX_AMP_TIME_CONSTANT,
+            slip="seconds",
+        ),
     )
 
     # controller
@@ -807,13 +1027,37 @@ def design_from_dict(raw: Mapping[str, Any], source: str = "", sha256: str = "")
                 N=_number(merged, "N", p, unit="rad/s", positive=True),
             )
         )
+    Ts = _number(
+        t, "Ts", "controller", unit="s", default=0.0, nonneg=True, maximum=MAX_TS, slip="seconds"
+    )
+    if 0 < Ts < MIN_TS:
+        raise DesignError(
+            "controller.Ts",
+            f"must be 0 (continuous) or >= {MIN_TS:g} s (a {1 / MIN_TS / 1e3:g} kHz controller): "
+            f"a maneuver run holds one sample per Ts; got {Ts:g}",
+        )
+    nd = _integer(t, "delay_samples", "controller", 0, maximum=MAX_DELAY_SAMPLES)
+    if nd * Ts > MAX_DELAY * (1 + 1e-12):
+        raise DesignError(
+            "controller.delay_samples",
+            f"delay_samples * Ts must be <= {MAX_DELAY:g} s; got {nd} * {Ts:g} s = {nd * Ts:g} s",
+        )
     controller = Controller(
         type=ctype,
         channels=tuple(gains),
-        Ts=_number(t, "Ts", "controller", unit="s", default=0.0, nonneg=True),
-        delay_samples=_integer(t, "delay_samples", "controller", 0),
-        delay=_number(t, "delay", "controller", unit="s", default=0.0, nonneg=True),
-        pade_order=_integer(t, "pade_order", "controller", 3, minimum=1),
+        Ts=Ts,
+        delay_samples=nd,
+        delay=_number(
+            t,
+            "delay",
+            "controller",
+            unit="s",
+            default=0.0,
+            nonneg=True,
+            maximum=MAX_DELAY,
+            slip="seconds",
+        ),
+        pade_order=_integer(t, "pade_order", "controller", 3, minimum=1, maximum=MAX_PADE_ORDER),
         discretization=_string(
             t, "discretization", "controller", "tustin", choices=("tustin", "zoh", "backward")
         ),
@@ -831,13 +1075,9 @@ def design_from_dict(raw: Mapping[str, Any], source: str = "", sha256: str = "")
         t, {"model", "JD", "pivot_offset", "attitude_bandwidth_hz", "attitude_damping"}, "base"
     )
     piv = t.get("pivot_offset", [0.0, 0.0, 0.0])
-    if (
-        not isinstance(piv, list | tuple)
-        or len(piv) != 3
-        or any(isinstance(x, bool) or not isinstance(x, int | float) for x in piv)
-        or not all(math.isfinite(float(x)) for x in piv)
-    ):
-        raise DesignError("base.pivot_offset", f"expected [x, y, z] finite (m); got {piv!r}")
+    if not isinstance(piv, list | tuple) or len(piv) != 3:
+        raise DesignError("base.pivot_offset", f"expected [x, y, z] finite (m); got {_show(piv)}")
+    piv = [_as_float(x, "base.pivot_offset", "m") for x in piv]
     base = Base(
         model=_string(t, "model", "base", "prescribed", choices=BASE_MODELS),
         JD=_number(t, "JD", "base", unit="kg m^2", default=125.0, positive=True),
@@ -854,7 +1094,7 @@ def design_from_dict(raw: Mapping[str, Any], source: str = "", sha256: str = "")
     t = _table(raw, "speed", "")
     _check_keys(t, {"min_rpm", "max_rpm", "nominal_rpm"}, "speed")
     smin = _number(t, "min_rpm", "speed", unit="rpm", default=0.0)
-    smax = _number(t, "max_rpm", "speed", unit="rpm")
+    smax = _number(t, "max_rpm", "speed", unit="rpm", maximum=MAX_SPEED_RPM)
     if smin < 0:
         raise DesignError("speed.min_rpm", f"must be >= 0 rpm; got {smin:g}")
     if smax < 0:
@@ -878,13 +1118,9 @@ def design_from_dict(raw: Mapping[str, Any], source: str = "", sha256: str = "")
     for key, default in (("displacement_zones", (0.3, 0.4, 0.5)), ("sensitivity_zones", (3, 4, 5))):
         v = t.get(key, list(default))
         fld = f"limits.{key}"
-        if (
-            not isinstance(v, list | tuple)
-            or len(v) != 3
-            or any(isinstance(x, bool) or not isinstance(x, int | float) for x in v)
-        ):
-            raise DesignError(fld, f"expected three increasing numbers; got {v!r}")
-        v = tuple(float(x) for x in v)
+        if not isinstance(v, list | tuple) or len(v) != 3:
+            raise DesignError(fld, f"expected three increasing numbers; got {_show(v)}")
+        v = tuple(_as_float(x, fld, "(-)") for x in v)
         if not (all(math.isfinite(x) and x > 0 for x in v) and v[0] < v[1] < v[2]):
             raise DesignError(fld, f"expected three increasing positive numbers; got {list(v)}")
         zones[key] = v
@@ -924,7 +1160,16 @@ def design_from_dict(raw: Mapping[str, Any], source: str = "", sha256: str = "")
         gyro_scale_error=_number(t, "gyro_scale_error", p, unit="(-)", default=0.0),
         gyro_bias=_number(t, "gyro_bias", p, unit="rad/s", default=0.0),
         gyro_bandwidth=2 * math.pi * gyro_bw if gyro_bw > 0 else math.inf,
-        gyro_delay=_number(t, "gyro_delay", p, unit="s", default=0.0, nonneg=True),
+        gyro_delay=_number(
+            t,
+            "gyro_delay",
+            p,
+            unit="s",
+            default=0.0,
+            nonneg=True,
+            maximum=MAX_GYRO_DELAY,
+            slip="seconds",
+        ),
         accel_bandwidth=2
         * math.pi
         * _number(t, "accel_bandwidth_hz", p, unit="Hz", default=50.0, positive=True),
@@ -932,9 +1177,9 @@ def design_from_dict(raw: Mapping[str, Any], source: str = "", sha256: str = "")
         mismatch=_param_box(
             _table(t, "mismatch", p, required=False), "feedforward.mismatch", MISMATCH_PARAMETERS
         ),
-        n_scenarios=_integer(t, "n_scenarios", p, 1000, minimum=1),
-        n_certify=_integer(t, "n_certify", p, 10000, minimum=1),
-        seed=_integer(t, "seed", p, 0),
+        n_scenarios=_integer(t, "n_scenarios", p, 1000, minimum=1, maximum=MAX_N_SCENARIOS),
+        n_certify=_integer(t, "n_certify", p, 10000, minimum=1, maximum=MAX_N_CERTIFY),
+        seed=_integer(t, "seed", p, 0, maximum=MAX_SEED),
     )
 
     # gates
@@ -964,16 +1209,22 @@ def design_from_dict(raw: Mapping[str, Any], source: str = "", sha256: str = "")
                 gkw[k] = _number(t, k, "gates", unit=unit, nonneg=True)
     if "stable" in t:
         if not isinstance(t["stable"], bool):
-            raise DesignError("gates.stable", f"expected true or false; got {t['stable']!r}")
+            raise DesignError("gates.stable", f"expected true or false; got {_show(t['stable'])}")
         gkw["stable"] = t["stable"]
     gkw["max_zone"] = _string(t, "max_zone", "gates", gdef.max_zone, choices=("A", "B", "C", "D"))
     if "maneuvers" in t:
         m = t["maneuvers"]
         if not isinstance(m, list) or not all(isinstance(x, str) for x in m):
             raise DesignError(
-                "gates.maneuvers", f"expected a list of names like ['A', 'B']; got {m!r}"
+                "gates.maneuvers", f"expected a list of names like ['A', 'B']; got {_show(m)}"
             )
-        gkw["maneuvers"] = tuple(m)
+        bad = [x for x in m if x not in MANEUVER_NAMES]
+        if bad:
+            raise DesignError(
+                "gates.maneuvers",
+                f"expected names from {list(MANEUVER_NAMES)}; got {_show(bad[0])}",
+            )
+        gkw["maneuvers"] = tuple(dict.fromkeys(m))
     gates = Gates(**gkw)
 
     # uncertainty
@@ -1033,39 +1284,102 @@ def load_design(name_or_path: str | os.PathLike = "seed_table1") -> Design:
     """
     s = os.fspath(name_or_path)
     path = Path(s)
+    if "\x00" in s:
+        raise DesignError("design", f"no design file at {_show(s)}")
     if path.suffix == ".toml" or path.exists() or os.sep in s:
         if not path.is_file():
-            raise DesignError("design", f"no design file at {s!r}")
-        data = path.read_bytes()
+            raise DesignError("design", f"no design file at {_show(s, 200)}")
+        try:
+            with open(path, "rb") as fh:
+                data = fh.read(MAX_FILE_BYTES + 1)
+        except OSError as exc:
+            raise DesignError("design", f"cannot read {_show(s, 200)}: {exc.strerror}") from None
+        if len(data) > MAX_FILE_BYTES:
+            raise DesignError(
+                "design", f"{_show(s, 200)} is larger than {MAX_FILE_BYTES} bytes; not a design"
+            )
         source = str(path)
     else:
         if s not in list_presets():
             raise DesignError(
-                "design", f"unknown preset {s!r}; expected a file path or one of {list_presets()}"
+                "design",
+                f"unknown preset {_show(s)}; expected a file path or one of {list_presets()}",
             )
         data = resources.files("amb_design.presets").joinpath(f"{s}.toml").read_bytes()
         source = f"preset:{s}"
     try:
-        raw = tomllib.loads(data.decode("utf-8"))
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-        raise DesignError("design", f"{source} is not valid TOML: {exc}") from exc
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        line = data[: exc.start].count(b"\n") + 1
+        raise DesignError(
+            "design", f"{_show(source, 200)} is not UTF-8 (byte {exc.start}, line {line})"
+        ) from None
+    try:
+        raw = tomllib.loads(text.removeprefix("\ufeff"))
+    except tomllib.TOMLDecodeError as exc:
+        raise DesignError("design", f"{_show(source, 200)} is not valid TOML: {exc}") from None
+    except RecursionError:
+        raise DesignError(
+            "design", f"{_show(source, 200)}: arrays or tables nested too deep to read"
+        ) from None
+    except ValueError as exc:  # e.g. an integer over the int/str conversion limit
+        raise DesignError(
+            "design", f"{_show(source, 200)} is not a readable design: {str(exc)[:200]}"
+        ) from None
     return design_from_dict(raw, source=source, sha256=hashlib.sha256(data).hexdigest())
 
 
 # --------------------------------------------------------------------------------------------
 # Writing
 # --------------------------------------------------------------------------------------------
+_ESCAPES = {
+    "\b": "\\b",
+    "\t": "\\t",
+    "\n": "\\n",
+    "\f": "\\f",
+    "\r": "\\r",
+    '"': '\\"',
+    "\\": "\\\\",
+}
+_BARE_KEY = re.compile(r"[A-Za-z0-9_-]+")
+
+
+def _toml_string(v: str) -> str:
+    """A TOML basic string: backslash, quote and every control character (U+0000-U+001F,
+    U+007F) escaped, the rest as is (TOML files are UTF-8)."""
+    out = []
+    for ch in v:
+        if ch in _ESCAPES:
+            out.append(_ESCAPES[ch])
+        elif ord(ch) < 0x20 or ord(ch) == 0x7F:
+            out.append(f"\\u{ord(ch):04X}")
+        else:
+            out.append(ch)
+    return '"' + "".join(out) + '"'
+
+
+def _toml_key(k: str) -> str:
+    return k if _BARE_KEY.fullmatch(k) else _toml_string(k)
+
+
 def _fmt(v: Any) -> str:
     if isinstance(v, bool):
         return "true" if v else "false"
     if isinstance(v, int):
-        return str(v)
+        return int.__repr__(v)
     if isinstance(v, float):
+        v = float(v)  # a float subclass (numpy) prints as a plain float
+        if math.isnan(v):
+            return "nan"
         return repr(v) if math.isfinite(v) else ("inf" if v > 0 else "-inf")
     if isinstance(v, str):
-        return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
+        return _toml_string(v)
     if isinstance(v, list | tuple):
         return "[" + ", ".join(_fmt(x) for x in v) + "]"
+    import datetime
+
+    if isinstance(v, datetime.date | datetime.time):
+        return v.isoformat()
     raise DesignError("", f"cannot write a value of type {type(v).__name__} to TOML")
 
 
@@ -1078,9 +1392,9 @@ def _dumps(raw: Mapping[str, Any]) -> str:
         if path and (scalars or not subs):
             lines.append(f"\n[{path}]")
         for k, v in scalars.items():
-            lines.append(f"{k} = {_fmt(v)}")
+            lines.append(f"{_toml_key(k)} = {_fmt(v)}")
         for k, v in subs.items():
-            emit(v, f"{path}.{k}" if path else k)
+            emit(v, f"{path}.{_toml_key(k)}" if path else _toml_key(k))
 
     emit(raw, "")
     return "\n".join(lines).lstrip("\n") + "\n"

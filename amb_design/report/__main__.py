@@ -6,20 +6,27 @@ import argparse
 import sys
 from pathlib import Path
 
-from ..errors import DesignError, InputError, SolverFailure
-
 EPILOG = """\
 outputs (in --out, written all-or-nothing):
-  index.html     self-contained report (figures embedded), printable
-  metrics.json   the numbers, validated against amb_design/report/metrics.schema.json
-  *.png, *.svg   every figure (PNG only with --quick)
+  index.html           self-contained report (figures embedded), printable
+  metrics.json         the numbers, validated against amb_design/report/metrics.schema.json
+  *.png, *.svg         every figure (PNG only with --quick)
+  .amb_design-report   marker: this folder is a report (tool version, design, files written)
 
-exit status: 0 report written; 2 the report could not be made (bad design, solver failure).
+--out is replaced only when it is a folder an earlier report wrote (it holds the marker and
+nothing else); a file, a link, a mount point, an unmarked folder or the current folder is
+never replaced. The new report is built in a hidden folder beside it and renamed into place.
+
+exit status: 0 report written; 2 the report could not be made (bad option or design, an --out
+that must not be replaced, solver failure, internal error; one line on stderr says why);
+130/143 interrupted by SIGINT/SIGTERM (nothing half-written is left behind).
 """
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(
+    from .._cli import Parser
+
+    ap = Parser(
         prog="python -m amb_design.report",
         description="Make the design report of a magnetically suspended flywheel design.",
         epilog=EPILOG,
@@ -36,7 +43,7 @@ def main(argv: list[str] | None = None) -> int:
         type=Path,
         default=None,
         metavar="DIR",
-        help="output folder (default: reports/<design name>)",
+        help="output folder (default: reports/<design name made safe as a folder name>)",
     )
     ap.add_argument(
         "--speeds",
@@ -53,32 +60,35 @@ def main(argv: list[str] | None = None) -> int:
         "envelope or paper reproduction, key figures only, PNG",
     )
     ap.add_argument("--no-progress", action="store_true", help="do not print progress")
+    ap.add_argument("--debug", action="store_true", help="print the traceback of an error")
     args = ap.parse_args(argv)
 
-    import matplotlib
+    from .._cli import report_error
+    from .._output import Interrupted, interrupts_raise
 
-    matplotlib.use("Agg")  # the command line draws off screen; the library leaves the backend
-
-    from .build import make_report
-
+    tail = "no report was written"
     try:
-        rep = make_report(
-            args.design,
-            out=args.out,
-            speeds_rpm=args.speeds,
-            quick=args.quick,
-            progress=not args.no_progress,
-        )
-    except (DesignError, SolverFailure, InputError) as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        print("error: no report was written", file=sys.stderr)
-        return 2
-    except Exception as exc:  # any failure: exit 2, nothing written
-        import traceback
+        with interrupts_raise():
+            import matplotlib
 
-        traceback.print_exc()
-        print(f"error: internal error ({type(exc).__name__}: {exc})", file=sys.stderr)
-        print("error: no report was written", file=sys.stderr)
+            matplotlib.use("Agg")  # the command line draws off screen; the library does not
+            from .build import make_report
+
+            rep = make_report(
+                args.design,
+                out=args.out,
+                speeds_rpm=args.speeds,
+                quick=args.quick,
+                progress=not args.no_progress,
+            )
+    except (Interrupted, KeyboardInterrupt) as exc:
+        code = exc.exit_code if isinstance(exc, Interrupted) else 130
+        print(f"\nerror: {str(exc) or 'interrupted by SIGINT'}; {tail}", file=sys.stderr)
+        return code
+    except Exception as exc:  # any failure: one line, exit 2, nothing written
+        report_error(
+            exc, args.debug, {"out": "--out", "speeds": "--speeds", "design": "--design"}, tail
+        )
         return 2
     print(rep.summary)
     print(f"report written to {rep.out_dir}/index.html in {rep.seconds:.1f} s")

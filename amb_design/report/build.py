@@ -16,9 +16,15 @@ from typing import Any
 import numpy as np
 
 from .. import __version__
-from .._output import atomic_dir, canonical_json, decimate_lines, figure_bytes, png_data_uri
+from .._output import (
+    canonical_json,
+    decimate_lines,
+    figure_bytes,
+    png_data_uri,
+    report_dir,
+    safe_name,
+)
 from ..design import RPM, Design, load_design
-from ..errors import DesignError
 
 __all__ = ["SCHEMA_VERSION", "Report", "ReportOptions", "load_schema", "make_report"]
 
@@ -352,8 +358,13 @@ def make_report(
     design : Design or str
         A design or a preset name / TOML path.
     out : path, optional
-        Output folder; default ``reports/<design name>``. Written all-or-nothing: built in a
-        temporary folder beside it and moved into place at the end.
+        Output folder; default ``reports/<name>``, ``<name>`` the design name made safe as a
+        folder name (:func:`amb_design._output.safe_name`: one path component, never hidden).
+        Written all-or-nothing: built in a hidden folder beside it and renamed into place at
+        the end. An existing folder is replaced only when it holds an earlier report (its
+        ``.amb_design-report`` marker) and nothing else; files, links, mount points and the
+        current working folder are never replaced (``InputError`` on ``out``, raised before
+        anything is computed).
     speeds_rpm : sequence of float, optional
         Speeds of the sweeps (rpm); default a grid over the design's speed range.
     quick : bool
@@ -371,30 +382,62 @@ def make_report(
     ------
     DesignError
         For a bad design, before anything is computed or written.
+    InputError
+        For bad ``speeds_rpm`` or an ``out`` that must not be replaced, before anything is
+        computed.
     """
+    t0 = time.perf_counter()
+    d = design if isinstance(design, Design) else load_design(design)
+    if speeds_rpm is not None:
+        speeds_rpm = check_speeds_rpm(speeds_rpm)
+    opts = ReportOptions(speeds_rpm=speeds_rpm, quick=quick)
+    ctx = Context(d, opts, opts.speed_grid(d))
+    stream = stream or sys.stderr
+    out = Path(out) if out is not None else Path("reports") / safe_name(d.name)
+    writer = report_dir(out, design=d.name, version=__version__)
+    writer.vet()  # refuse a target that must not be replaced before computing anything
+    return _compute_and_write(ctx, d, quick, progress, stream, writer, t0)
+
+
+#: Most speeds ``--speeds`` may list (each costs an eigen- and frequency sweep).
+MAX_SPEEDS = 400
+
+
+def check_speeds_rpm(speeds_rpm: Sequence[float]) -> tuple[float, ...]:
+    """Validated, sorted, unique speeds (rpm): 1 to ``MAX_SPEEDS`` finite values in
+    [0, ``amb_design.design.MAX_SPEED_RPM``]. Raises ``InputError`` on ``speeds``."""
+    from ..design import MAX_SPEED_RPM
+    from ..errors import InputError
+
+    try:
+        sp = np.asarray(list(speeds_rpm), float).ravel()
+    except (TypeError, ValueError, OverflowError):
+        raise InputError("speeds", "expected numbers (rpm)") from None
+    if sp.size == 0 or sp.size > MAX_SPEEDS:
+        raise InputError("speeds", f"expected 1 to {MAX_SPEEDS} speeds (rpm); got {sp.size}")
+    bad = sp[~(np.isfinite(sp) & (sp >= 0) & (sp <= MAX_SPEED_RPM))]
+    if bad.size:
+        raise InputError(
+            "speeds",
+            f"expected finite speeds in [0, {MAX_SPEED_RPM:g}] rpm; got {float(bad[0]):g}",
+        )
+    return tuple(float(x) for x in np.unique(sp))
+
+
+def _compute_and_write(ctx, d, quick, progress, stream, writer, t0) -> Report:
     import matplotlib
     import matplotlib.pyplot as plt
     from jinja2 import Environment, select_autoescape
 
-    t0 = time.perf_counter()
-    d = design if isinstance(design, Design) else load_design(design)
-    if speeds_rpm is not None:
-        sp = np.asarray(list(speeds_rpm), float)
-        if sp.size == 0 or not np.all(np.isfinite(sp)) or np.any(sp < 0):
-            raise DesignError(
-                "speeds", f"expected non-negative finite speeds (rpm); got {list(speeds_rpm)}"
-            )
-        speeds_rpm = tuple(float(x) for x in np.unique(sp))
-    opts = ReportOptions(speeds_rpm=speeds_rpm, quick=quick)
-    ctx = Context(d, opts, opts.speed_grid(d))
-    stream = stream or sys.stderr
-    out = Path(out) if out is not None else Path("reports") / d.name
     _register_optional_sections()
 
     ctx.metrics.update(
         schema_version=SCHEMA_VERSION,
         design={"name": d.name, "sha256": d.sha256, "source": d.source, "base_model": d.base.model},
-        options={"quick": quick, "speeds_rpm": None if speeds_rpm is None else list(speeds_rpm)},
+        options={
+            "quick": quick,
+            "speeds_rpm": None if ctx.options.speeds_rpm is None else list(ctx.options.speeds_rpm),
+        },
         speeds_rpm=[float(x) for x in ctx.speeds / RPM],
     )
     sections: list[Section] = []
@@ -430,10 +473,11 @@ def make_report(
             flush=True,
         )
     tw = time.perf_counter()
-    with matplotlib.rc_context(_RC), atomic_dir(out) as tmp:
+    with matplotlib.rc_context(_RC), writer as tmp:
         num = 0
         for s in sections:
             for f in s.figures:
+                writer.pause()  # test-only delay hook; no-op unless the test sets it
                 num += 1
                 f.number = num
                 fig = f.figure()
@@ -464,7 +508,7 @@ def make_report(
         (tmp / "index.html").write_text(page, encoding="utf-8")
     if progress:
         print(f" {time.perf_counter() - tw:.1f} s", file=stream, flush=True)
-    return Report(out, ctx.metrics, summary, tuple(names), time.perf_counter() - t0)
+    return Report(writer.target, ctx.metrics, summary, tuple(names), time.perf_counter() - t0)
 
 
 def summary_text(ctx: Context) -> str:
