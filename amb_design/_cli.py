@@ -18,8 +18,8 @@ from .errors import DesignError, InputError, LimitError, SolverFailure
 
 __all__ = ["USER_ERRORS", "Parser", "one_line", "report_error"]
 
-#: Errors that are the user's input, not a fault of the program.
-USER_ERRORS = (DesignError, InputError, LimitError, SolverFailure)
+#: Errors that are the user's input, not a fault of the program: named by their field.
+USER_ERRORS = (DesignError, InputError, LimitError)
 
 _MAX_LINE = 600
 
@@ -54,6 +54,8 @@ def report_error(exc: BaseException, debug: bool, options: dict[str, str], tail:
         if field and field in options:
             text = options[field] + text[len(field) :]
         msg = f"error: {one_line(text)}"
+    elif isinstance(exc, SolverFailure):
+        msg = f"error: SolverFailure: {one_line(str(exc))}"
     else:
         msg = (
             f"error: internal error ({type(exc).__name__}: {one_line(str(exc), 300)}); "

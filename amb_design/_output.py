@@ -445,7 +445,7 @@ def _renameat2(src: Path, dst: Path, flags: int) -> bool:
 
 
 def _refuse(target: Path, why: str) -> InputError:
-    return InputError("out", f"{str(target)!r} {why}; no report was written")
+    return InputError("out", f"{str(target)!r} {why}")
 
 
 def _vet_target(target: str | os.PathLike) -> tuple[Path, dict | None]:
@@ -491,7 +491,8 @@ def _vet_target(target: str | os.PathLike) -> tuple[Path, dict | None]:
         more = f" and {len(foreign) - 3} more" if len(foreign) > 3 else ""
         raise _refuse(
             full,
-            f"holds {len(foreign)} entries the earlier report did not write "
+            f"holds {len(foreign)} {'entry' if len(foreign) == 1 else 'entries'} the earlier "
+            "report did not write "
             f"({', '.join(repr(x) for x in foreign[:3])}{more}); move them out or choose "
             "another --out",
         )
@@ -536,7 +537,7 @@ class report_dir:  # lower case: a context manager used like a function
     ...         pass
     ... except InputError as exc:
     ...     print(exc.field, "|", str(exc).split("' ", 1)[1])
-    out | is a file, not a folder; a report never replaces a file; no report was written
+    out | is a file, not a folder; a report never replaces a file
     """
 
     def __init__(self, target: str | os.PathLike, design: str = "", version: str = ""):

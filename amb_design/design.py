@@ -717,7 +717,7 @@ def _number(
     slip: str = "",
 ) -> float:
     """A number of ``tbl[key]``; ``maximum`` (in the key's unit) bounds it, and ``slip``, when
-    given, names the unit the key expects in the message ("is in seconds")."""
+    given, names the unit the key expects in the message ("expects seconds")."""
     fld = f"{path}.{key}"
     if key not in tbl:
         if default is None:

@@ -1,7 +1,9 @@
 """``python -m amb_design.gates``: say no in CI when a design change costs margin.
 
 Exit status: 0 every gate passed; 1 a gate failed; 2 the gates could not be evaluated
-(bad design file, solver failure, internal error). Never 0 by accident: any exception is 2.
+(bad option or design file, solver failure, internal error: one line on stderr says why, and
+``--junit`` still gets a file with one error test case). Never 0 by accident: any exception
+is 2. SIGINT/SIGTERM exit 130/143.
 """
 
 from __future__ import annotations
@@ -9,6 +11,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+import time
 from pathlib import Path
 
 EPILOG = """\
@@ -17,12 +20,17 @@ limits come from the design file's [gates] table (each optional; see amb_design.
   min_damping_ratio, max_displacement_fraction, max_current_fraction, maneuvers,
   max_ff_worst_tilt_deg   (set a numeric limit to false to disable that gate)
 
-exit status: 0 all gates pass, 1 a gate fails, 2 cannot evaluate.
+exit status: 0 all gates pass, 1 a gate fails, 2 cannot evaluate (one line on stderr says why;
+--junit gets one error test case), 130/143 interrupted.
 """
+
+_OPTIONS = {"design": "--design", "junit": "--junit", "json": "--json"}
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(
+    from .._cli import Parser
+
+    ap = Parser(
         prog="python -m amb_design.gates",
         description="Check a design's stability, ISO 14839-3 zone, margins, damping and "
         "maneuver limits against the gates in its [gates] table.",
@@ -37,17 +45,49 @@ def main(argv: list[str] | None = None) -> int:
     )
     ap.add_argument("--junit", type=Path, metavar="FILE", help="write a JUnit XML report")
     ap.add_argument("--json", type=Path, metavar="FILE", help="write the results as JSON")
+    ap.add_argument("--debug", action="store_true", help="print the traceback of an error")
     args = ap.parse_args(argv)
-    try:
-        from .._output import write_atomic
-        from ..design import load_design
-        from .core import evaluate_gates
 
-        design = load_design(args.design)
-        rep = evaluate_gates(design)
-    except Exception as exc:
-        print(f"error: cannot evaluate the gates: {type(exc).__name__}: {exc}", file=sys.stderr)
+    from .._cli import report_error
+    from .._output import Interrupted, interrupts_raise, write_atomic
+    from ..errors import InputError
+    from .core import junit_error_xml
+
+    t0 = time.perf_counter()
+    label = str(args.design)
+
+    def fail(exc: BaseException, tail: str = "cannot evaluate the gates") -> int:
+        line = report_error(exc, args.debug, _OPTIONS, tail)
+        if args.junit:
+            try:
+                write_atomic(
+                    args.junit,
+                    junit_error_xml(label, line.removeprefix("error: "), time.perf_counter() - t0),
+                )
+            except OSError as err:
+                print(
+                    f"error: --junit: cannot write {str(args.junit)!r}: {err.strerror}",
+                    file=sys.stderr,
+                )
         return 2
+
+    try:
+        with interrupts_raise():
+            from ..design import load_design
+            from .core import evaluate_gates
+
+            design = load_design(args.design)
+            label = design.name
+            rep = evaluate_gates(design)
+    except (Interrupted, KeyboardInterrupt) as exc:
+        code = exc.exit_code if isinstance(exc, Interrupted) else 130
+        print(
+            f"\nerror: {str(exc) or 'interrupted by SIGINT'}; the gates were not evaluated",
+            file=sys.stderr,
+        )
+        return code
+    except Exception as exc:
+        return fail(exc)
     print(f"gates for design {rep.design} ({design.source})")
     for g in rep.gates:
         print(g.line())
@@ -59,14 +99,19 @@ def main(argv: list[str] | None = None) -> int:
         else f"{len(rep.failed)} of {len(rep.gates)} gates FAIL"
     )
     print(f"summary: {verdict} ({rep.seconds:.1f} s)")
-    try:
-        if args.junit:
-            write_atomic(args.junit, rep.junit_xml())
-        if args.json:
+    if args.json:
+        try:
             write_atomic(args.json, json.dumps(rep.to_dict(), indent=2, default=str) + "\n")
-    except OSError as exc:
-        print(f"error: cannot write output: {exc}", file=sys.stderr)
-        return 2
+        except OSError as exc:
+            return fail(InputError("json", f"cannot write {str(args.json)!r}: {exc.strerror}"))
+    if args.junit:
+        try:
+            write_atomic(args.junit, rep.junit_xml())
+        except OSError as exc:
+            print(
+                f"error: --junit: cannot write {str(args.junit)!r}: {exc.strerror}", file=sys.stderr
+            )
+            return 2
     return 0 if rep.passed else 1
 
 

@@ -7,13 +7,55 @@ frequency). :func:`evaluate_gates` computes everything once and returns a :class
 from __future__ import annotations
 
 import math
+import re
 import time
 import xml.etree.ElementTree as ET
 from dataclasses import asdict, dataclass, field
 
 from ..design import Design
 
-__all__ = ["GateReport", "GateResult", "evaluate_gates"]
+__all__ = ["GateReport", "GateResult", "evaluate_gates", "junit_error_xml", "xml_text"]
+
+# characters XML 1.0 does not allow anywhere (ElementTree escapes & < > " but not these)
+_XML_INVALID = re.compile("[\x00-\x08\x0b\x0c\x0e-\x1f\ud800-\udfff\ufffe\uffff]")
+
+
+def xml_text(s: object) -> str:
+    """``str(s)`` with every character XML 1.0 forbids shown as a visible escape (``\\x01``),
+    so the document stays well formed whatever a design name holds."""
+    return _XML_INVALID.sub(lambda m: ascii(m.group())[1:-1], str(s))
+
+
+def _document(suite: ET.Element) -> str:
+    ET.indent(suite)
+    return '<?xml version="1.0" encoding="UTF-8"?>\n' + ET.tostring(suite, "unicode") + "\n"
+
+
+def junit_error_xml(design: str, message: str, seconds: float = 0.0) -> str:
+    """A JUnit XML document for a run that could not evaluate the gates (exit status 2): one
+    test case, ``evaluate``, with an ``<error>`` that says why.
+
+    Examples
+    --------
+    >>> import xml.etree.ElementTree as ET
+    >>> root = ET.fromstring(junit_error_xml("bad\x01name", "rotor.Jd: must be > 0").encode())
+    >>> root.get("errors"), root.find("testcase/error").get("message")
+    ('1', 'rotor.Jd: must be > 0')
+    """
+    suite = ET.Element(
+        "testsuite",
+        name=xml_text(f"amb_design.gates[{design}]"),
+        tests="1",
+        failures="0",
+        errors="1",
+        time=f"{seconds:.3f}",
+    )
+    case = ET.SubElement(suite, "testcase", classname="amb_design.gates", name="evaluate")
+    case.set("time", f"{seconds:.3f}")
+    err = ET.SubElement(case, "error", message=xml_text(message), type="cannot evaluate")
+    err.text = xml_text(message)
+    return _document(suite)
+
 
 ZONES = "ABCD"
 
@@ -97,22 +139,24 @@ class GateReport:
         """A JUnit XML document, one test case per gate."""
         suite = ET.Element(
             "testsuite",
-            name=f"amb_design.gates[{self.design}]",
+            name=xml_text(f"amb_design.gates[{self.design}]"),
             tests=str(len(self.gates)),
             failures=str(len(self.failed)),
             errors="0",
             time=f"{self.seconds:.3f}",
         )
         for g in self.gates:
-            case = ET.SubElement(suite, "testcase", classname="amb_design.gates", name=g.name)
+            case = ET.SubElement(
+                suite, "testcase", classname="amb_design.gates", name=xml_text(g.name)
+            )
             case.set("time", "0")
+            line = xml_text(g.line())
             if not g.passed:
-                fl = ET.SubElement(case, "failure", message=g.line())
-                fl.text = g.line()
+                fl = ET.SubElement(case, "failure", message=line)
+                fl.text = line
             out = ET.SubElement(case, "system-out")
-            out.text = g.line()
-        ET.indent(suite)
-        return '<?xml version="1.0" encoding="UTF-8"?>\n' + ET.tostring(suite, "unicode") + "\n"
+            out.text = line
+        return _document(suite)
 
 
 def _cmp(measured, op: str, limit) -> bool:

@@ -8,7 +8,6 @@ rate, acceleration and angle are always consistent.
 
 from __future__ import annotations
 
-import csv
 import math
 import os
 from dataclasses import dataclass, field
@@ -340,7 +339,7 @@ def _parse_header(cols: list[str], path: str):
     names = [c.strip().lower() for c in cols]
     if len(names) != 3:
         raise InputError(
-            f"{path}: header",
+            f"{path} (header)",
             f"expected 3 columns (time, x, y), e.g. 'time_s, rate_x_rad_s, rate_y_rad_s' or "
             f"'time_s, angle_x_deg, angle_y_deg'; got {cols}",
         )
@@ -379,12 +378,24 @@ def _parse_header(cols: list[str], path: str):
     return _TIME_UNITS[tu], kinds[0], np.array(scales)
 
 
+#: Longest history a CSV profile may hold (s): one hour; and most rows (samples).
+MAX_CSV_DURATION = 3600.0
+MAX_CSV_ROWS = 1_000_000
+
+
 def profile_from_csv(path: str | os.PathLike, name: str | None = None) -> RateProfile:
     """Read a base-motion history from a CSV file.
 
     The header names the columns and their units: ``time_s`` (or ``time_ms``) and either
     ``rate_x_<u>, rate_y_<u>`` with ``<u>`` in ``rad_s, deg_s`` or ``angle_x_<u>, angle_y_<u>``
-    with ``<u>`` in ``rad, deg``. Lines starting with ``#`` are comments.
+    with ``<u>`` in ``rad, deg``. Lines starting with ``#`` are comments; blank lines are
+    skipped. The file is UTF-8, with or without a byte-order mark. Error messages give the line
+    number in the file (comments and blank lines counted).
+
+    Bounds, checked while reading (before the history is stored): at most
+    ``MAX_CSV_ROWS`` = 1 000 000 samples, times within [0, ``MAX_CSV_DURATION``] = 3600 s, a
+    file of at most 64 MiB. (A maneuver run over the history holds at most
+    ``amb_design.maneuver.response.MAX_SAMPLES`` output samples.)
 
     Resampling (stated in ``RateProfile.method``):
 
@@ -397,8 +408,9 @@ def profile_from_csv(path: str | os.PathLike, name: str | None = None) -> RatePr
     Raises
     ------
     InputError
-        Unknown or missing columns or units, non-numeric or non-finite values (naming row and
-        column), non-increasing time, fewer than 2 rows (4 for angles).
+        Unknown or missing columns or units, bytes that are not UTF-8, non-numeric or
+        non-finite values (naming line and column), a time outside [0, 3600] s, non-increasing
+        time, more than 1 000 000 rows, fewer than 2 rows (4 for angles).
 
     Examples
     --------
@@ -409,37 +421,29 @@ def profile_from_csv(path: str | os.PathLike, name: str | None = None) -> RatePr
     >>> round(float(p.rate(1.0)[0, 0]), 4)
     0.0995
     """
+    from .._csv import read_numeric_csv
+
     path = os.fspath(path)
-    try:
-        with open(path, newline="") as fh:
-            lines = [ln for ln in fh if ln.strip() and not ln.lstrip().startswith("#")]
-    except OSError as exc:
-        raise InputError("path", f"cannot read {path!r}: {exc}") from exc
-    if not lines:
-        raise InputError(path, "file is empty")
-    rows = list(csv.reader(lines))
-    tscale, kind, scales = _parse_header(rows[0], path)
-    data = []
-    for i, row in enumerate(rows[1:], start=2):
-        if len(row) != 3:
-            raise InputError(f"{path}: line {i}", f"expected 3 values; got {len(row)}: {row}")
-        vals = []
-        for j, cell in enumerate(row):
-            try:
-                v = float(cell)
-            except ValueError:
-                raise InputError(
-                    f"{path}: line {i}, column {rows[0][j].strip()!r}",
-                    f"expected a number; got {cell!r}",
-                ) from None
-            if not math.isfinite(v):
-                raise InputError(
-                    f"{path}: line {i}, column {rows[0][j].strip()!r}",
-                    f"expected a finite number; got {cell!r}",
-                )
-            vals.append(v)
-        data.append(vals)
-    arr = np.array(data, float).reshape(-1, 3)
+    parsed: dict = {}
+
+    def on_header(cells: list[str], where: str) -> None:
+        parsed["units"] = _parse_header(cells, where)
+        parsed["time_column"] = cells[0].strip()
+
+    def check_row(vals: list[float], where: str) -> None:
+        t = vals[0] * parsed["units"][0]
+        if not 0.0 <= t <= MAX_CSV_DURATION:
+            raise InputError(
+                f"{where}, column {parsed['time_column']!r}",
+                f"time must be >= 0 and <= {MAX_CSV_DURATION:g} s (the longest history read); "
+                f"got {vals[0]:g}",
+            )
+
+    csvf = read_numeric_csv(
+        path, 3, on_header=on_header, max_rows=MAX_CSV_ROWS, check_row=check_row
+    )
+    tscale, kind, scales = parsed["units"]
+    arr = csvf.data
     nmin = 2 if kind == "rate" else 4
     if arr.shape[0] < nmin:
         raise InputError(
@@ -450,13 +454,8 @@ def profile_from_csv(path: str | os.PathLike, name: str | None = None) -> RatePr
     if np.any(dtt <= 0):
         k = int(np.flatnonzero(dtt <= 0)[0]) + 1
         raise InputError(
-            f"{path}: line {k + 2}, column {rows[0][0].strip()!r}",
+            csvf.where(k, 0),
             f"time must increase strictly; got {float(arr[k, 0]):g} after {float(arr[k - 1, 0]):g}",
-        )
-    if t[0] < 0:
-        raise InputError(
-            f"{path}: line 2, column {rows[0][0].strip()!r}",
-            f"time must start at >= 0; got {float(arr[0, 0]):g}",
         )
     vals = arr[:, 1:] * scales[None, :]
     label = name or os.path.splitext(os.path.basename(path))[0]

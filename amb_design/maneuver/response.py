@@ -58,6 +58,8 @@ _BASE_OUTPUTS = (
 _FF_INPUTS = ("thetadot_x", "thetadot_y", "thetaddot_x", "thetaddot_y")
 _FF_BIAS = ("gyro_bias_x", "gyro_bias_y")
 _NICE = tuple(m * 10.0**k for k in range(-3, -8, -1) for m in (5.0, 2.0, 1.0))
+#: Most output samples one run may hold (about 500 bytes each, measured: 2.5 GB at the bound).
+MAX_SAMPLES = 5_000_000
 
 
 # --------------------------------------------------------------------------------------------
@@ -101,7 +103,14 @@ def default_dt(
     for h in _NICE:
         if h <= h_max * (1 + 1e-12) and _on_grid(bps, h):
             return h
-    return next(h for h in _NICE if h <= h_max)
+    h = next((h for h in _NICE if h <= h_max), None)
+    if h is None:
+        raise InputError(
+            "dt",
+            f"the fastest lightly damped closed-loop mode ({w_max / (2 * math.pi):.4g} Hz) needs "
+            f"a step below the smallest default {_NICE[-1]:g} s; give dt",
+        )
+    return h
 
 
 # --------------------------------------------------------------------------------------------
@@ -596,6 +605,12 @@ def simulate(
     if not (math.isfinite(t_end) and t_end > h):
         raise InputError("t_end", f"must be > dt = {h} s; got {t_end!r}")
     N = round(t_end / h) + 1
+    if N > MAX_SAMPLES:
+        raise InputError(
+            "dt",
+            f"{t_end:g} s at a step of {h:g} s are {N} samples, more than the {MAX_SAMPLES} "
+            "one run may hold; give a larger dt or a shorter t_end",
+        )
     t = np.arange(N) * h
 
     # drive signals
