@@ -35,7 +35,7 @@ def install() -> None:
 
     build.SECTIONS[:] = [("tiny", _tiny_section)]
     build._register_optional_sections = lambda: None
-    build.load_schema = lambda: {}  # tiny metrics: no analysis keys to validate
+    build.load_schema = dict  # tiny metrics: no analysis keys to validate
     build.QUICK_FIGURES = tuple(f"tiny_{k}" for k in range(N_FIGURES))
 
 

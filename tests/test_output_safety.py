@@ -38,7 +38,7 @@ def tiny(monkeypatch):
 
     monkeypatch.setattr(build, "SECTIONS", [("tiny", _tiny_report._tiny_section)])
     monkeypatch.setattr(build, "_register_optional_sections", lambda: None)
-    monkeypatch.setattr(build, "load_schema", lambda: {})  # tiny metrics: no analysis keys
+    monkeypatch.setattr(build, "load_schema", dict)  # tiny metrics: no analysis keys
     monkeypatch.setattr(
         build, "QUICK_FIGURES", tuple(f"tiny_{k}" for k in range(_tiny_report.N_FIGURES))
     )
