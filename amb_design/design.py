@@ -12,7 +12,9 @@ accepted. Beyond types and signs, the loader refuses up front what the evaluatio
 finish in bounded time and memory, and the unit slips a number alone gives away:
 
 * the file: at most 1 MiB, tables and arrays nested at most 8 deep, strings at most 10 000
-  characters (``name`` 200, no control characters), arrays and tables at most 1000 entries;
+  characters (``name`` at most 200, without control characters or bidirectional overrides:
+  it names folders and appears in logs and CI reports), arrays and tables at most 1000
+  entries;
 * every number finite and at most 1e12 in magnitude in its key's unit, a positive physical
   parameter (mass, inertia, stiffness, gain, time constant, ...) at least 1e-12: products of
   a dozen parameters stay far inside floating point;
@@ -764,16 +766,16 @@ def _string(tbl: Mapping, key: str, path: str, default: str, choices=None) -> st
     return v
 
 
-def _text(tbl: Mapping, key: str, default: str, limit: int, newlines: bool) -> str:
-    """A free-text string: at most ``limit`` characters, no control characters (line breaks
-    and tabs allowed when ``newlines``), no bidirectional overrides."""
+def _text(tbl: Mapping, key: str, default: str, limit: int, free: bool) -> str:
+    """A string of at most ``limit`` characters. A free text (``free``) may hold any
+    character TOML can (not a lone surrogate); a label (a name, used in folder names, logs and
+    CI reports) holds no control character and no bidirectional override."""
     v = _string(tbl, key, "", default)
     if len(v) > limit:
         raise DesignError(key, f"at most {limit} characters; got {len(v)}")
-    ok = "\t\n\r" if newlines else ""
     for i, ch in enumerate(v):
         cat = unicodedata.category(ch)
-        if (cat == "Cc" and ch not in ok) or cat == "Cs" or ord(ch) in _BIDI:
+        if cat == "Cs" or (not free and (cat == "Cc" or ord(ch) in _BIDI)):
             raise DesignError(key, f"must not hold control characters; got {ch!a} at position {i}")
     return v
 
@@ -887,10 +889,10 @@ def design_from_dict(raw: Mapping[str, Any], source: str = "", sha256: str = "")
         raise DesignError("", f"a design must be a table; got {type(raw).__name__}")
     raw = _plain(raw, "")
     _check_keys(raw, _TOP_KEYS, "")
-    name = _text(raw, "name", "unnamed", MAX_NAME, newlines=False)
+    name = _text(raw, "name", "unnamed", MAX_NAME, free=False)
     if not name.strip():
         raise DesignError("name", "must not be empty")
-    description = _text(raw, "description", "", MAX_STRING, newlines=True)
+    description = _text(raw, "description", "", MAX_STRING, free=True)
 
     # rotor
     t = _table(raw, "rotor", "")

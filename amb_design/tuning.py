@@ -927,12 +927,13 @@ def tuning_app(
     """
     try:
         import ipywidgets as W
-        from IPython.display import display
     except ImportError as exc:  # pragma: no cover - depends on the environment
         raise ImportError(
             "tuning_app needs ipywidgets (and IPython): pip install amb_design[notebook]"
         ) from exc
     import matplotlib.pyplot as plt
+
+    from ._output import figure_bytes
 
     base = load_design(design) if isinstance(design, str | Path) else design
     if not isinstance(base, Design):
@@ -966,7 +967,11 @@ def tuning_app(
             layout=layout,
         )
     table = W.HTML()
-    plot_out = W.Output()
+    # the dashboard is a PNG in an Image widget, not a display() into an Output widget: a
+    # headless runner (nbclient, nbconvert --execute) mimics a front end for Output widgets by
+    # writing to the kernel's shell socket while it waits on that socket for the cell's reply,
+    # and can miss the reply until its timeout (or forever without one)
+    plot_out = W.Image(format="png")
     status = W.HTML()
     fname = W.Text(value=str(path), description="TOML file", style=style, layout=layout)
     button = W.Button(description="write tuned design", icon="save", button_style="primary")
@@ -982,11 +987,9 @@ def tuning_app(
         state["design"], state["result"] = d, r
         table.value = r._repr_html_()
         status.value = ""
-        with plot_out:
-            plot_out.clear_output(wait=True)
-            fig = r.plot()
-            display(fig)
-            plt.close(fig)
+        fig = r.plot()
+        plot_out.value = figure_bytes(fig, "png", dpi=80)
+        plt.close(fig)
         return r
 
     def on_change(_change):

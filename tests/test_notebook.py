@@ -43,6 +43,12 @@ def executed():
             kernel_name="python3",
             resources={"metadata": {"path": str(STUDIES)}},
         )
+        # No front end for widgets: nbclient otherwise mimics one for Output widgets by sending
+        # comm messages on the kernel's shell socket while it awaits the cell's execute_reply on
+        # that same socket, and can miss the reply until the cell timeout (it idled ~120 s in 3
+        # of 4 runs). The app draws into an Image widget now; this keeps any Output widget from
+        # bringing the race back.
+        client.widget_registry = {}
         client.execute()
     finally:
         if env_backend is not None:
