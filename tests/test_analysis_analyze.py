@@ -56,8 +56,13 @@ def test_matches_the_separate_analyses(seed, result):
     speeds = result.campbell.speeds
     s = an.sensitivity(seed, speeds=speeds)
     m = an.margins(seed, speeds=speeds)
-    assert result.sensitivity.to_dict() == s.to_dict()
-    np.testing.assert_allclose(result.margins.disk_margin, m.disk_margin, rtol=1e-12)
+    # The same analyses run batched (analyze) and one by one: equal up to evaluation order
+    # (BLAS blocking, peak refinement started from bitwise-different neighbours), not to the
+    # last ulp; 1e-9 relative is far below any reported digit. Zones and labels are equal.
+    from _tolerance import assert_tree_close
+
+    assert_tree_close(result.sensitivity.to_dict(), s.to_dict(), rtol=1e-9)
+    np.testing.assert_allclose(result.margins.disk_margin, m.disk_margin, rtol=1e-9)
     assert result.stable and result.to_dict()["sensitivity"]["worst"]["zone"] == "B"
 
 

@@ -93,6 +93,8 @@ def test_multiloop_bound_is_a_valid_d_scaled_bound():
     M = rng.normal(size=(2, 300, 4, 4)) + 1j * rng.normal(size=(2, 300, 4, 4))
     M[..., 0, :] *= 20.0  # badly scaled rows: D-scaling must help
     ub, un, _ = multiloop_bound(M)
+    # the unstructured bound is the largest singular value, here by the same SVD route:
+    # relative accuracy ~n*eps for the largest singular value; 1e-12 leaves a margin of 1e3
     np.testing.assert_allclose(un, _smax(M).max(axis=1), rtol=1e-12)
     assert np.all(ub < 0.8 * un)
     # a lower bound of mu: the spectral radius of M (for complex diagonal Delta)

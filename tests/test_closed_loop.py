@@ -200,6 +200,8 @@ def test_symbolic_prescribed_base_matches_numeric(seed, sym_prescribed, pivot, r
     Aq_s, Bu_s = numeric_accelerations(sym_prescribed, _params(d, W))
     Aq, BF, Bw, mm = _numeric_accel(d, W, 4)
     assert np.allclose(Aq, Aq_s, atol=1e-9)
+    # 1e-12: the same algebra done symbolically (then evaluated) and numerically; the entries
+    # are a few products of O(1e-3..1e3) parameters, so they differ by rounding, ~1e-15
     assert np.allclose(BF, Bu_s[:, :4], rtol=1e-12, atol=1e-12)
     # symbolic inputs after F: p_x, p_y, pd_x, pd_y
     names = ["thetadot_x", "thetadot_y", "thetaddot_x", "thetaddot_y"]

@@ -29,6 +29,7 @@ def test_distribution_torque_and_zero_force(design, lu, ld, M):
     i = torque_distribution(d) @ np.array(M)
     F = np.array(d.bearings.Ki) * i
     # reading page: M_beta = l_mu F_xu - l_md F_xd, M_alpha = l_md F_yd - l_mu F_yu
+    # abs=1e-12: torques of O(1) N m from a 4x2 solve; rounding is ~1e-16
     assert lu * F[0] - ld * F[1] == pytest.approx(M[0], abs=1e-12)
     assert ld * F[3] - lu * F[2] == pytest.approx(M[1], abs=1e-12)
     assert F[0] + F[1] == pytest.approx(0.0, abs=1e-12)
@@ -55,6 +56,7 @@ def test_distribution_matches_closed_loop_torque_output(design):
         x[st.index(f"amp_{c}")] = v
     y = np.asarray(cl.C) @ x
     out = list(cl.output_labels)
+    # rel=1e-12: one matrix-vector product of the realization against the same sum by hand
     assert y[out.index("M_beta")] == pytest.approx(Mb, rel=1e-12)
     assert y[out.index("M_alpha")] == pytest.approx(Ma, rel=1e-12)
     assert (Mb, Ma) == pytest.approx((0.4, -0.2), rel=1e-12)
@@ -67,6 +69,8 @@ def test_amplifier_inverse(design, w):
     a = design.amplifier
     Gw = ct.tf([a.gain], [a.time_constant, 1.0])
     val = complex((G * Gw)(1j * w))
+    # rel=1e-12: the inverse cancels the lag exactly in exact arithmetic; evaluating two
+    # first-order transfer functions at one frequency rounds at ~1e-16
     assert val == pytest.approx(1.0 / (1j * w / wb + 1.0), rel=1e-12)
 
 

@@ -76,6 +76,8 @@ def test_rate_response_scales_with_omega(design):
     A, B1, C, D = fam.at(W3000)
     _, B2, _, _ = fam.at(2 * W3000)
     k = fam.input_index("thetadot_x")
+    # the column is Jp*Omega times a fixed vector: doubling Omega doubles it up to rounding of
+    # one product (atol only lets exact zeros pass)
     np.testing.assert_allclose(B2[:, k], 2 * B1[:, k], rtol=1e-12, atol=1e-300)
     from amb_design.maneuver import simulate_lti
 

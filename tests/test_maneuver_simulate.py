@@ -56,6 +56,8 @@ def test_first_order_analytic(method):
         u = np.ones_like(t)
         exact = (1 - np.exp(-a * t)) / a
     y = simulate_lti([[-a]], [[1.0]], [[1.0]], [[0.0]], t, u, method=method)
+    # the hold is exact for this input: only rounding of exp() and of 40 steps separates the
+    # closed form from the run (~1e-16 relative); y crosses no zero after t = 0, atol covers it
     np.testing.assert_allclose(y[:, 0], exact, rtol=1e-12, atol=1e-15)
 
 
@@ -99,6 +101,8 @@ def test_discretize_zoh_matches_scipy():
     A, B, C, D = _stable(rng, 4, 2, 1)
     Phi, G0, G1 = discretize(A, B, 0.05, "zoh")
     Ad, Bd, *_ = ss.cont2discrete((A, B, C, D), 0.05, method="zoh")
+    # two evaluations of the same matrix exponential (Pade with scaling and squaring) of an
+    # O(1) matrix: they agree to ~1e-15; 1e-12 / 1e-14 leave room for another LAPACK
     np.testing.assert_allclose(Phi, Ad, rtol=1e-12, atol=1e-14)
     np.testing.assert_allclose(G0, Bd, rtol=1e-12, atol=1e-14)
     assert not np.any(G1)
