@@ -573,7 +573,7 @@ class report_dir:  # lower case: a context manager used like a function
         clear_stale(parent)
         stem = self.target.name[:40]
         try:
-            with deferred_signals():
+            with deferred_signals():  # a signal here is acted on once the marker is written
                 self.tmp = Path(
                     tempfile.mkdtemp(
                         prefix=f".{stem}.{_TMP_TAG}-{_host_tag()}-{os.getpid()}-", dir=parent
@@ -582,9 +582,11 @@ class report_dir:  # lower case: a context manager used like a function
                 (self.tmp / MARKER).write_text(
                     json.dumps({"tool": _TMP_TAG, "kind": "report-in-progress", "pid": os.getpid()})
                 )
-        except OSError as exc:
+        except BaseException as exc:  # __exit__ does not run when __enter__ raises
             self._cleanup()
-            raise _refuse(self.target, f"cannot be written ({exc.strerror})") from None
+            if isinstance(exc, OSError):
+                raise _refuse(self.target, f"cannot be written ({exc.strerror})") from None
+            raise
         os.chmod(self.tmp, public_mode(directory=True))
         return self.tmp
 

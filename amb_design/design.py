@@ -18,9 +18,11 @@ finish in bounded time and memory, and the unit slips a number alone gives away:
 * every number finite and at most 1e12 in magnitude in its key's unit, a positive physical
   parameter (mass, inertia, stiffness, gain, time constant, ...) at least 1e-12: products of
   a dozen parameters stay far inside floating point;
-* ``controller.Ts`` 0 (continuous) or 10 us to 10 ms: a sampled maneuver run holds one sample
-  per ``Ts`` (22 s of maneuver at 10 us are 2.2 million samples, about 1.2 GB); above 10 ms it
-  is taken for a unit slip ("controller.Ts: expects seconds");
+* ``controller.Ts`` 0 (continuous) or 0.1 us to 10 ms: below, no controller runs (and the
+  discretization loses the plant's dynamics to rounding); above 10 ms it is taken for a unit
+  slip ("controller.Ts: expects seconds"). A sampled maneuver run holds one sample per ``Ts``
+  and is bounded by the run's sample limit below (22 s at 10 us are 2.2 million samples,
+  about 1.2 GB; at 1 us a run is refused);
 * ``controller.delay_samples`` at most 20 and ``delay_samples * Ts`` at most 10 ms;
   ``controller.delay`` at most 10 ms; ``controller.pade_order`` 1 to 10 (4 states per order;
   higher-order Pade coefficients lose all accuracy in floating point);
@@ -102,7 +104,7 @@ MAX_STRING = 10_000
 MAX_NAME = 200
 MAX_MAGNITUDE = 1e12
 MIN_MAGNITUDE = 1e-12
-MIN_TS = 1e-5  # s
+MIN_TS = 1e-7  # s
 MAX_TS = 1e-2  # s
 MAX_DELAY = 1e-2  # s, controller.delay and delay_samples * Ts
 MAX_DELAY_SAMPLES = 20
@@ -1035,8 +1037,8 @@ def design_from_dict(raw: Mapping[str, Any], source: str = "", sha256: str = "")
     if 0 < Ts < MIN_TS:
         raise DesignError(
             "controller.Ts",
-            f"must be 0 (continuous) or >= {MIN_TS:g} s (a {1 / MIN_TS / 1e3:g} kHz controller): "
-            f"a maneuver run holds one sample per Ts; got {Ts:g}",
+            f"must be 0 (continuous) or >= {MIN_TS:g} s (a {1 / MIN_TS / 1e6:g} MHz "
+            f"controller); got {Ts:g}",
         )
     nd = _integer(t, "delay_samples", "controller", 0, maximum=MAX_DELAY_SAMPLES)
     if nd * Ts > MAX_DELAY * (1 + 1e-12):

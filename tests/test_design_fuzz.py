@@ -233,7 +233,7 @@ def test_toml_strings_are_escaped():
         ),
         ({"bearings.clearance_um": 2.5e5}, r"bearings.clearance_um: expects micrometres"),
         ({"controller.Ts": 100}, r"controller.Ts: expects seconds; got 100"),
-        ({"controller.Ts": 1e-7}, r"controller.Ts: must be 0 \(continuous\) or >= 1e-05 s"),
+        ({"controller.Ts": 1e-8}, r"controller.Ts: must be 0 \(continuous\) or >= 1e-07 s"),
         ({"controller.delay": 300e-6 * 1e6}, r"controller.delay: expects seconds"),
         ({"amplifier.time_constant": 71.0}, r"amplifier.time_constant: expects seconds"),
         ({"bearings.l_mu": 20.0}, r"bearings.l_mu: expects metres; got 20"),
