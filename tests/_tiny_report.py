@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import sys
 
-N_FIGURES = 4
+N_FIGURES = 3
 
 
 def _tiny_section(ctx):

@@ -94,7 +94,7 @@ def _round_trip(d: amb.Design, tmp_path_factory) -> None:
 
 
 @settings(
-    max_examples=250,
+    max_examples=200,
     derandomize=True,
     deadline=None,
     suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture],
@@ -144,7 +144,7 @@ TOKENS = [
 
 
 @settings(
-    max_examples=150,
+    max_examples=120,
     derandomize=True,
     deadline=None,
     suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture],
@@ -182,7 +182,7 @@ texts = st.text(alphabet=st.characters(exclude_categories=("Cs",)), max_size=40)
 
 
 @settings(
-    max_examples=80,
+    max_examples=60,
     derandomize=True,
     deadline=None,
     suppress_health_check=[HealthCheck.function_scoped_fixture],

@@ -155,13 +155,8 @@ def test_mount_point_is_never_replaced(tiny):
     ("name", "folder"),
     [
         ("/some/absolute/path", "some_absolute_path"),
-        (".", "design"),
         ("..", "design"),
         ("a/../../b", "a_.._.._b"),
-        ("...", "design"),
-        ("~/x y", "x_y"),
-        ("-rf", "rf"),
-        ("Rotor München", "Rotor_Munchen"),
     ],
 )
 def test_default_folder_is_a_sanitized_name_inside_reports(
@@ -175,11 +170,25 @@ def test_default_folder_is_a_sanitized_name_inside_reports(
 
 
 @pytest.mark.parametrize(
-    "name",
-    ["\x00", "\n\r\t", "a\x1bb", "/" * 300, "é" * 100, "con", "\u202e", ""],
+    ("name", "folder"),
+    [
+        (".", "design"),
+        ("...", "design"),
+        ("~/x y", "x_y"),
+        ("-rf", "rf"),
+        ("Rotor München", "Rotor_Munchen"),
+        ("\x00", "design"),
+        ("\n\r\t", "design"),
+        ("a\x1bb", "a_b"),
+        ("/" * 300, "design"),
+        ("é" * 100, "e" * 64),
+        ("\u202e", "design"),
+        ("", "design"),
+    ],
 )
-def test_safe_name_is_one_plain_component(name):
+def test_safe_name_is_one_plain_component(name, folder):
     s = _output.safe_name(name)
+    assert s == folder
     assert s and len(s) <= _output.SAFE_NAME_MAX
     assert s not in (".", "..") and not s.startswith((".", "-"))
     assert all(c.isascii() and (c.isalnum() or c in "._-") for c in s)
@@ -270,7 +279,7 @@ def test_stale_leftovers_of_a_dead_run_are_cleared_and_nothing_else(tiny, tmp_pa
 # --------------------------------------------------------------------------------------------
 # real signals to a real process
 # --------------------------------------------------------------------------------------------
-def _start(out: Path, script=(str(TINY),), delay="0.4", extra=()) -> subprocess.Popen:
+def _start(out: Path, script=(str(TINY),), delay="0.3", extra=()) -> subprocess.Popen:
     env = dict(os.environ, AMB_DESIGN_TEST_WRITE_DELAY=delay, MPLBACKEND="Agg")
     env["PYTHONPATH"] = os.pathsep.join([str(ROOT), env.get("PYTHONPATH", "")])
     cmd = [sys.executable, *script, "--quick", "--no-progress", "--out", str(out), *extra]
