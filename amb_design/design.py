@@ -28,8 +28,11 @@ finish in bounded time and memory, and the unit slips a number alone gives away:
   higher-order Pade coefficients lose all accuracy in floating point);
 * ``speed.max_rpm`` at most 200 000 rpm (the nutation frequency and so the time step of the
   maneuver runs scale with speed);
-* ``feedforward.n_scenarios`` at most 20 000, ``feedforward.n_certify`` at most 200 000
-  (each scenario is a response over the maneuver), ``feedforward.seed`` 0 to 2**63 - 1;
+* ``feedforward.n_scenarios`` at most 20 000, ``feedforward.n_certify`` at most 50 000
+  (each scenario is a response over the maneuver, about 20 kB and 1 ms of computation:
+  200 000 took 3.9 GB and over 200 s), ``feedforward.seed`` 0 to 2**63 - 1;
+* the ``[uncertainty]`` box keeps every parameter it scales inside the same bounds at both
+  ends of its range (``controller.delay`` plus the box's largest delay at most 10 ms);
 * unit slips: ``bearings.clearance_um`` 1 um to 10 mm ("expects micrometres"), distances
   ``l_mu, l_md, l_su, l_sd, unbalance_radius`` at most 5 m ("expects metres"),
   ``amplifier.time_constant`` at most 0.1 s and ``feedforward.gyro_delay`` at most 1 s
@@ -111,7 +114,7 @@ MAX_DELAY_SAMPLES = 20
 MAX_PADE_ORDER = 10
 MAX_SPEED_RPM = 200_000.0
 MAX_N_SCENARIOS = 20_000
-MAX_N_CERTIFY = 200_000
+MAX_N_CERTIFY = 50_000
 MAX_SEED = 2**63 - 1
 MIN_CLEARANCE_UM, MAX_CLEARANCE_UM = 1.0, 10_000.0
 MAX_DISTANCE = 5.0  # m
@@ -858,6 +861,39 @@ MISMATCH_PARAMETERS = {
 }
 
 
+def _check_box_ends(box, rotor, bearings, sensors, amplifier, controller) -> None:
+    """Every design the uncertainty box reaches must pass the same bounds as the nominal one
+    (the gates and the worst case evaluate its corners)."""
+    nominal = {
+        "Ki": bearings.Ki,
+        "Kh": bearings.Kh,
+        "Jp": (rotor.Jp,),
+        "Jd": (rotor.Jd,),
+        "mass": (rotor.mass,),
+        "ks": (sensors.ks,),
+        "amp_gain": (amplifier.gain,),
+        "amp_time_constant": (amplifier.time_constant,),
+    }
+    for k, (lo, hi) in box.items():
+        fld = f"uncertainty.{k}"
+        if k == "delay":
+            if controller.delay + hi > MAX_DELAY * (1 + 1e-12):
+                raise DesignError(
+                    fld,
+                    f"controller.delay + the box's largest delay must be <= {MAX_DELAY:g} s; "
+                    f"got {controller.delay:g} + {hi:g} s",
+                )
+            continue
+        top = MAX_AMP_TIME_CONSTANT if k == "amp_time_constant" else MAX_MAGNITUDE
+        vals = nominal[k]
+        if min(vals) * lo < MIN_MAGNITUDE or max(vals) * hi > top:
+            raise DesignError(
+                fld,
+                f"the box takes the parameter to [{min(vals) * lo:g}, {max(vals) * hi:g}], "
+                f"outside [{MIN_MAGNITUDE:g}, {top:g}]; narrow the range [{lo:g}, {hi:g}]",
+            )
+
+
 def _clearance(t: Mapping) -> float:
     """bearings.clearance_um (um), with the unit slips a value gives away refused."""
     c = _number(t, "clearance_um", "bearings", unit="um", positive=True)
@@ -1234,6 +1270,7 @@ def design_from_dict(raw: Mapping[str, Any], source: str = "", sha256: str = "")
     # uncertainty
     t = _table(raw, "uncertainty", "", required=False)
     uncertainty = _param_box(t, "uncertainty", UNCERTAIN_PARAMETERS)
+    _check_box_ends(uncertainty, rotor, bearings, sensors, amplifier, controller)
 
     if not sha256:
         sha256 = hashlib.sha256(_dumps(raw).encode()).hexdigest()
