@@ -28,9 +28,9 @@ finish in bounded time and memory, and the unit slips a number alone gives away:
   higher-order Pade coefficients lose all accuracy in floating point);
 * ``speed.max_rpm`` at most 200 000 rpm (the nutation frequency and so the time step of the
   maneuver runs scale with speed);
-* ``feedforward.n_scenarios`` at most 20 000, ``feedforward.n_certify`` at most 50 000
-  (each scenario is a response over the maneuver, about 20 kB and 1 ms of computation:
-  200 000 took 3.9 GB and over 200 s), ``feedforward.seed`` 0 to 2**63 - 1;
+* ``feedforward.n_scenarios`` at most 5 000 (the robust lambda's scenario set: 20 000 took
+  3.8 GB and 56 s), ``feedforward.n_certify`` at most 50 000 (the certification set: 200 000
+  took 3.9 GB and over 200 s), ``feedforward.seed`` 0 to 2**63 - 1;
 * the ``[uncertainty]`` box keeps every parameter it scales inside the same bounds at both
   ends of its range (``controller.delay`` plus the box's largest delay at most 10 ms);
 * unit slips: ``bearings.clearance_um`` 1 um to 10 mm ("expects micrometres"), distances
@@ -113,7 +113,7 @@ MAX_DELAY = 1e-2  # s, controller.delay and delay_samples * Ts
 MAX_DELAY_SAMPLES = 20
 MAX_PADE_ORDER = 10
 MAX_SPEED_RPM = 200_000.0
-MAX_N_SCENARIOS = 20_000
+MAX_N_SCENARIOS = 5_000
 MAX_N_CERTIFY = 50_000
 MAX_SEED = 2**63 - 1
 MIN_CLEARANCE_UM, MAX_CLEARANCE_UM = 1.0, 10_000.0

@@ -246,7 +246,7 @@ def test_toml_strings_are_escaped():
         ({"feedforward.n_certify": 10**7}, r"feedforward.n_certify: must be <= 50000"),
         ({"controller.delay": 1e-2}, r"uncertainty.delay: controller.delay \+ the box"),
         ({"amplifier.time_constant": 0.09}, r"uncertainty.amp_time_constant: the box takes"),
-        ({"feedforward.n_scenarios": 10**5}, r"feedforward.n_scenarios: must be <= 20000"),
+        ({"feedforward.n_scenarios": 10**5}, r"feedforward.n_scenarios: must be <= 5000"),
         ({"feedforward.seed": 2**64}, r"feedforward.seed: must be <="),
         ({"rotor.mass": 10**400}, r"rotor.mass: must be finite"),
         ({"rotor.mass": 1e300}, r"rotor.mass: must be at most 1e\+12"),
