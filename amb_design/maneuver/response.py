@@ -608,8 +608,10 @@ def simulate(
     if N > MAX_SAMPLES:
         raise InputError(
             "dt",
-            f"{t_end:g} s at a step of {h:g} s are {N} samples, more than the {MAX_SAMPLES} "
-            "one run may hold; give a larger dt or a shorter t_end",
+            f"a run of {t_end:g} s at a step of {h:g} s"
+            + (" (controller.Ts)" if sampled else "")
+            + f" needs {N} samples, more than the {MAX_SAMPLES} one run may hold; give a "
+            "larger dt or a shorter t_end",
         )
     t = np.arange(N) * h
 
