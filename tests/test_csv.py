@@ -90,3 +90,14 @@ def test_generic_reader_keeps_line_numbers_and_checks_rows(tmp_path):
         read_numeric_csv(f, check_row=no_big)
     with pytest.raises(InputError, match="empty"):
         read_numeric_csv(_file(tmp_path, "# only a comment\n\n"))
+
+
+def test_a_maneuver_run_is_bounded_in_samples_before_allocating(seed):
+    from amb_design.maneuver import maneuver_A, simulate
+    from amb_design.maneuver.response import MAX_SAMPLES
+
+    with pytest.raises(InputError, match=rf"needs 220000001 samples, more than the {MAX_SAMPLES}"):
+        simulate(seed, maneuver_A(), dt=1e-7)  # 22 s at 0.1 us
+    fast = seed.updated({"controller.Ts": 1e-6})
+    with pytest.raises(InputError, match=r"\(controller.Ts\) needs 22000001 samples"):
+        simulate(fast, maneuver_A())
