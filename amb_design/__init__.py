@@ -43,11 +43,16 @@ from .design import (
     load_design,
 )
 from .errors import DesignError, InputError, LimitError, SolverFailure
-from .model import closed_loop, closed_loop_family, mechanical_model, plant_at
 
 __version__ = "0.1.0"
 
+# Imported on first use, so that reading a design (and refusing a bad one, or a bad --out)
+# does not wait for python-control and SciPy to import.
 _LAZY = {
+    "closed_loop": "model",
+    "closed_loop_family": "model",
+    "mechanical_model": "model",
+    "plant_at": "model",
     "analyze": "analysis",
     "campbell": "analysis",
     "sensitivity": "analysis",
@@ -88,12 +93,8 @@ __all__ = [
     "InputError",
     "LimitError",
     "SolverFailure",
-    "closed_loop",
-    "closed_loop_family",
     "design_from_dict",
     "dump_design",
     "list_presets",
     "load_design",
-    "mechanical_model",
-    "plant_at",
 ]

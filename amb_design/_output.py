@@ -570,9 +570,9 @@ class report_dir:  # lower case: a context manager used like a function
         except OSError as exc:
             self._remove_created()
             raise _refuse(self.target, f"cannot be made ({exc.strerror}: {q})") from None
-        clear_stale(parent)
         stem = self.target.name[:40]
         try:
+            clear_stale(parent)
             with deferred_signals():  # a signal here is acted on once the marker is written
                 self.tmp = Path(
                     tempfile.mkdtemp(
