@@ -12,7 +12,8 @@ Analysis (``amb_design.analysis``)
 Maneuvers (``amb_design.maneuver``)
     maneuver_A, maneuver_B, rate_profile, profile_from_csv, simulate, maneuver_envelope
 Feedforward (``amb_design.feedforward``)
-    feedforward_compensator, feedforward_closed_loop, robust_lambda, tradeoff_curve
+    feedforward_compensator, feedforward_closed_loop, robust_lambda, tradeoff_curve,
+    identify_lambda, update_lambda, LambdaUpdater, synthetic_telemetry, Telemetry
 Report and gates
     ``python -m amb_design.report``, ``python -m amb_design.gates``
 Errors
@@ -64,6 +65,11 @@ _LAZY = {
     "feedforward_closed_loop": "feedforward",
     "robust_lambda": "feedforward",
     "tradeoff_curve": "feedforward",
+    "identify_lambda": "feedforward",
+    "update_lambda": "feedforward",
+    "LambdaUpdater": "feedforward",
+    "synthetic_telemetry": "feedforward",
+    "Telemetry": "feedforward",
 }
 
 

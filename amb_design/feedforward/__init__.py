@@ -8,6 +8,9 @@ Mismatch and responses
 Robust design (cvxpy + Clarabel)
     robust_lambda, robust_gains, certify, tradeoff_curve, RobustFeedforward, Certification,
     TradeoffCurve, DYNAMIC_BASIS
+Identification from flight data
+    identify_lambda, update_lambda, LambdaUpdater, synthetic_telemetry, Telemetry,
+    LambdaEstimate, LambdaHistory
 """
 
 from .compensator import (
@@ -18,6 +21,15 @@ from .compensator import (
     feedforward_compensator,
     sensor_model,
     torque_distribution,
+)
+from .identify import (
+    LambdaEstimate,
+    LambdaHistory,
+    LambdaUpdater,
+    Telemetry,
+    identify_lambda,
+    synthetic_telemetry,
+    update_lambda,
 )
 from .mismatch import DEFAULT_MISMATCH, MismatchSet, mismatch_set
 from .response import ResponseSet, TimeGrid, scenario_responses
@@ -37,21 +49,28 @@ __all__ = [
     "DEFAULT_MISMATCH",
     "DYNAMIC_BASIS",
     "Certification",
+    "LambdaEstimate",
+    "LambdaHistory",
+    "LambdaUpdater",
     "MismatchSet",
     "ResponseSet",
     "RobustFeedforward",
     "SensorModel",
+    "Telemetry",
     "TimeGrid",
     "TradeoffCurve",
     "amplifier_inverse",
     "certify",
     "feedforward_closed_loop",
     "feedforward_compensator",
+    "identify_lambda",
     "mismatch_set",
     "robust_gains",
     "robust_lambda",
     "scenario_responses",
     "sensor_model",
+    "synthetic_telemetry",
     "torque_distribution",
     "tradeoff_curve",
+    "update_lambda",
 ]
