@@ -98,6 +98,7 @@ from __future__ import annotations
 import hashlib
 import itertools
 import math
+import reprlib
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 
@@ -139,7 +140,7 @@ def _array(name, v, shape_tail, n=None):
     try:
         a = np.array(v, dtype=float)
     except (TypeError, ValueError) as exc:
-        raise InputError(f"telemetry.{name}", f"expected numbers; got {type(v).__name__}") from exc
+        raise InputError(f"telemetry.{name}", f"expected numbers; got {reprlib.repr(v)}") from exc
     if shape_tail and a.ndim == 1 and shape_tail == (1,):
         a = a[:, None]
     want = len(shape_tail) + 1
@@ -242,8 +243,8 @@ class Telemetry:
                 "telemetry.gyro",
                 f"peak |rate| {pk:g} exceeds {_MAX_RATE:.4g} rad/s: expected rad/s (deg/s?)",
             )
-        sp = np.asarray(self.speed, float)
-        sp = _array("speed", np.full(n, float(sp)) if sp.ndim == 0 else sp, (), n)
+        sp = self.speed
+        sp = _array("speed", np.full(n, sp, dtype=object) if np.ndim(sp) == 0 else sp, (), n)
         if np.any(sp <= 0):
             raise InputError(
                 "telemetry.speed", f"expected a rotor speed > 0 rad/s; got {float(sp.min()):g}"
