@@ -232,6 +232,8 @@ def test_update_converges_in_three_maneuvers(design, lam0, case):
     if lam0 == 0.0:  # the same logs replayed through update_lambda give the same history
         h = update_lambda(design, tels, signal=signal)
         np.testing.assert_allclose(h.recommended, u.history.recommended, rtol=1e-12)
+        h2 = update_lambda(design, u.history.estimates)  # the estimates themselves
+        np.testing.assert_allclose(h2.recommended, h.recommended, rtol=0)
 
 
 @pytest.mark.parametrize("name", ["A", "B"])

@@ -1237,11 +1237,21 @@ class LambdaUpdater:
         _, comp, G = _parameters(self.design, self.basis)
         return {c: float(v) for c, v in zip(comp, self.value @ G, strict=True)}
 
-    def update(self, telemetry: Telemetry) -> LambdaEstimate:
-        """Identify from ``telemetry`` (flown with whatever gains it records) and correct."""
-        est = identify_lambda(
-            self.design, telemetry, basis=self.basis, signal=self.signal, **self.identify_kw
-        )
+    def update(self, telemetry: Telemetry | LambdaEstimate) -> LambdaEstimate:
+        """Identify from ``telemetry`` (flown with whatever gains it records) and correct; an
+        already computed :class:`LambdaEstimate` (same parameters) is used as it is."""
+        if isinstance(telemetry, LambdaEstimate):
+            est = telemetry
+            if est.parameters != self.parameters:
+                raise InputError(
+                    "estimate",
+                    f"parameters {list(est.parameters)} differ from the updater's "
+                    f"{list(self.parameters)}",
+                )
+        else:
+            est = identify_lambda(
+                self.design, telemetry, basis=self.basis, signal=self.signal, **self.identify_kw
+            )
         flown = est.applied_value() + 0.0  # + 0.0: no negative zero
         self.value = flown + self.step * (est.value - flown)
         self._flown.append(flown)
@@ -1260,14 +1270,15 @@ class LambdaUpdater:
 
 def update_lambda(
     design: Design,
-    telemetries: Sequence[Telemetry],
+    telemetries: Sequence[Telemetry | LambdaEstimate],
     *,
     basis: str | Sequence[str] = "lambda",
     signal: str = "current",
     step: float = 1.0,
     **identify_kw,
 ) -> LambdaHistory:
-    """Run :class:`LambdaUpdater` over logged maneuvers (each flown with the gains it records).
+    """Run :class:`LambdaUpdater` over logged maneuvers (each flown with the gains it records),
+    or over estimates already made from them.
 
     Returns
     -------
