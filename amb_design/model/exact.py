@@ -876,9 +876,10 @@ def sampled_speed_search(
 
     def rho(w: float) -> float:
         A = _square(Ad_of(float(w)), "Ad_of(speed)")
-        if shape and A.shape != shape[0]:
+        if not shape:
+            shape.append(A.shape)
+        elif A.shape != shape[0]:
             raise InputError("Ad_of", f"matrix shape changed with speed: {shape[0]} -> {A.shape}")
-        shape.append(A.shape) if not shape else None
         n_eval[0] += 1
         return float(np.max(np.abs(np.linalg.eigvals(A))))
 
@@ -890,7 +891,8 @@ def sampled_speed_search(
         crossings.append(brentq(lambda w: rho(w) - 1.0, W[i], W[i + 1], xtol=xtol * width))
     mx_w, mx_r = [], []
     for i in range(1, W.size - 1):
-        if R[i] >= R[i - 1] and R[i] >= R[i + 1]:
+        # a local maximum (not a flat stretch of a speed-independent dominant eigenvalue)
+        if R[i] >= R[i - 1] and R[i] >= R[i + 1] and (R[i] > R[i - 1] or R[i] > R[i + 1]):
             res = minimize_scalar(
                 lambda w: -rho(w),
                 bounds=(W[i - 1], W[i + 1]),
