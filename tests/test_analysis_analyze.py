@@ -76,7 +76,8 @@ def test_uncertainty_box_runs_the_worst_case(seed):
 
 
 @pytest.mark.parametrize(
-    "name", ["modes", "loops", "sensitivity", "margins", "worst_case", "analyze", "_core", ""]
+    "name",
+    ["modes", "loops", "loopmetrics", "zones", "robustness", "uncertainty", "overview", ""],
 )
 def test_docstring_examples_run(name):
     module = importlib.import_module("amb_design.analysis" + (f".{name}" if name else ""))

@@ -5,8 +5,9 @@ import numpy as np
 import pytest
 
 import amb_design as amb
-from amb_design.analysis import direct_response, frequency_responses, loop_responses, speed_family
-from amb_design.analysis._core import AMP_IN, AMP_OUT, SENSOR_IN, SENSOR_OUT, resolvent
+from amb_design.analysis import frequency_responses, loop_responses
+from amb_design.analysis.loopmetrics import AMP_IN, AMP_OUT, SENSOR_IN, SENSOR_OUT
+from amb_design.model import closed_loop_family, direct_response, factorize, frequency_grid
 from amb_design.errors import InputError
 
 INS = (*SENSOR_IN, *AMP_IN)
@@ -29,34 +30,34 @@ def _rel_err_per_response(H, Hd):
 def test_fast_response_matches_direct_solve(seed, method, changes):
     d = seed.updated(changes) if changes else seed
     speeds = np.array([0.0, 3000.0, 6000.0]) * amb.RPM
-    w = amb.analysis._core.default_omega(d, 400)
-    fam = speed_family(d, speed_ref=speeds.max())
+    w = frequency_grid(d, 400)
+    fam = closed_loop_family(d)
     H = frequency_responses(d, speeds, w, INS, OUTS, method=method, family=fam)
-    ii, oo = fam.idx_in(INS), fam.idx_out(OUTS)
+    ii, oo = fam.input_index(INS), fam.output_index(OUTS)
     for k, sp in enumerate(speeds):
-        A, B, C, D = fam.at(sp)
+        A, B, C, D = fam.balanced(sp)
         x = np.exp(1j * w * fam.dt) if fam.dt else 1j * w
         Hd = direct_response(A, B[:, ii], C[oo], D[np.ix_(oo, ii)], x)
         assert _rel_err_per_response(H[k], Hd) < 1e-9
 
 
 def test_balanced_agrees_with_python_control_on_balanced_system(seed):
-    fam = speed_family(seed)
-    A, B, C, D = fam.at(3000 * amb.RPM)
-    ii, oo = fam.idx_in(SENSOR_IN), fam.idx_out(SENSOR_OUT)
+    fam = closed_loop_family(seed)
+    A, B, C, D = fam.balanced(3000 * amb.RPM)
+    ii, oo = fam.input_index(SENSOR_IN), fam.output_index(SENSOR_OUT)
     sys = ct.ss(A, B[:, ii], C[oo], D[np.ix_(oo, ii)])
     w = np.logspace(0, 4.5, 300)
     ref = np.moveaxis(ct.frequency_response(sys, w).complex, -1, 0)
-    mine = resolvent(A, B[:, ii], C[oo], D[np.ix_(oo, ii)]).response(w)
+    mine = factorize(A, B[:, ii], C[oo], D[np.ix_(oo, ii)]).block(0, w)
     assert _rel_err_per_response(mine, ref) < 1e-9
 
 
 def test_unbalanced_matrices_give_the_same_response(seed):
     # balancing is a similarity: the direct solve on the raw matrices agrees (loosely, since
     # the raw realization is badly scaled)
-    fam = speed_family(seed)
-    A, B, C, D = fam.raw(3000 * amb.RPM)
-    ii, oo = fam.idx_in(SENSOR_IN), fam.idx_out(SENSOR_OUT)
+    fam = closed_loop_family(seed)
+    A, B, C, D = fam.at(3000 * amb.RPM)
+    ii, oo = fam.input_index(SENSOR_IN), fam.output_index(SENSOR_OUT)
     w = np.logspace(0, 4, 50)
     raw = direct_response(A, B[:, ii], C[oo], D[np.ix_(oo, ii)], 1j * w)
     fast = frequency_responses(seed, [3000 * amb.RPM], w, SENSOR_IN, SENSOR_OUT, family=fam)[0]

@@ -6,7 +6,7 @@ import pytest
 
 import amb_design as amb
 from amb_design.analysis import disk_gain_phase, loop_system, margins
-from amb_design.analysis.margins import _smax, multiloop_bound
+from amb_design.analysis.robustness import _smax, multiloop_bound
 from amb_design.errors import InputError
 
 SPEEDS = np.array([0.0, 3000.0, 6000.0]) * amb.RPM

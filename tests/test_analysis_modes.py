@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 import amb_design as amb
-from amb_design.analysis import campbell, eigen_sweep, first_unstable_speed, speed_family
+from amb_design.analysis import campbell, eigen_sweep, first_unstable_speed
 from amb_design.errors import InputError
 
 
@@ -32,7 +32,7 @@ def test_high_speed_asymptotes_and_whirl_tags(seed, rpm):
 
 
 def test_speed_sign_mirrors_absolute_whirl(seed):
-    fam = speed_family(seed, speed_ref=3000 * amb.RPM)
+    fam = amb.closed_loop_family(seed, speed_ref=3000 * amb.RPM)
     W = 3000 * amb.RPM
     a = eigen_sweep(fam, np.array([W]))
     b = eigen_sweep(fam, np.array([-W]))
@@ -86,7 +86,7 @@ def test_first_unstable_speed_of_seed_nutation(seed):
     tol = 1.0
     w = first_unstable_speed(seed, speed_max=100000 * amb.RPM, tol_rpm=tol)
     assert 20000 * amb.RPM < w < 60000 * amb.RPM
-    fam = speed_family(seed, speed_ref=w)
+    fam = amb.closed_loop_family(seed, speed_ref=w)
     from amb_design.analysis import max_growth
 
     g = max_growth(fam, np.array([w - tol * amb.RPM, w]))

@@ -10,13 +10,12 @@ from amb_design.analysis import evaluate_point, worst_case
 from amb_design.errors import DesignError, InputError
 
 SPEEDS = np.array([0.0, 3000.0]) * amb.RPM
-FREQS = np.logspace(-1, 4.5, 300)
 
 
 @pytest.fixture(scope="module")
 def wc(seed):
     box = {"Ki": (0.8, 1.2), "Kh": (0.9, 1.1), "delay": (0.0, 5e-5)}
-    return worst_case(seed, box, speeds=SPEEDS, freqs=FREQS, n_check=40, seed=1, maxiter=8)
+    return worst_case(seed, box, speeds=SPEEDS, n_check=40, seed=1, maxiter=8)
 
 
 def test_worst_found_beats_nominal_sample_and_vertices(seed, wc):
@@ -28,9 +27,7 @@ def test_worst_found_beats_nominal_sample_and_vertices(seed, wc):
 
     verts = itertools.product((0.8, 1.2), (0.9, 1.1), (0.0, 5e-5))
     peaks = [
-        evaluate_point(seed, dict(zip(("Ki", "Kh", "delay"), v, strict=True)), SPEEDS, FREQS)[
-            "peak"
-        ]
+        evaluate_point(seed, dict(zip(("Ki", "Kh", "delay"), v, strict=True)), SPEEDS)["peak"]
         for v in verts
     ]
     assert wc.worst_peak >= max(peaks) * (1 - 1e-12)
@@ -40,7 +37,7 @@ def test_worst_found_beats_nominal_sample_and_vertices(seed, wc):
 
 
 def test_reported_point_reproduces(seed, wc):
-    r = evaluate_point(seed, wc.worst_params, SPEEDS, FREQS)
+    r = evaluate_point(seed, wc.worst_params, SPEEDS)
     assert r["peak"] == pytest.approx(wc.worst_peak, rel=1e-9)
 
 
@@ -56,7 +53,7 @@ def test_dict_statement_and_plot(wc):
 
 
 def test_unstable_box_is_reported(seed):
-    r = worst_case(seed, {"Ki": (0.01, 1.0)}, speeds=SPEEDS[:1], freqs=FREQS, n_check=10, maxiter=2)
+    r = worst_case(seed, {"Ki": (0.01, 1.0)}, speeds=SPEEDS[:1], n_check=10, maxiter=2)
     assert not r.all_stable
     assert not np.isfinite(r.worst_peak)
     assert r.to_dict()["worst_found"]["zone"] == "D"
@@ -64,7 +61,7 @@ def test_unstable_box_is_reported(seed):
 
 
 def test_seeded_sample_is_reproducible(seed):
-    kw = {"speeds": SPEEDS[:1], "freqs": FREQS, "n_check": 8, "maxiter": 1, "seed": 7}
+    kw = {"speeds": SPEEDS[:1], "n_check": 8, "maxiter": 1, "seed": 7}
     a = worst_case(seed, {"Jp": (0.9, 1.1)}, **kw)
     b = worst_case(seed, {"Jp": (0.9, 1.1)}, **kw)
     np.testing.assert_array_equal(a.check_peaks, b.check_peaks)
@@ -80,4 +77,4 @@ def test_seeded_sample_is_reproducible(seed):
 )
 def test_rejects_bad_boxes(seed, box, exc, match):
     with pytest.raises(exc, match=match):
-        worst_case(seed, box, speeds=SPEEDS[:1], freqs=FREQS, n_check=1)
+        worst_case(seed, box, speeds=SPEEDS[:1], n_check=1)

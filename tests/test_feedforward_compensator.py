@@ -14,7 +14,7 @@ from amb_design.feedforward import (
     torque_distribution,
 )
 from amb_design.maneuver.profiles import maneuver_A, maneuver_B
-from amb_design.maneuver.simulate import simulate_lti
+from amb_design.model import simulate_lti
 
 
 @pytest.fixture(scope="module")

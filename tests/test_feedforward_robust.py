@@ -19,7 +19,7 @@ from amb_design.feedforward import (
     tradeoff_curve,
 )
 from amb_design.maneuver.profiles import maneuver_A
-from amb_design.maneuver.simulate import simulate_lti
+from amb_design.model import simulate_lti
 
 
 @pytest.fixture(scope="module")

@@ -1,5 +1,5 @@
-"""amb_design.tuning: the fast evaluation path against the reference analyses and simulation,
-the app's update step, the written TOML, result display."""
+"""amb_design.tuning: the fast view returns the analysis's own numbers, the maneuver run, the
+app's update step, the written TOML, result display."""
 
 from __future__ import annotations
 
@@ -45,9 +45,11 @@ def pair(request, seed):
 
 
 def test_sensitivity_peaks_match_reference(pair):
+    # the tuning view reads the analysis's own loop metrics: identical, not close
     _, fast, ref, _ = pair
     np.testing.assert_array_equal(fast.stable, ref.stable)
-    np.testing.assert_allclose(fast.peak, ref.peak, rtol=1e-3)
+    np.testing.assert_array_equal(fast.peak, ref.peak)
+    np.testing.assert_array_equal(fast.peak_omega, ref.peak_omega)
     for c in amb.CHANNELS:
         assert fast.channel_summary(c)["zone"] == ref.channel_summary(c)["zone"]
     assert fast.zone == ref.zone
@@ -55,9 +57,9 @@ def test_sensitivity_peaks_match_reference(pair):
 
 def test_margins_match_reference(pair):
     _, fast, _, ref = pair
-    np.testing.assert_allclose(fast.gain_margin_db, ref.gain_margin_db, rtol=1e-3)
-    np.testing.assert_allclose(fast.phase_margin_deg, ref.phase_margin_deg, rtol=1e-3, atol=1e-3)
-    np.testing.assert_allclose(fast.disk_margin, ref.disk_margin, rtol=1e-3)
+    np.testing.assert_array_equal(fast.gain_margin_db, ref.gain_margin_db)
+    np.testing.assert_array_equal(fast.phase_margin_deg, ref.phase_margin_deg)
+    np.testing.assert_array_equal(fast.disk_margin, ref.disk_margin)
 
 
 def test_campbell_is_the_analysis_one(pair):
@@ -244,7 +246,6 @@ def test_plot_dashboard(result):
         ({"maneuver": "C"}, "maneuver"),
         ({"lam": -1.0}, "lam"),
         ({"dt": 0.0}, "dt"),
-        ({"n_freq": 5}, "n_freq"),
         ({"speeds": []}, "speeds"),
     ],
 )
@@ -292,12 +293,13 @@ def test_tuning_app_updates_and_writes(seed, tmp_path):
 
 
 def test_ill_conditioned_fallback_route(seed, monkeypatch):
-    """Speeds whose eigenvector matrix is refused take the analysis resolvent route."""
-    import amb_design.tuning as tuning
+    """Speeds whose eigenvector matrix is refused take the engine's Schur route: the same
+    numbers (the two routes are independent evaluations of one response)."""
+    import amb_design.model.engine as engine
 
     sp = np.linspace(0.0, 4000 * RPM, 4)
     fast = evaluate(seed, speeds=sp, maneuver=None)
-    monkeypatch.setattr(tuning, "_EIG_COND_LIMIT", 0.0)  # every speed falls back
+    monkeypatch.setattr(engine, "EIG_COND_LIMIT", 0.0)  # every speed falls back
     slow = evaluate(seed, speeds=sp, maneuver=None)
     np.testing.assert_allclose(slow.peak, fast.peak, rtol=1e-9)
     np.testing.assert_allclose(slow.gain_margin_db, fast.gain_margin_db, rtol=1e-9)
@@ -308,7 +310,8 @@ def test_ill_conditioned_fallback_route(seed, monkeypatch):
 def test_docstring_examples():
     import doctest
 
-    import amb_design.tuning as tuning
+    from amb_design.tuning import app, design_io, view
 
-    res = doctest.testmod(tuning, optionflags=doctest.ELLIPSIS | doctest.NORMALIZE_WHITESPACE)
-    assert res.attempted > 0 and res.failed == 0
+    for mod in (view, design_io, app):
+        res = doctest.testmod(mod, optionflags=doctest.ELLIPSIS | doctest.NORMALIZE_WHITESPACE)
+        assert res.attempted > 0 and res.failed == 0, mod.__name__

@@ -1,9 +1,15 @@
 """Frequency-domain analysis over rotor speed: whirl modes, loops, sensitivity, margins.
 
-Every analysis works on the closed loop of :func:`amb_design.closed_loop` (full controller,
-amplifier, delay and sampling), balanced once per design (see ``_core``), and returns a frozen
-result with ``.plot(ax=None)`` and ``.to_dict()``. Speeds are rad/s, frequencies rad/s inside;
-rpm and Hz appear in plots and dicts only.
+Every analysis is a view of the model layer: the closed-loop family over speed
+(:func:`amb_design.closed_loop_family`: full controller, amplifier, delay and sampling, balanced
+once per design) evaluated by the engine (:mod:`amb_design.model.engine`), with the one
+frequency-grid policy, root finder and peak refinement of :mod:`amb_design.model.search`. Each
+returns a frozen result with ``.plot(ax=None)`` and ``.to_dict()``. Speeds are rad/s,
+frequencies rad/s inside; rpm and Hz appear in plots and dicts only.
+
+Modules: ``modes`` (Campbell), ``loops``, ``loopmetrics`` (the per-speed peak and margins every
+view reads), ``zones`` (ISO 14839-3 sensitivity), ``robustness`` (margins, multiloop bounds),
+``uncertainty`` (worst case over the box), ``overview`` (analyze).
 
 Modes
     campbell, CampbellResult, first_unstable_speed, eigen_sweep, max_growth
@@ -13,13 +19,11 @@ Loops
 Sensitivity (ISO 14839-3)
     sensitivity, SensitivityResult, iso_zone
 Margins
-    margins, MarginsResult, siso_margins, SisoMargins, disk_gain_phase, mu_lower_bound
+    margins, MarginsResult, disk_gain_phase, mu_lower_bound, loop_metrics, LoopMetrics
 Worst case over the uncertainty box
     worst_case, WorstCaseResult, evaluate_point
 Everything for report and gates
     analyze, AnalysisResult
-Numerical core
-    speed_family, SpeedFamily, resolvent_at, direct_response
 
 Examples
 --------
@@ -32,8 +36,7 @@ True
 'A'
 """
 
-from ._core import SpeedFamily, direct_response, resolvent_at, speed_family
-from .analyze import AnalysisResult, analyze
+from .loopmetrics import LoopMetrics, disk_gain_phase, loop_metrics
 from .loops import (
     LoopResponse,
     NyquistResult,
@@ -42,46 +45,36 @@ from .loops import (
     loop_system,
     nyquist_stability,
 )
-from .margins import (
-    MarginsResult,
-    SisoMargins,
-    disk_gain_phase,
-    margins,
-    mu_lower_bound,
-    siso_margins,
-)
 from .modes import CampbellResult, campbell, eigen_sweep, first_unstable_speed, max_growth
-from .sensitivity import SensitivityResult, iso_zone, sensitivity
-from .worst_case import WorstCaseResult, evaluate_point, worst_case
+from .overview import AnalysisResult, analyze
+from .robustness import MarginsResult, margins, mu_lower_bound
+from .uncertainty import WorstCaseResult, evaluate_point, worst_case
+from .zones import SensitivityResult, iso_zone, sensitivity
 
 __all__ = [
     "AnalysisResult",
     "CampbellResult",
+    "LoopMetrics",
     "LoopResponse",
     "MarginsResult",
     "NyquistResult",
     "SensitivityResult",
-    "SisoMargins",
-    "SpeedFamily",
     "WorstCaseResult",
     "analyze",
     "campbell",
-    "direct_response",
     "disk_gain_phase",
     "eigen_sweep",
     "evaluate_point",
     "first_unstable_speed",
     "frequency_responses",
     "iso_zone",
+    "loop_metrics",
     "loop_responses",
     "loop_system",
     "margins",
     "max_growth",
     "mu_lower_bound",
     "nyquist_stability",
-    "resolvent_at",
     "sensitivity",
-    "siso_margins",
-    "speed_family",
     "worst_case",
 ]

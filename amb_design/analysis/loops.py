@@ -20,20 +20,18 @@ import numpy as np
 
 from ..design import CHANNELS, RPM, Design
 from ..errors import InputError
-from ._core import (
-    AMP_IN,
-    AMP_OUT,
-    SENSOR_IN,
-    SENSOR_OUT,
-    SpeedFamily,
-    blas1,
+from ..model import (
+    ClosedLoopFamily,
     check_omega,
     check_speeds,
-    default_omega,
-    default_speeds,
-    resolvent,
-    speed_family,
+    closed_loop_family,
+    factorize,
+    family_responses,
+    frequency_grid,
+    speed_grid,
 )
+from ..model.blas import blas1
+from .loopmetrics import AMP_IN, AMP_OUT, SENSOR_IN, SENSOR_OUT, check_loop
 from .modes import _axes
 
 __all__ = [
@@ -54,12 +52,7 @@ def _check_channel(channel) -> int:
     return CHANNELS.index(channel)
 
 
-def _check_loop(loop) -> tuple[tuple[str, ...], tuple[str, ...]]:
-    if loop == "sensor":
-        return SENSOR_IN, SENSOR_OUT
-    if loop == "input":
-        return AMP_IN, AMP_OUT
-    raise InputError("loop", f"expected 'sensor' or 'input'; got {loop!r}")
+_check_loop = check_loop
 
 
 @blas1
@@ -72,13 +65,14 @@ def frequency_responses(
     *,
     controller: ct.LTI | None = None,
     method: str = "auto",
-    family: SpeedFamily | None = None,
+    family: ClosedLoopFamily | None = None,
 ) -> np.ndarray:
     """Closed-loop frequency responses at many speeds (fast path).
 
-    The realization is balanced once; at each speed the balanced ``A`` is factorized once
-    (eigendecomposition, or complex Schur form when the eigenvectors are ill conditioned) and
-    evaluated at all frequencies by matrix products / a vectorized back substitution.
+    The engine's route (:func:`amb_design.model.family_responses`): the balanced family, one
+    factorization per speed (modal, or complex Schur form where the eigenvectors fail the
+    conditioning rule of :mod:`amb_design.model.engine`), evaluated at all frequencies by
+    matrix products or a vectorized back substitution.
 
     Parameters
     ----------
@@ -91,7 +85,7 @@ def frequency_responses(
         Closed-loop signal names (see :func:`amb_design.closed_loop`).
     controller : control.LTI, optional
     method : {"auto", "eig", "schur"}
-    family : SpeedFamily, optional
+    family : ClosedLoopFamily, optional
 
     Returns
     -------
@@ -108,17 +102,9 @@ def frequency_responses(
     """
     speeds = check_speeds(speeds)
     omega = check_omega(omega, design)
-    fam = family or speed_family(design, controller, speed_ref=float(np.max(np.abs(speeds))))
-    try:
-        ii, oo = fam.idx_in(inputs), fam.idx_out(outputs)
-    except ValueError as e:
-        raise InputError("inputs/outputs", f"unknown signal name: {e}") from None
-    out = np.empty((speeds.size, omega.size, len(oo), len(ii)), complex)
-    for k, w in enumerate(speeds):
-        A, B, C, D = fam.at(w)
-        r = resolvent(A, B[:, ii], C[oo], D[np.ix_(oo, ii)], fam.dt, method)
-        out[k] = r.response(omega)
-    return out
+    fam = family or closed_loop_family(design, controller)
+    res = family_responses(fam, speeds, inputs, outputs, method)
+    return res.grid(omega)
 
 
 def loop_system(
@@ -160,8 +146,8 @@ def loop_system(
     """
     j = _check_channel(channel)
     ins, outs = _check_loop(loop)
-    fam = speed_family(design, controller, speed_ref=max(abs(float(speed)), 1.0))
-    A, B, C, D = fam.at(float(speed)) if balanced else fam.raw(float(speed))
+    fam = closed_loop_family(design, controller)
+    A, B, C, D = fam.balanced(float(speed)) if balanced else fam.at(float(speed))
     b = B[:, [fam.inputs.index(ins[j])]]
     c = C[[fam.outputs.index(outs[j])]]
     d = D[fam.outputs.index(outs[j]), fam.inputs.index(ins[j])]
@@ -331,7 +317,7 @@ def loop_responses(
     freqs=None,
     *,
     controller: ct.LTI | None = None,
-    family: SpeedFamily | None = None,
+    family: ClosedLoopFamily | None = None,
 ) -> LoopResponse:
     """Sensitivities and loops of every channel over speed and frequency.
 
@@ -341,7 +327,8 @@ def loop_responses(
     speeds : array_like, optional
         Rotor speeds (rad/s); default 50 over ``design.speed``.
     freqs : array_like, optional
-        Angular frequencies (rad/s); default 2000 log-spaced, 0.01 Hz - 10 kHz (or Nyquist).
+        Angular frequencies (rad/s); default :func:`amb_design.model.frequency_grid` (2000
+        log-spaced, 0.01 Hz to 10 kHz or just below Nyquist).
     controller : control.LTI, optional
 
     Returns
@@ -356,18 +343,24 @@ def loop_responses(
     >>> r.S.shape, r.sigma_max.shape
     ((1, 2, 4), (1, 2))
     """
-    speeds = default_speeds(design) if speeds is None else check_speeds(speeds)
-    omega = default_omega(design) if freqs is None else check_omega(freqs, design)
-    fam = family or speed_family(design, controller, speed_ref=float(np.max(np.abs(speeds))))
-    ins, outs = (*SENSOR_IN, *AMP_IN), (*SENSOR_OUT, *AMP_OUT)
-    ii, oo = fam.idx_in(ins), fam.idx_out(outs)
-    acc = _LoopAccumulator(speeds, omega, fam.dt)
-    for k, w in enumerate(speeds):
-        A, B, C, D = fam.at(w)
-        res = resolvent(A, B[:, ii], C[oo], D[np.ix_(oo, ii)], fam.dt)
-        blk = range(4), range(4, 8)
-        acc.add(k, res.sub(blk[0], blk[0]).response(omega), res.sub(blk[1], blk[1]).response(omega))
-    return acc.result()
+    speeds = speed_grid(design) if speeds is None else check_speeds(speeds)
+    omega = frequency_grid(design) if freqs is None else check_omega(freqs, design)
+    fam = family or closed_loop_family(design, controller)
+    res = family_responses(fam, speeds, (*SENSOR_IN, *AMP_IN), (*SENSOR_OUT, *AMP_OUT))
+    return loops_from(res, speeds, omega)
+
+
+def loops_from(res, speeds: np.ndarray, omega: np.ndarray, blocks: bool = False):
+    """:class:`LoopResponse` from factorized 8x8 responses (sensor block, then amplifier block)
+    on the grid ``omega`` (rad/s); with ``blocks`` also the 4x4 blocks (S, F, 4, 4) of both."""
+    acc = _LoopAccumulator(speeds, omega, res.dt)
+    so, sa = res.sub(range(4), range(4)), res.sub(range(4, 8), range(4, 8))
+    So = np.empty((speeds.size, omega.size, 4, 4), complex)
+    Sa = np.empty_like(So)
+    for k in range(speeds.size):
+        So[k], Sa[k] = so.block(k, omega), sa.block(k, omega)
+        acc.add(k, So[k], Sa[k])
+    return (acc.result(), So, Sa) if blocks else acc.result()
 
 
 class _LoopAccumulator:
@@ -439,6 +432,11 @@ def _winding(values: np.ndarray) -> float:
     return (ph[-1] - ph[0]) / (2 * np.pi)
 
 
+def _at(r, x) -> np.ndarray:
+    """The SISO response of the factorization ``r`` at complex points ``x`` (not frequencies)."""
+    return r.evaluate(0, x)[:, 0, 0]
+
+
 @blas1
 def nyquist_stability(
     design: Design,
@@ -492,7 +490,7 @@ def nyquist_stability(
         P = int(np.sum(ol.real > 1e-9 * np.maximum(1, np.abs(ol))))
         eig_unst = int(np.sum(cl.real > 0))
         s_ol = ol
-    r = resolvent(A, b, c, np.zeros((1, 1)), dt, "schur")
+    r = factorize(A, b, c, np.zeros((1, 1)), dt, "schur")
     wmax = np.pi / dt if dt else 1e3 * max(np.abs(ol).max(), np.abs(cl).max(), 1.0)
     # frequency grid: log-spaced, plus dense clusters around each pole's frequency
     w = [np.logspace(-6, np.log10(wmax), n_points)]
@@ -515,16 +513,16 @@ def nyquist_stability(
     # indentations around poles on the axis (at w = 0 only; others are rare and handled by
     # the grid refinement, which is adequate unless L has a pole exactly on the axis at w > 0)
     has_origin = bool(np.any(on_axis & (np.abs(s_ol.imag) < 1e-9)))
-    vals_pos = 1 + r.evaluate(x_pos)[:, 0, 0]
+    vals_pos = 1 + _at(r, x_pos)
     if has_origin:
         th = np.linspace(0, np.pi / 2, 200)
         x_ind = np.exp(eps * np.exp(1j * th) * dt) if dt else eps * np.exp(1j * th)
         # half indentation for w in [0+, eps]: from theta=0 (on the real axis) up to pi/2
-        vals_ind = 1 + r.evaluate(x_ind)[:, 0, 0]
+        vals_ind = 1 + _at(r, x_ind)
         first = vals_ind
     else:
         x0 = np.array([1.0 + 0j]) if dt else np.array([0j])
-        first = 1 + r.evaluate(x0)[:, 0, 0]
+        first = 1 + _at(r, x0)
     vals = np.concatenate([first, vals_pos])
     steps = np.abs(np.diff(np.unwrap(np.angle(vals))))
     if steps.max() > 0.5:

@@ -29,18 +29,17 @@ from scipy.optimize import linear_sum_assignment
 
 from ..design import RPM, Design
 from ..errors import InputError
-from ..model import bearing_transform
-from ._core import (
-    BASE_STATES,
-    MECH_STATES,
-    POS_STATES,
-    SpeedFamily,
-    blas1,
+from ..model import (
+    ClosedLoopFamily,
+    bearing_transform,
     check_speeds,
-    default_speeds,
+    closed_loop_family,
+    illinois,
     participation,
-    speed_family,
+    speed_grid,
 )
+from ..model.blas import blas1
+from ..model.family import BASE_STATES, MECH_STATES, POS_STATES
 
 __all__ = ["CampbellResult", "campbell", "eigen_sweep", "first_unstable_speed", "max_growth"]
 
@@ -76,7 +75,7 @@ class EigenSweep:
     base: np.ndarray
 
 
-def _whirl_forms(fam: SpeedFamily, n: int):
+def _whirl_forms(fam: ClosedLoopFamily, n: int):
     """Matrices mapping a balanced state vector to forward/backward bearing-plane amplitudes."""
     pos = fam.state_idx(POS_STATES)
     Tm = bearing_transform(fam.design)  # (xu, xd, yu, yd) from (x, beta, y, alpha)
@@ -156,7 +155,7 @@ def _resolve_all(lam: np.ndarray, V: np.ndarray, Pf, Pb) -> np.ndarray:
 
 
 @blas1
-def eigen_sweep(fam: SpeedFamily, speeds: np.ndarray) -> EigenSweep:
+def eigen_sweep(fam: ClosedLoopFamily, speeds: np.ndarray) -> EigenSweep:
     """Eigenvalues at every speed with whirl ratios, participation and tracking."""
     speeds = check_speeds(speeds)
     A = fam.A_stack(speeds)
@@ -193,8 +192,20 @@ def eigen_sweep(fam: SpeedFamily, speeds: np.ndarray) -> EigenSweep:
     return EigenSweep(speeds, s, sgn * r, tilt, mech, base)
 
 
+def growth_rates(fam: ClosedLoopFamily, lam: np.ndarray, V: np.ndarray | None = None):
+    """Largest real part (1/s) of the continuous-equivalent eigenvalues ``lam`` (S, n) per
+    speed; for a free base (``V`` needed) the rigid-body modes of the base (base states
+    participating more than 0.5) are left out."""
+    s = fam.to_s(lam)
+    if fam.free_base:
+        bi = fam.state_idx(BASE_STATES)
+        is_base = participation(V)[:, bi, :].sum(axis=1) > 0.5
+        return np.max(np.where(is_base, -np.inf, s.real), axis=1)
+    return np.max(s.real, axis=1)
+
+
 @blas1
-def max_growth(fam: SpeedFamily, speeds: np.ndarray) -> np.ndarray:
+def max_growth(fam: ClosedLoopFamily, speeds: np.ndarray) -> np.ndarray:
     """Largest real part of the closed-loop eigenvalues s (1/s) at each speed.
 
     Free-base rigid-body modes are excluded (see the module docstring).
@@ -203,23 +214,25 @@ def max_growth(fam: SpeedFamily, speeds: np.ndarray) -> np.ndarray:
     A = fam.A_stack(speeds)
     if fam.free_base:
         lam, V = np.linalg.eig(A)
-        P = participation(V)
-        bi = fam.state_idx(BASE_STATES)
-        is_base = P[:, bi, :].sum(axis=1) > 0.5
-        s = fam.to_s(lam)
-        return np.max(np.where(is_base, -np.inf, s.real), axis=1)
-    return np.max(fam.to_s(np.linalg.eigvals(A)).real, axis=1)
+        return growth_rates(fam, lam, V)
+    return growth_rates(fam, np.linalg.eigvals(A))
 
 
-def _bisect_unstable(fam: SpeedFamily, lo: float, hi: float, tol: float) -> float:
-    """Smallest speed in (lo, hi] that is unstable, given lo stable and hi unstable."""
-    while hi - lo > tol:
-        mid = 0.5 * (lo + hi)
-        if max_growth(fam, np.array([mid]))[0] > 0:
-            hi = mid
-        else:
-            lo = mid
-    return hi
+def _unstable_edge(fam: ClosedLoopFamily, lo: float, hi: float, tol: float) -> float:
+    """Smallest speed in (lo, hi] that is unstable, given lo stable and hi unstable: the
+    largest eigenvalue real part's zero bracketed by Illinois to ``tol`` (rad/s); the unstable
+    end of the final bracket."""
+
+    def g(w):
+        return max_growth(fam, np.atleast_1d(w))
+
+    glo, ghi = g(lo)[0], g(hi)[0]
+    if hi - lo <= tol:
+        return hi
+    a, b, fa, fb = illinois(g, [lo], [hi], [glo], [ghi], tol / max(abs(hi), abs(lo)), 200, True)
+    ends = sorted([(float(a[0]), float(fa[0])), (float(b[0]), float(fb[0]))])
+    unstable = [w for w, f in ends if f > 0]
+    return unstable[0] if unstable else hi
 
 
 def _first_unstable(fam, speed_min, speed_max, tol, n_grid=200):
@@ -231,7 +244,7 @@ def _first_unstable(fam, speed_min, speed_max, tol, n_grid=200):
     k = bad[0]
     if k == 0:
         return float(grid[0])
-    return _bisect_unstable(fam, grid[k - 1], grid[k], tol)
+    return _unstable_edge(fam, grid[k - 1], grid[k], tol)
 
 
 @blas1
@@ -247,9 +260,11 @@ def first_unstable_speed(
     """The lowest speed (rad/s) at which the closed loop is unstable, or None.
 
     The range ``[speed_min, speed_max]`` is scanned on ``n_grid`` equally spaced speeds; the
-    first unstable grid speed is bracketed with its stable predecessor and bisected to
-    ``tol_rpm``. The returned speed is unstable and within ``tol_rpm`` of a stable one. An
-    unstable window narrower than the grid spacing can be missed (raise ``n_grid``).
+    first unstable grid speed is bracketed with its stable predecessor and refined to
+    ``tol_rpm`` by the package's root finder (Illinois, :func:`amb_design.model.illinois`) on
+    the largest eigenvalue real part. The returned speed is unstable and within ``tol_rpm`` of
+    a stable one. An unstable window narrower than the grid spacing can be missed (raise
+    ``n_grid``): this is a search, not a certificate.
 
     Parameters
     ----------
@@ -288,7 +303,7 @@ def first_unstable_speed(
     hi = design.speed.max if speed_max is None else float(speed_max)
     if not (math.isfinite(lo) and math.isfinite(hi) and hi >= lo):
         raise InputError("speed_max", f"expected finite speed_min <= speed_max; got {lo}, {hi}")
-    fam = speed_family(design, controller, speed_ref=max(abs(lo), abs(hi)))
+    fam = closed_loop_family(design, controller)
     return _first_unstable(fam, lo, hi, tol_rpm * RPM, n_grid)
 
 
@@ -325,7 +340,7 @@ class CampbellResult:
     min_damping : ndarray (S,)
         Smallest damping ratio of the non-excluded eigenvalues at each speed.
     first_unstable_speed : float or None
-        Bisected to ``tol_rpm`` within the speed range (rad/s), None if stable.
+        Refined (Illinois) to ``tol_rpm`` within the speed range (rad/s), None if stable.
     sampled : bool
         True when z-poles were mapped by s = log(z)/Ts.
     """
@@ -523,7 +538,7 @@ def campbell(
     controller: ct.LTI | None = None,
     *,
     tol_rpm: float = 1.0,
-    family: SpeedFamily | None = None,
+    family: ClosedLoopFamily | None = None,
 ) -> CampbellResult:
     """Closed-loop whirl modes over rotor speed.
 
@@ -536,7 +551,7 @@ def campbell(
         Replaces the design's PID (see :func:`amb_design.closed_loop`).
     tol_rpm : float
         Tolerance (rpm) of ``first_unstable_speed`` when the sweep finds an instability.
-    family : SpeedFamily, optional
+    family : ClosedLoopFamily, optional
         A prebuilt family (internal reuse).
 
     Returns
@@ -555,8 +570,8 @@ def campbell(
     >>> r.stable
     True
     """
-    speeds = default_speeds(design) if speeds is None else check_speeds(speeds)
-    fam = family or speed_family(design, controller, speed_ref=float(np.max(np.abs(speeds))))
+    speeds = speed_grid(design) if speeds is None else check_speeds(speeds)
+    fam = family or closed_loop_family(design, controller)
     sw = eigen_sweep(fam, speeds)
     ok = ~sw.base
     s = sw.s
@@ -580,7 +595,7 @@ def campbell(
         fu = (
             float(speeds[k])
             if (k == 0 or not increasing)
-            else _bisect_unstable(fam, float(speeds[k - 1]), float(speeds[k]), tol_rpm * RPM)
+            else _unstable_edge(fam, float(speeds[k - 1]), float(speeds[k]), tol_rpm * RPM)
         )
     return CampbellResult(
         speeds=speeds,

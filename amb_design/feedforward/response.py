@@ -15,9 +15,9 @@ How it is made fast, and exact at the grid points:
 2. *Reduction.* The smallest subspace containing the inputs and invariant under every ``M_f`` (for
    the symmetric seed rotor: the tilt subsystem, 10 of 20 states) carries the whole response.
 3. *Modal closed form.* Per scenario and channel the cascade [closed loop <- compensator chain]
-   is diagonalized (batched ``numpy.linalg.eig``); on each maneuver segment the rate is linear and
-   the acceleration constant, so each mode obeys ``z(tau) = E(tau)(z_m + c1) - c1 - c2*tau`` with
-   ``E = exp(lambda*tau)``, evaluated on the grid by cumulative products.
+   is diagonalized (batched) and propagated in closed form over the maneuver's segments by the
+   engine's :func:`~amb_design.model.propagate.propagate_segments` (on each segment the rate is
+   linear and the acceleration constant), exact at the grid points.
 
 The time grid is dense just after each breakpoint (where the modes ring) and coarse elsewhere:
 ``fine`` spacing for ``fine_window`` s, ``medium`` for ``medium_window`` s, then ``coarse``.
@@ -30,11 +30,12 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.linalg as sla
 
 from ..design import CHANNELS, Design
-from ..errors import InputError, SolverFailure
+from ..errors import InputError
 from ..model import closed_loop_family
+from ..model.engine import balancing_scale
+from ..model.propagate import propagate_segments
 from .compensator import SensorModel, _chain, _check_basis, _check_design, channel_vectors
 from .mismatch import MismatchSet
 
@@ -89,7 +90,8 @@ class ResponseSet:
         ``Y[:, 0]`` = r0, ``Y[:, k+1]`` = r_k.
     scenarios : MismatchSet
     cond_max : float
-        Largest eigenvector-matrix condition number met (precision indicator).
+        Largest kappa_1 of the eigenvector matrices met (precision indicator; the engine refuses
+        1e5 and above, see :mod:`amb_design.model.engine`).
     n_reduced : int
         States of the reduced closed loop.
     """
@@ -172,7 +174,7 @@ class _Model:
         self.V = {a: channel_vectors(design, speed, sensors, basis, a) for a in axes}
         # balance the nominal closed loop, then find the joint invariant subspace
         Anom = sum(comps[1:5], M0) + A1
-        _, (sc, _perm) = sla.matrix_balance(Anom, permute=False, separate=True)
+        sc = balancing_scale(Anom)
         Si = 1.0 / sc
         cb = [Si[:, None] * M * sc[None, :] for M in comps]
         starts = []
@@ -376,16 +378,11 @@ def scenario_responses(
             u_rate = np.array([sg[2][j] for sg in segs])
             u_acc = np.array([sg[3][j] for sg in segs])
             systems = _cascades(model, a, A, Bw[a], Bd, gdl[sl], gsc[sl], combined_gains)
+            pieces = [(sg[1], r, a) for sg, r, a in zip(segs, u_rate, u_acc, strict=True)]
             for c, (Ac, Bc, Cc) in enumerate(systems):
-                y, cond = _modal_response(Ac, Bc, Cc, segs, plan, u_rate, u_acc)
+                y, cond = propagate_segments(Ac, Bc, Cc, pieces, plan)
                 Y[sl, c] += y
                 cmax = max(cmax, cond)
-    if cmax > 1e12:
-        raise SolverFailure(
-            f"modal evaluation ill-conditioned (eigenvector condition {cmax:.1e}); near-defective "
-            "modes: change a filter bandwidth slightly",
-            status="ill-conditioned",
-        )
     return ResponseSet(t_all, outputs, basis, Y, scenarios, float(cmax), model.n_red)
 
 
@@ -437,46 +434,3 @@ def _cascades(model: _Model, axis, A, Bw, Bd, delays, scales, combined):
         cD = bdv[:, :, k, None] * Df[:, k, None, :]
         out.append(cascade(cC, cD, 0.0))
     return out
-
-
-def _modal_response(A, B, C, segs, plan, u_rate, u_acc):
-    """(S, p, T) outputs of x' = A x + B [rate, accel], y = C x for piecewise-linear rate."""
-    _, (sc, _) = sla.matrix_balance(A[0], permute=False, separate=True)
-    A = A * sc[None, None, :] / sc[None, :, None]
-    B = B / sc[None, :, None]
-    C = C * sc[None, :]
-    lam, Vm = np.linalg.eig(A)
-    Vi = np.linalg.inv(Vm)
-    cond = float(np.max(np.linalg.norm(Vm, axis=(1, 2)) * np.linalg.norm(Vi, axis=(1, 2))))
-    beta = Vi @ B  # (S, n, 2)
-    gam = np.einsum("pi,sij->spj", C, Vm) if C.ndim == 2 else C @ Vm  # (S, p, n)
-    # A is real: keep one mode of each conjugate pair (weight 2), real modes weight 1
-    w = np.where(lam.imag > 0, 2.0, np.where(lam.imag == 0, 1.0, 0.0))
-    order = np.argsort(-w, axis=1, kind="stable")
-    m = int((w > 0).sum(axis=1).max())
-    order = order[:, :m]
-    lam = np.take_along_axis(lam, order, axis=1)
-    w = np.take_along_axis(w, order, axis=1)
-    beta = np.take_along_axis(beta, order[:, :, None], axis=1)
-    gam = np.take_along_axis(gam, order[:, None, :], axis=2) * w[:, None, :]
-    b0, b1 = beta[:, :, 0], beta[:, :, 1]
-    z = np.zeros_like(lam)
-    ys = []
-    for (_t0, L, _, _), pcs, rm, am in zip(segs, plan, u_rate, u_acc, strict=True):
-        c1 = (b0 * rm + b1 * am) / lam + b0 * am / lam**2
-        c2 = b0 * am / lam
-        alpha = gam * (z + c1)[:, None, :]  # (S, p, n)
-        k0 = np.einsum("spn,sn->sp", gam, c1).real
-        k1 = np.einsum("spn,sn->sp", gam, c2).real
-        for tau0, h, cnt in pcs:
-            E = np.empty((*lam.shape, cnt), complex)
-            E[..., :] = np.exp(lam * h)[..., None]
-            E[..., 0] = np.exp(lam * tau0)
-            np.cumprod(E, axis=-1, out=E)
-            tau = tau0 + h * np.arange(cnt)
-            ys.append((alpha @ E).real - k0[..., None] - k1[..., None] * tau)
-        EL = np.exp(lam * L)
-        z = EL * (z + c1) - c1 - c2 * L
-    yend = np.einsum("spn,sn->sp", gam, z).real
-    ys.append(yend[..., None])
-    return np.concatenate(ys, axis=-1), cond

@@ -8,26 +8,31 @@ import math
 import numpy as np
 
 from ..design import RPM, Design
-from .core import ZONES, GateResult, gate
+from .results import ZONES, GateResult, gate
 
 __all__ = ["GROUPS"]
 
 
-#: Grids of the gate analysis: coarser than the report's, fine enough for peaks (the analysis
-#: refines each peak between grid points).
+#: Speeds of the gate analysis: the library's speed grid over the design's range (both ends
+#: exact). The frequencies are the library's: every peak and crossing is searched on the
+#: design's search grid (amb_design.model.search_grid) and refined, as in the report and the
+#: analysis; the plotting grid below only carries the multiloop bounds, which no gate reads.
 GATE_SPEEDS = 21
-GATE_FREQS = 600
+GATE_PLOT_FREQS = 200
 BOX_SAMPLES = 16
 
 
-def _analysis(design: Design) -> dict:
+def _analysis(design: Design):
     from ..analysis import analyze
+    from ..model import frequency_grid, speed_grid
 
-    speeds = np.linspace(design.speed.min, design.speed.max, GATE_SPEEDS)
-    freqs = np.logspace(0.0, np.log10(2 * np.pi * 5000.0), GATE_FREQS)
     return analyze(
-        design, speeds=speeds, freqs=freqs, input_loops=False, worst_case_check=False
-    ).to_dict()
+        design,
+        speeds=speed_grid(design, GATE_SPEEDS),
+        freqs=frequency_grid(design, GATE_PLOT_FREQS),
+        input_loops=False,
+        worst_case_check=False,
+    )
 
 
 _CACHE: dict = {}
@@ -37,8 +42,9 @@ def _cached_analysis(design: Design) -> dict:
     key = (design.name, design.sha256, id(design))
     if key not in _CACHE:
         _CACHE.clear()
-        _CACHE[key] = _analysis(design)
-    return _CACHE[key]
+        r = _analysis(design)
+        _CACHE[key] = (r, r.to_dict())
+    return _CACHE[key][1]
 
 
 def _box_points(box: dict, n: int, seed: int = 0) -> list[dict]:
@@ -84,13 +90,14 @@ def stability_gates(design: Design) -> tuple[list[GateResult], list[str]]:
         )
     )
     if design.uncertainty:
-        from ..analysis import max_growth, speed_family
+        from ..analysis import max_growth
+        from ..model import closed_loop_family, speed_grid
 
-        speeds = np.linspace(design.speed.min, design.speed.max, GATE_SPEEDS)
+        speeds = speed_grid(design, GATE_SPEEDS)
         worst, worst_p = -np.inf, None
         pts = _box_points(dict(design.uncertainty), BOX_SAMPLES)
         for p in pts:
-            gr = float(np.max(max_growth(speed_family(design.with_params(p)), speeds)))
+            gr = float(np.max(max_growth(closed_loop_family(design.with_params(p)), speeds)))
             if gr > worst:
                 worst, worst_p = gr, p
         out.append(

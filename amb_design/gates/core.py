@@ -6,63 +6,15 @@ frequency). :func:`evaluate_gates` computes everything once and returns a :class
 
 from __future__ import annotations
 
-import math
 import time
 import xml.etree.ElementTree as ET
 from dataclasses import asdict, dataclass, field
 
 from ..design import Design
+from . import checks
+from .results import GateResult
 
 __all__ = ["GateReport", "GateResult", "evaluate_gates"]
-
-ZONES = "ABCD"
-
-
-@dataclass(frozen=True)
-class GateResult:
-    """One gate.
-
-    Attributes
-    ----------
-    name : str
-        E.g. ``"stable"``, ``"sensitivity_zone"``, ``"min_phase_margin_deg"``.
-    passed : bool
-    measured, limit : float or str
-        The measured value and the limit (same units, stated in ``unit``).
-    op : str
-        ``">="``, ``"<="`` or ``"=="``: how ``measured`` must relate to ``limit``.
-    unit : str
-    where : str
-        Where the governing value was found (speed, channel, frequency, maneuver).
-    detail : str
-        Extra context (e.g. why a gate was skipped).
-    """
-
-    name: str
-    passed: bool
-    measured: float | str | None
-    limit: float | str | None
-    op: str
-    unit: str = ""
-    where: str = ""
-    detail: str = ""
-
-    def line(self) -> str:
-        """One line: name, measured value, limit, pass/fail, where."""
-
-        def f(x):
-            if isinstance(x, float):
-                return "inf" if math.isinf(x) else f"{x:.4g}"
-            return str(x)
-
-        u = f" {self.unit}" if self.unit else ""
-        status = "PASS" if self.passed else "FAIL"
-        s = f"{status}  {self.name:<28} {f(self.measured)}{u} (limit {self.op} {f(self.limit)}{u})"
-        if self.where:
-            s += f"  at {self.where}"
-        if self.detail:
-            s += f"  [{self.detail}]"
-        return s
 
 
 @dataclass(frozen=True)
@@ -115,23 +67,6 @@ class GateReport:
         return '<?xml version="1.0" encoding="UTF-8"?>\n' + ET.tostring(suite, "unicode") + "\n"
 
 
-def _cmp(measured, op: str, limit) -> bool:
-    if measured is None:
-        return False
-    if isinstance(measured, float) and math.isnan(measured):
-        return False
-    if op == ">=":
-        return measured >= limit
-    if op == "<=":
-        return measured <= limit
-    return measured == limit
-
-
-def gate(name, measured, op, limit, unit="", where="", detail="") -> GateResult:
-    """Build a GateResult, deciding pass/fail from the comparison."""
-    return GateResult(name, _cmp(measured, op, limit), measured, limit, op, unit, where, detail)
-
-
 def evaluate_gates(design: Design, progress=None) -> GateReport:
     """Evaluate every gate of ``design.gates``.
 
@@ -150,8 +85,6 @@ def evaluate_gates(design: Design, progress=None) -> GateReport:
     SolverFailure
         When a computation the gates need cannot be completed (the CLI exits 2).
     """
-    from . import checks
-
     t0 = time.perf_counter()
     results: list[GateResult] = []
     notes: list[str] = []

@@ -4,13 +4,15 @@ Profiles
     RateProfile, rate_profile, maneuver_A, maneuver_B, profile_from_csv,
     centripetal_acceleration
 Simulation
-    simulate, ManeuverResult, default_dt, simulate_lti, discretize
+    simulate, ManeuverResult, default_dt; simulate_lti and discretize are the engine's
+    (:mod:`amb_design.model.propagate`), re-exported
 Limits
     LimitCrossing, find_crossings, current_limit
 Envelope
     maneuver_envelope, ManeuverEnvelope, maneuver_peaks
 """
 
+from ..model import discretize, simulate_lti
 from .envelope import ManeuverEnvelope, maneuver_envelope, maneuver_peaks
 from .limits import LimitCrossing, current_limit, find_crossings
 from .profiles import (
@@ -22,7 +24,6 @@ from .profiles import (
     rate_profile,
 )
 from .response import ManeuverResult, default_dt, simulate
-from .simulate import discretize, simulate_lti
 
 __all__ = [
     "LimitCrossing",

@@ -9,7 +9,8 @@ grid step, ``y1``, is simulated once per speed and axis (rate FOH, acceleration 
 ramp of duration ``T = M*dt`` is the sum of ``M`` such steps scaled by ``1/M``, so its response
 is a moving sum of ``y1``; the whole maneuver (ramp up, reversal ramp of ``2T``, final ramp) is
 three shifted ramp responses times the peak rate. Every candidate (rate, acceleration) then
-costs a few cumulative sums, and the limit is found by bisection on the exact peaks. The only
+costs a few cumulative sums, and the limit is found by a bracketing root finder (Illinois) on
+the exact peaks. The only
 approximation is that ``T`` is rounded to the grid (relative error ``<= dt/(2T)`` in the
 acceleration). A combined maneuver (``"both"``) is the sum of the x and y responses
 (superposition).
@@ -31,11 +32,10 @@ import numpy as np
 
 from ..design import CHANNELS, RPM, Design
 from ..errors import InputError
-from ..model import closed_loop, closed_loop_family
+from ..model import closed_loop_family, illinois, simulate_lti
 from .limits import current_limit
 from .profiles import maneuver_A, maneuver_B
 from .response import default_dt, simulate
-from .simulate import simulate_lti
 
 __all__ = ["ManeuverEnvelope", "maneuver_envelope", "maneuver_peaks"]
 
@@ -151,16 +151,10 @@ class ManeuverEnvelope:
 
 def _unit_ramp(design: Design, speed: float, axis: str, h: float, t_end: float) -> np.ndarray:
     """Response (bearing xu, xd, yu, yd; currents) to a 0 -> 1 rad/s ramp over one step."""
-    if design.controller.sampled:
-        cl = closed_loop(design, speed)
-        A, B, C, D = cl.A, cl.B, cl.C, cl.D
-        ins, outs = list(cl.input_labels), list(cl.output_labels)
-        dts = float(cl.dt)
-    else:
-        fam = closed_loop_family(design)
-        A, B, C, D = fam.at(speed)
-        ins, outs = list(fam.inputs), list(fam.outputs)
-        dts = 0.0
+    fam = closed_loop_family(design)
+    A, B, C, D = fam.at(speed)
+    ins, outs = list(fam.inputs), list(fam.outputs)
+    dts = fam.dt
     N = round(t_end / h) + 1
     rate = np.ones(N)
     rate[0] = 0.0
@@ -225,7 +219,8 @@ def _search(g, cap, floor, v0, rtol):
     """Largest v in (floor, cap] with max(g(v)) <= 1: (v, binding limit), or None if cap is ok.
 
     Brackets the limit from a start ``v0`` by factors of 2, then regula falsi (Illinois) on
-    ``max(g) - 1`` to ``rtol`` in v.
+    ``max(g) - 1`` to ``rtol`` in v (:func:`amb_design.model.illinois`, keeping the final
+    bracket: the feasible end is what an envelope must return).
     """
 
     def f(v):
@@ -256,21 +251,13 @@ def _search(g, cap, floor, v0, rtol):
             if flo <= 0:
                 break
             hi, fhi = lo, flo
-    side = 0
-    while hi - lo > rtol * hi:
-        m = hi - fhi * (hi - lo) / (fhi - flo) if fhi != flo else 0.5 * (lo + hi)
-        m = min(max(m, lo + 0.01 * (hi - lo)), hi - 0.01 * (hi - lo))
-        fm, _ = f(m)
-        if fm <= 0:
-            lo, flo = m, fm
-            if side == -1:
-                fhi /= 2
-            side = -1
-        else:
-            hi, fhi = m, fm
-            if side == 1:
-                flo /= 2
-            side = 1
+    if hi - lo > rtol * hi:
+        a, b, fa, fb = illinois(
+            lambda x: np.array([f(float(x[0]))[0]]), [lo], [hi], [flo], [fhi], rtol, 200, True
+        )
+        (lo, _), (hi, _) = sorted(
+            ((float(a[0]), float(fa[0])), (float(b[0]), float(fb[0]))), key=lambda e: e[1] > 0
+        )  # the feasible end (f <= 0) first
     return lo, f(hi)[1]
 
 
@@ -315,7 +302,7 @@ def maneuver_envelope(
         Search cap: default ``min(1 rad/s, 10 s * accel)`` (kind "rate": ramps up to 10 s) or
         10 rad/s^2 (kind "accel", searched down to ``peak_rate / 10 s``).
     rtol : float
-        Relative tolerance of the bisection.
+        Relative tolerance of the root finder (Illinois) on the limit.
 
     Returns
     -------
@@ -415,7 +402,7 @@ def maneuver_envelope(
         at_nom = {a: float(allowed[a][k_nom]) for a in axes}
     method = (
         f"exact linear superposition of one-step ramp responses (default dt per speed), "
-        f"bisection to "
+        f"Illinois root finder to "
         f"rtol {rtol:g}; ramp time rounded to the grid; limits: radial displacement "
         f"{frac:g} x clearance = {d_lim * 1e6:.4g} um, control current {i_lim:.4g} A "
         f"(both coils in [0, max_current])"

@@ -36,10 +36,9 @@ import numpy as np
 
 from ..design import CHANNELS, RPM, Design
 from ..errors import InputError
-from ..model import closed_loop, closed_loop_family, mechanical_model
+from ..model import closed_loop_family, discretize, mechanical_model, simulate_lti
 from .limits import LimitCrossing, current_limit, find_crossings
 from .profiles import RateProfile, centripetal_acceleration
-from .simulate import discretize, simulate_lti
 
 __all__ = ["ManeuverResult", "default_dt", "simulate"]
 
@@ -69,7 +68,10 @@ def _on_grid(times: np.ndarray, h: float) -> bool:
 
 
 def default_dt(
-    design: Design, speed: float, profile: RateProfile | None = None, _A: np.ndarray | None = None
+    design: Design,
+    speed: float,
+    profile: RateProfile | None = None,
+    controller: ct.LTI | None = None,
 ) -> float:
     """The default output step (s) of :func:`simulate`.
 
@@ -90,8 +92,7 @@ def default_dt(
     """
     if design.controller.sampled:
         return float(design.controller.Ts)
-    A = closed_loop_family(design).at(speed)[0] if _A is None else _A
-    lam = np.linalg.eigvals(A)
+    lam = np.linalg.eigvals(closed_loop_family(design, controller).balanced(speed)[0])
     wn = np.abs(lam)
     zeta = np.where(wn > 0, -lam.real / np.where(wn > 0, wn, 1.0), 1.0)
     osc = wn[(zeta < 0.5) & (wn > 0)]
@@ -492,7 +493,6 @@ def simulate(
     feedforward: ct.LTI | np.ndarray | Callable | None = None,
     nonlinear: bool = False,
     controller: ct.LTI | None = None,
-    system: tuple | None = None,
 ) -> ManeuverResult:
     """Simulate the closed loop of ``design`` during the base maneuver ``profile``.
 
@@ -529,11 +529,10 @@ def simulate(
     controller : control.LTI, optional
         Replaces the design's PID (see :func:`amb_design.closed_loop`).
 
-    system : tuple, optional
-        ``(A, B, C, D, inputs, outputs)``: the continuous closed loop of ``design`` at
-        ``speed``, already built (for example ``closed_loop_family(design).at(speed)`` with the
-        family's signal names), to skip rebuilding it in a loop over designs or speeds. Ignored
-        for sampled designs and with ``controller``.
+    The closed loop comes from :func:`amb_design.closed_loop_family` (the family of the design is
+    shared with the analysis and the tuning view; a sampled design's exact discrete loop is
+    rebuilt at ``speed``).
+
     Returns
     -------
     ManeuverResult
@@ -559,31 +558,13 @@ def simulate(
         raise InputError(
             "nonlinear", "current saturation is not available for base.model = 'coupled'"
         )
-    # closed loop
-    if sampled or controller is not None:
-        cl = closed_loop(design, speed, controller)
-        A, B, C, D = cl.A, cl.B, cl.C, cl.D
-        ins, outs = list(cl.input_labels), list(cl.output_labels)
-        dt_sys = float(cl.dt) if sampled else 0.0
-    elif system is not None:
-        if len(system) != 6:
-            raise InputError("system", "expected (A, B, C, D, inputs, outputs)")
-        A, B, C, D = (np.asarray(m, float) for m in system[:4])
-        ins, outs = list(system[4]), list(system[5])
-        if B.shape[1] != len(ins) or C.shape[0] != len(outs):
-            raise InputError(
-                "system",
-                f"B has {B.shape[1]} columns for {len(ins)} inputs, C {C.shape[0]} "
-                f"rows for {len(outs)} outputs",
-            )
-        dt_sys = 0.0
-    else:
-        fam = closed_loop_family(design)
-        A, B, C, D = fam.at(speed)
-        ins, outs = list(fam.inputs), list(fam.outputs)
-        dt_sys = 0.0
+    # closed loop: the family answers for continuous and sampled designs alike
+    fam = closed_loop_family(design, controller)
+    A, B, C, D = fam.at(speed)
+    ins, outs = list(fam.inputs), list(fam.outputs)
+    dt_sys = fam.dt
     if dt is None:
-        h = default_dt(design, speed, profile, _A=None if sampled else A)
+        h = default_dt(design, speed, profile, controller)
     else:
         h = float(dt)
         if not (math.isfinite(h) and h > 0):

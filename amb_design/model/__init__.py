@@ -1,23 +1,79 @@
-"""Models: the speed-dependent plant, the electromechanical chain, the closed loop."""
+"""The model and its evaluation engine: the layer every other layer asks.
 
-from .closed_loop import (
-    ClosedLoopFamily,
-    closed_loop,
-    closed_loop_family,
-    controller_block,
-    counts_per_metre,
+Plant and chain
+    plant_at, mechanical_model, MechanicalModel, bearing_transform, sensor_transform,
+    closed_loop, controller_block, counts_per_metre
+The family over speed (continuous and sampled, named signals, balancing)
+    closed_loop_family, ClosedLoopFamily
+The engine (:mod:`~amb_design.model.engine`: eigen-decomposition with the one conditioning rule,
+frequency responses modal or Schur; :mod:`~amb_design.model.propagate`: time propagation)
+    eigen, Eigen, factorize, Responses, family_responses, direct_response, participation,
+    simulate_lti, discretize, propagate_segments
+Grids and searches (:mod:`~amb_design.model.search`: the one frequency-grid policy, the root
+finder, the peak refinement)
+    frequency_grid, frequency_band, speed_grid, search_grid, illinois, refine_peaks
+BLAS threads
+    single_blas_thread
+
+``amb_design.model`` imports nothing from the layers above it (analysis, maneuver, feedforward,
+tuning, gates, report); ``tests/test_architecture.py`` keeps it so.
+"""
+
+from .blas import single_blas_thread
+from .chain import closed_loop, controller_block, counts_per_metre
+from .engine import (
+    EIG_COND_LIMIT,
+    Eigen,
+    Responses,
+    direct_response,
+    eigen,
+    factorize,
+    family_responses,
+    participation,
 )
+from .family import ClosedLoopFamily, closed_loop_family
 from .plant import MechanicalModel, bearing_transform, mechanical_model, plant_at, sensor_transform
+from .propagate import discretize, propagate_segments, simulate_lti
+from .search import (
+    check_omega,
+    check_speeds,
+    frequency_band,
+    frequency_grid,
+    illinois,
+    refine_peaks,
+    search_grid,
+    speed_grid,
+)
 
 __all__ = [
+    "EIG_COND_LIMIT",
     "ClosedLoopFamily",
+    "Eigen",
     "MechanicalModel",
+    "Responses",
     "bearing_transform",
+    "check_omega",
+    "check_speeds",
     "closed_loop",
     "closed_loop_family",
     "controller_block",
     "counts_per_metre",
+    "direct_response",
+    "discretize",
+    "eigen",
+    "factorize",
+    "family_responses",
+    "frequency_band",
+    "frequency_grid",
+    "illinois",
     "mechanical_model",
+    "participation",
     "plant_at",
+    "propagate_segments",
+    "refine_peaks",
+    "search_grid",
     "sensor_transform",
+    "simulate_lti",
+    "single_blas_thread",
+    "speed_grid",
 ]

@@ -2,16 +2,14 @@
 
 from __future__ import annotations
 
-import html
 import json
 import math
 import sys
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 
@@ -19,6 +17,8 @@ from .. import __version__
 from .._output import atomic_dir, canonical_json, decimate_lines, figure_bytes, png_data_uri
 from ..design import RPM, Design, load_design
 from ..errors import DesignError
+from .page import QUICK_FIGURES, Context, ReportOptions, Section, esc, fmt, table
+from .sections import SECTIONS as ANALYSIS_SECTIONS
 
 __all__ = ["SCHEMA_VERSION", "Report", "ReportOptions", "load_schema", "make_report"]
 
@@ -31,70 +31,6 @@ def load_schema() -> dict:
     """The JSON schema of ``metrics.json`` shipped with the package."""
     text = resources.files("amb_design.report").joinpath("metrics.schema.json").read_text()
     return json.loads(text)
-
-
-@dataclass(frozen=True)
-class ReportOptions:
-    """What the report computes.
-
-    Attributes
-    ----------
-    speeds_rpm : tuple of float or None
-        Speeds of the speed sweeps (rpm); None for the default grid over the design's range.
-    quick : bool
-        Coarser grids and fewer scenarios, for a fast look (< 5 s).
-    """
-
-    speeds_rpm: tuple[float, ...] | None = None
-    quick: bool = False
-
-    def speed_grid(self, design: Design) -> np.ndarray:
-        """Speeds (rad/s)."""
-        if self.speeds_rpm is not None:
-            return np.asarray(self.speeds_rpm, float) * RPM
-        n = 9 if self.quick else 41
-        return np.linspace(design.speed.min, design.speed.max, n)
-
-
-@dataclass
-class Figure:
-    """A report figure; ``fig`` is a matplotlib Figure or a callable that makes one (built only
-    when the figure is rendered)."""
-
-    name: str
-    caption: str
-    fig: Any
-    number: int = 0
-    uri: str = ""
-
-    def figure(self):
-        if callable(self.fig) and not hasattr(self.fig, "savefig"):
-            self.fig = self.fig()
-        return self.fig
-
-
-#: The figures a --quick report renders.
-QUICK_FIGURES = ("campbell", "sensitivity_vs_speed", "maneuver_A", "feedforward_tradeoff")
-
-
-@dataclass
-class Section:
-    id: str
-    title: str
-    html: str = ""
-    figures: list[Figure] = field(default_factory=list)
-
-
-@dataclass
-class Context:
-    """Shared state of one report run."""
-
-    design: Design
-    options: ReportOptions
-    speeds: np.ndarray
-    metrics: dict = field(default_factory=dict)
-    summary: dict = field(default_factory=dict)
-    cache: dict = field(default_factory=dict)
 
 
 @dataclass(frozen=True)
@@ -120,40 +56,6 @@ class Report:
     summary: str
     figures: tuple[str, ...]
     seconds: float
-
-
-# --------------------------------------------------------------------------------------------
-# small HTML helpers
-# --------------------------------------------------------------------------------------------
-def esc(x: Any) -> str:
-    return html.escape(str(x))
-
-
-def fmt(x: Any, spec: str = ".4g", unit: str = "") -> str:
-    if x is None:
-        return "&ndash;"
-    if isinstance(x, float | int | np.floating) and not math.isfinite(float(x)):
-        return "&infin;" if float(x) > 0 else "&ndash;"
-    if isinstance(x, str):
-        return esc(x)
-    s = format(float(x), spec)
-    return f"{s}&nbsp;{unit}" if unit else s
-
-
-def table(header: Sequence[str], rows: Sequence[Sequence[Any]], left: int = 1) -> str:
-    """An HTML table; the first ``left`` columns are left-aligned text."""
-    h = "".join(f'<th class="{"l" if i < left else ""}">{c}</th>' for i, c in enumerate(header))
-    body = []
-    for r in rows:
-        cells = []
-        for i, c in enumerate(r):
-            cls = "l" if i < left else ""
-            if isinstance(c, tuple):  # (text, css class)
-                c, extra = c
-                cls = f"{cls} {extra}".strip()
-            cells.append(f'<td class="{cls}">{c}</td>')
-        body.append("<tr>" + "".join(cells) + "</tr>")
-    return f"<table><tr>{h}</tr>{''.join(body)}</table>"
 
 
 # --------------------------------------------------------------------------------------------
@@ -290,8 +192,9 @@ def section_assumptions(ctx: Context) -> Section:
         base,
         "Controller dynamics are kept in every eigenvalue and response (not frozen equivalent "
         "stiffness and damping).",
-        "Design file read as <code>shared/design/reading-of-the-seed.md</code> settles the seed; "
-        "values marked ASSUMED in the file are not from the paper.",
+        "The design file follows how this project reads the seed paper "
+        "(<code>docs/seed-reading.md</code> in the repository); values marked ASSUMED in the "
+        "file are not from the paper.",
     ]
     return Section(
         "assumptions",
@@ -308,9 +211,7 @@ SECTIONS: list[tuple[str, Callable[[Context], Section]]] = [
 
 def _register_optional_sections() -> None:
     """Add the analysis, maneuver, feedforward and reproduction sections."""
-    from . import sections as extra
-
-    for name, fn in extra.SECTIONS:
+    for name, fn in ANALYSIS_SECTIONS:
         if all(n != name for n, _ in SECTIONS):
             SECTIONS.append((name, fn))
 

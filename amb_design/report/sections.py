@@ -9,28 +9,38 @@ from __future__ import annotations
 import numpy as np
 
 from ..design import CHANNELS, RPM
-from .build import Context, Figure, Section, esc, fmt, table
+from .page import Context, Figure, Section, esc, fmt, table
 
-__all__ = ["SECTIONS"]
+__all__ = ["SECTIONS", "report_analysis"]
 
 ZONE_CLASS = {"A": "zoneA", "B": "zoneB", "C": "zoneC", "D": "zoneD"}
 
 
 def _analysis(ctx: Context):
     if "analysis" not in ctx.cache:
-        from ..analysis import analyze
-
-        d = ctx.design
-        n_f = 400 if ctx.options.quick else 2000
-        freqs = np.logspace(0.0, np.log10(2 * np.pi * 5000.0), n_f)
-        ctx.cache["analysis"] = analyze(
-            d,
-            speeds=ctx.speeds,
-            freqs=freqs,
-            worst_case_check=bool(d.uncertainty) and not ctx.options.quick,
-            n_check=100,
-        )
+        ctx.cache["analysis"] = report_analysis(ctx.design, ctx.speeds, ctx.options.quick)
     return ctx.cache["analysis"]
+
+
+#: Frequencies of the report's plotted responses (full, quick). Peaks and margins do not depend
+#: on them: the analysis searches the design's search grid (grid policy of amb_design.model).
+REPORT_PLOT_FREQS = (2000, 400)
+
+
+def report_analysis(design, speeds, quick: bool = False):
+    """The :class:`~amb_design.analysis.AnalysisResult` a report of ``design`` shows at
+    ``speeds`` (rad/s): the library's grids (:func:`amb_design.model.frequency_grid`), the worst
+    case over the uncertainty box unless ``quick``."""
+    from ..analysis import analyze
+    from ..model import frequency_grid
+
+    return analyze(
+        design,
+        speeds=speeds,
+        freqs=frequency_grid(design, REPORT_PLOT_FREQS[1 if quick else 0]),
+        worst_case_check=bool(design.uncertainty) and not quick,
+        n_check=100,
+    )
 
 
 # --------------------------------------------------------------------------------------------

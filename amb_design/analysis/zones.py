@@ -1,11 +1,12 @@
 """Peak sensitivity per channel over speed and the ISO 14839-3 zone.
 
-The peak of ``|S_c(j w)|`` (loop broken at the sensor of channel c, the others closed) is
-taken over the frequency grid at each speed and then refined by two zooms of 65 points
-between the neighbours of the grid maximum, so it does not depend on the grid spacing. The
-zone is A below the first limit of ``design.limits.sensitivity_zones`` (default 3), B below
-the second (4), C below the third (5), D above; an unstable closed loop is zone D with an
-infinite peak.
+The peak of ``|S_c(j w)|`` (loop broken at the sensor of channel c, the others closed) at each
+speed is :func:`~amb_design.analysis.loopmetrics.loop_metrics`'s: searched on the design's
+search grid (grid policy plus points across each lightly damped mode) and refined between grid
+neighbours, so it depends on the design and the speed only, not on the grid the result is
+plotted on (``freqs``). The zone is A below the first limit of
+``design.limits.sensitivity_zones`` (default 3), B below the second (4), C below the third (5),
+D above; an unstable closed loop is zone D with an infinite peak.
 """
 
 from __future__ import annotations
@@ -16,22 +17,13 @@ import control as ct
 import numpy as np
 
 from ..design import CHANNELS, RPM, Design
-from ._core import (
-    SENSOR_IN,
-    SENSOR_OUT,
-    SpeedFamily,
-    blas1,
-    check_omega,
-    check_speeds,
-    default_omega,
-    default_speeds,
-    resolvent,
-    speed_family,
-)
+from ..model import check_omega, check_speeds, closed_loop_family, frequency_grid, speed_grid
+from ..model.blas import blas1
+from .loopmetrics import LoopMetrics, loop_metrics
 from .loops import LoopResponse, loop_responses
-from .modes import _axes, max_growth
+from .modes import _axes
 
-__all__ = ["SensitivityResult", "iso_zone", "sensitivity", "sensitivity_from_loops"]
+__all__ = ["SensitivityResult", "iso_zone", "sensitivity", "sensitivity_result"]
 
 
 def iso_zone(peak: float, limits=(3.0, 4.0, 5.0)) -> str:
@@ -52,22 +44,6 @@ def iso_zone(peak: float, limits=(3.0, 4.0, 5.0)) -> str:
 def _db(x):
     with np.errstate(divide="ignore"):
         return 20.0 * np.log10(x)
-
-
-def refine_peak(res, omega: np.ndarray, mag: np.ndarray, j: int, out_j: int | None = None):
-    """Refine a grid peak of ``|H[:, out_j, j]|`` by two zooms; returns (peak, omega_peak)."""
-    out_j = j if out_j is None else out_j
-    i = int(np.argmax(mag))
-    best, wbest = float(mag[i]), float(omega[i])
-    lo, hi = omega[max(i - 1, 0)], omega[min(i + 1, omega.size - 1)]
-    for _ in range(2):
-        w = np.geomspace(lo, hi, 65)
-        m = np.abs(res.entry(w, out_j, j))
-        k = int(np.argmax(m))
-        if m[k] > best:
-            best, wbest = float(m[k]), float(w[k])
-        lo, hi = w[max(k - 1, 0)], w[min(k + 1, w.size - 1)]
-    return best, wbest
 
 
 @dataclass(frozen=True)
@@ -214,45 +190,16 @@ class SensitivityResult:
         return fig
 
 
-@blas1
-def sensitivity_from_loops(
-    design: Design,
-    loops: LoopResponse,
-    family: SpeedFamily | None = None,
-    resolvents: list | None = None,
-) -> SensitivityResult:
-    """Peak sensitivities from a :class:`LoopResponse` (refining each peak).
-
-    ``resolvents`` (internal): per-speed factorizations whose entries (j, j), j < 4, are the
-    channel sensitivities.
-    """
-    fam = family or speed_family(design, speed_ref=float(np.max(np.abs(loops.speeds))))
-    g = max_growth(fam, loops.speeds)
-    nS = loops.speeds.size
-    peak = np.empty((nS, 4))
-    pw = np.empty((nS, 4))
-    mag = np.abs(loops.S)
-    ii, oo = fam.idx_in(SENSOR_IN), fam.idx_out(SENSOR_OUT)
-    for k, w in enumerate(loops.speeds):
-        if g[k] > 0:
-            peak[k] = np.inf
-            pw[k] = np.nan
-            continue
-        if resolvents is None:
-            A, B, C, D = fam.at(w)
-            res = resolvent(A, B[:, ii], C[oo], D[np.ix_(oo, ii)], fam.dt)
-        else:
-            res = resolvents[k]
-        for j in range(4):
-            peak[k, j], pw[k, j] = refine_peak(res, loops.omega, mag[k, :, j], j)
+def sensitivity_result(design: Design, lm: LoopMetrics, loops: LoopResponse) -> SensitivityResult:
+    """The :class:`SensitivityResult` view of sensor-loop metrics and the plotted loops."""
     return SensitivityResult(
-        speeds=loops.speeds,
-        peak=peak,
-        peak_omega=pw,
+        speeds=lm.speeds,
+        peak=lm.peak,
+        peak_omega=lm.peak_omega,
         limits=tuple(design.limits.sensitivity_zones),
-        stable=g <= 0,
+        stable=lm.stable,
         omega=loops.omega,
-        magnitude=mag,
+        magnitude=np.abs(loops.S),
         sigma_max_peak=loops.sigma_max.max(axis=1),
     )
 
@@ -273,7 +220,8 @@ def sensitivity(
     speeds : array_like, optional
         Rotor speeds (rad/s); default 50 over ``design.speed``.
     freqs : array_like, optional
-        Angular frequencies (rad/s); default 2000 log-spaced, 0.01 Hz - 10 kHz.
+        Angular frequencies (rad/s) of the arrays and plots; default
+        :func:`amb_design.model.frequency_grid` (the peaks do not depend on it).
     controller : control.LTI, optional
 
     Returns
@@ -288,8 +236,8 @@ def sensitivity(
     >>> round(r.worst["peak"], 3), r.worst["zone"]
     (1.53, 'A')
     """
-    speeds = default_speeds(design) if speeds is None else check_speeds(speeds)
-    omega = default_omega(design) if freqs is None else check_omega(freqs, design)
-    fam = speed_family(design, controller, speed_ref=float(np.max(np.abs(speeds))))
-    lr = loop_responses(design, speeds, omega, family=fam)
-    return sensitivity_from_loops(design, lr, fam)
+    speeds = speed_grid(design) if speeds is None else check_speeds(speeds)
+    omega = frequency_grid(design) if freqs is None else check_omega(freqs, design)
+    fam = closed_loop_family(design, controller)
+    lm = loop_metrics(fam, speeds, "sensor", margins=False)
+    return sensitivity_result(design, lm, loop_responses(design, speeds, omega, family=fam))

@@ -17,8 +17,6 @@ equivalent at the sampling instants for inputs held constant over each period.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import control as ct
 import numpy as np
 import scipy.linalg as sla
@@ -29,13 +27,7 @@ from ..errors import InputError
 from .blocks import Block, connect
 from .plant import plant_at
 
-__all__ = [
-    "ClosedLoopFamily",
-    "closed_loop",
-    "closed_loop_family",
-    "controller_block",
-    "counts_per_metre",
-]
+__all__ = ["closed_loop", "controller_block", "counts_per_metre"]
 
 _FEEDBACK_OUTPUTS = (
     "x",
@@ -244,8 +236,12 @@ def _output_block(design: Design) -> Block:
     return Block.static(D, ins, outs)
 
 
-def _assemble(design: Design, speed: float, controller: ct.LTI | None):
-    """Return (A, B, C, D, inputs, outputs, states, dt) of the closed loop."""
+def assemble(design: Design, speed: float, controller: ct.LTI | None):
+    """Return (A, B, C, D, inputs, outputs, states, dt) of the closed loop at ``speed`` (rad/s).
+
+    Continuous: the interconnection of the blocks; sampled: the exact zero-order-hold
+    equivalent of the continuous part, then closed through the discrete controller.
+    """
     mech = _mech_block(design, speed)
     ctrl = controller_block(design, controller)
     amp = _amplifier_block(design)
@@ -391,7 +387,7 @@ def closed_loop(design: Design, speed: float, controller: ct.LTI | None = None) 
     (20, True)
     >>> G = cl["beta", "thetadot_x"]          # tilt response to a base rate
     """
-    A, B, C, D, inputs, outputs, states, dt = _assemble(design, speed, controller)
+    A, B, C, D, inputs, outputs, states, dt = assemble(design, speed, controller)
     return ct.ss(
         A,
         B,
@@ -403,47 +399,3 @@ def closed_loop(design: Design, speed: float, controller: ct.LTI | None = None) 
         states=list(states),
         name="closed_loop",
     )
-
-
-@dataclass(frozen=True)
-class ClosedLoopFamily:
-    """Closed-loop matrices as a function of speed, for fast sweeps.
-
-    For a continuous design the matrices are exactly affine in Omega:
-    ``A(Omega) = A0 + Omega*A1`` and ``B(Omega) = B0 + Omega*B1`` (the gyroscopic terms);
-    ``C`` and ``D`` do not depend on speed. For a sampled design :meth:`at` rebuilds.
-    """
-
-    design: Design
-    A0: np.ndarray
-    A1: np.ndarray
-    B0: np.ndarray
-    B1: np.ndarray
-    C: np.ndarray
-    D: np.ndarray
-    inputs: tuple[str, ...]
-    outputs: tuple[str, ...]
-    states: tuple[str, ...]
-    dt: float
-
-    def at(self, speed: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """(A, B, C, D) at ``speed`` (rad/s)."""
-        if self.dt:
-            A, B, C, D, *_ = _assemble(self.design, speed, None)
-            return A, B, C, D
-        return self.A0 + speed * self.A1, self.B0 + speed * self.B1, self.C, self.D
-
-    def input_index(self, name: str) -> int:
-        """Column of input ``name``."""
-        return self.inputs.index(name)
-
-    def output_index(self, name: str) -> int:
-        """Row of output ``name``."""
-        return self.outputs.index(name)
-
-
-def closed_loop_family(design: Design) -> ClosedLoopFamily:
-    """Precompute the speed-affine closed loop of ``design`` (see :class:`ClosedLoopFamily`)."""
-    A0, B0, C, D, ins, outs, st, dt = _assemble(design, 0.0, None)
-    A1, B1, *_ = _assemble(design, 1.0, None)
-    return ClosedLoopFamily(design, A0, A1 - A0, B0, B1 - B0, C, D, ins, outs, st, dt)

@@ -3,10 +3,11 @@
 Loop at a time, for the loop ``L_c = 1/S_c - 1`` of channel c broken at its sensor (or at its
 amplifier input) with the other loops closed:
 
-* **gain margins**: at each phase crossover (``L`` real negative, found on the grid and refined
-  with :func:`scipy.optimize.brentq`) the loop gain factor ``k = -1/L`` that puts the Nyquist
-  curve through -1. AMB loops are open-loop unstable, so there are factors below 1 (how much the
-  gain may *drop*) and above 1 (how much it may *rise*). ``gain_margin_db`` is the smaller of
+* **gain margins**: at each phase crossover (``L`` real negative, found on the search grid and
+  refined by the package's Illinois root finder, :func:`amb_design.model.illinois`) the loop gain
+  factor ``k = -1/L`` that puts the Nyquist curve through -1. AMB loops are open-loop
+  unstable, so there are factors below 1 (how much the gain may *drop*) and above 1 (how much
+  it may *rise*). ``gain_margin_db`` is the smaller of
   ``20 log10(upper)`` and ``-20 log10(lower)``, i.e. the distance in dB to the nearest one (this
   is python-control's ``stability_margins`` choice, nearest to 0 dB, expressed as a positive
   distance).
@@ -19,6 +20,9 @@ amplifier input) with the other loops closed:
   ``sigma = 0`` is the balanced disk. Disk-based gain and phase margins follow from ``alpha``
   as in ``control.disk_margins``.
 
+The loop-at-a-time numbers are :func:`~amb_design.analysis.loopmetrics.loop_metrics`'s (the same
+in every view of the package); they depend on the design and the speed, not on ``freqs``.
+
 Multiloop (simultaneous, independent disk perturbations in all four sensor loops) goes beyond
 python-control, whose MIMO ``disk_margins`` needs slycot's ``ab13md``: here ``alpha >= 1/mu``
 with ``mu`` bounded above by ``min_D sigma_max(D M D^-1)``, ``M = S + (sigma - 1)/2 I``, D
@@ -26,7 +30,7 @@ diagonal positive. D comes from Osborne balancing at every grid frequency (vecto
 polished by BFGS on ``log D`` (``log sigma_max(e^X M e^-X)`` is convex in X) where the bound is
 largest, until the largest bound is a polished one. ``disk_margin_unstructured =
 1/max sigma_max(M)`` (no scaling) is also given. Both are lower bounds of the true multiloop
-disk margin on the frequency grid.
+disk margin on the frequency grid ``freqs`` (grid values, not refined).
 
 At a speed where the closed loop is unstable every margin is reported as 0 (no margin).
 """
@@ -41,247 +45,19 @@ from scipy.optimize import minimize
 
 from ..design import CHANNELS, RPM, Design
 from ..errors import InputError
-from ._core import (
-    AMP_IN,
-    AMP_OUT,
-    SENSOR_IN,
-    SENSOR_OUT,
-    Resolvent,
-    blas1,
+from ..model import (
     check_omega,
     check_speeds,
-    default_omega,
-    default_speeds,
-    resolvent,
-    speed_family,
+    closed_loop_family,
+    family_responses,
+    frequency_grid,
+    speed_grid,
 )
-from .modes import _axes, max_growth
+from ..model.blas import blas1
+from .loopmetrics import LoopMetrics, check_loop, disk_gain_phase, loop_metrics
+from .modes import _axes
 
-__all__ = ["MarginsResult", "SisoMargins", "disk_gain_phase", "margins", "siso_margins"]
-
-
-def disk_gain_phase(alpha: float, skew: float = 0.0) -> tuple[float, float]:
-    """Disk-based gain margin (dB) and phase margin (deg) of a disk margin ``alpha``.
-
-    Same formulas as ``control.disk_margins`` (real-axis intercepts of the disk).
-
-    Examples
-    --------
-    >>> from amb_design.analysis import disk_gain_phase
-    >>> [round(x, 2) for x in disk_gain_phase(0.5, 0.0)]
-    [4.44, 28.07]
-    """
-    a, s = float(alpha), float(skew)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        gmin = (1 - 0.5 * a * (1 - s)) / (1 + 0.5 * a * (1 + s))
-        gmax = (1 + 0.5 * a * (1 - s)) / (1 - 0.5 * a * (1 + s))
-        if gmax <= 0:
-            gmax = np.inf
-        gm = 20 * np.log10(min(1 / gmin if gmin > 0 else np.inf, gmax))
-        if np.isinf(gmax):
-            pm = 90.0
-        else:
-            c = (1 + gmin * gmax) / (gmin + gmax)
-            pm = float(np.degrees(np.arccos(c))) if abs(c) < 1 else np.inf
-    return float(gm) if np.isfinite(gm) else np.inf, float(pm)
-
-
-@dataclass(frozen=True)
-class SisoMargins:
-    """Margins of one SISO loop at one speed (see :func:`siso_margins`).
-
-    Attributes
-    ----------
-    gain_margin_db : float
-        Distance (dB, >= 0) to the nearest destabilizing gain factor; inf if none.
-    gain_upper, gain_lower : float
-        Nearest destabilizing factors above 1 (inf if none) and below 1 (0 if none).
-    gain_crossings : ndarray
-        Phase-crossover frequencies (rad/s).
-    phase_margin_deg : float
-        Signed phase margin of smallest magnitude (deg); inf if |L| never crosses 1.
-    w_phase : float
-        Its gain-crossover frequency (rad/s).
-    delay_margin_s : float
-        Smallest destabilizing extra delay (s); inf if no gain crossover.
-    disk_margin : float
-        alpha for the given skew.
-    disk_gain_margin_db, disk_phase_margin_deg : float
-    peak_s : float
-        max |S| (refined).
-    """
-
-    gain_margin_db: float
-    gain_upper: float
-    gain_lower: float
-    gain_crossings: np.ndarray
-    phase_margin_deg: float
-    w_phase: float
-    delay_margin_s: float
-    disk_margin: float
-    disk_gain_margin_db: float
-    disk_phase_margin_deg: float
-    peak_s: float
-    skew: float = 0.0
-
-
-def _illinois(f, a, b, fa, fb, xtol=1e-12, iters=80):
-    """Vectorized Illinois (modified regula falsi) on brackets [a, b] with fa*fb <= 0."""
-    a, b, fa, fb = (np.array(v, dtype=float) for v in (a, b, fa, fb))
-    for _ in range(iters):
-        den = fb - fa
-        with np.errstate(divide="ignore", invalid="ignore"):
-            c = b - fb * (b - a) / den
-        lo, hi = np.minimum(a, b), np.maximum(a, b)
-        c = np.where(np.isfinite(c) & (c > lo) & (c < hi), c, 0.5 * (a + b))
-        fc = f(c)
-        same = np.signbit(fc) == np.signbit(fb)
-        a, fa = np.where(same, a, b), np.where(same, 0.5 * fa, fb)
-        b, fb = c, fc
-        if np.all((np.abs(b - a) <= xtol * np.abs(b)) | (fc == 0)):
-            break
-    return b
-
-
-def _zoom_max(f, omega, vals):
-    """Refine the maxima of several sampled curves by two zooms of 65 points.
-
-    ``vals`` is (F, J); ``f(w, cols)`` evaluates curve ``cols[k]`` at ``w[k]``.
-    Returns (peak (J,), omega_peak (J,)).
-    """
-    F, J = vals.shape
-    i = np.argmax(vals, axis=0)
-    best = vals[i, np.arange(J)].astype(float)
-    wbest = omega[i].astype(float)
-    lo = omega[np.maximum(i - 1, 0)]
-    hi = omega[np.minimum(i + 1, F - 1)]
-    cols = np.repeat(np.arange(J), 65)
-    for _ in range(2):
-        w = np.exp(np.linspace(np.log(lo), np.log(hi), 65).T)  # (J, 65)
-        m = f(w.ravel(), cols).reshape(J, 65)
-        k = np.argmax(m, axis=1)
-        mk = m[np.arange(J), k]
-        better = mk > best
-        best = np.where(better, mk, best)
-        wbest = np.where(better, w[np.arange(J), k], wbest)
-        lo = w[np.arange(J), np.maximum(k - 1, 0)]
-        hi = w[np.arange(J), np.minimum(k + 1, 64)]
-    return best, wbest
-
-
-def _margins_many(res: Resolvent, omega, chans, S_grid, skew) -> list[SisoMargins]:
-    """Margins of the loops ``L_j = 1/S_j - 1`` for the diagonal entries ``chans`` of ``res``,
-    all crossings of all loops refined together (one evaluation per iteration)."""
-    with np.errstate(divide="ignore", invalid="ignore"):
-        return _margins_many_impl(res, omega, chans, S_grid, skew)
-
-
-def _margins_many_impl(res, omega, chans, S_grid, skew):
-    chans = np.asarray(chans, int)
-    J = chans.size
-    Lg = 1.0 / S_grid - 1.0  # (F, J)
-
-    def L_at(w, cols):
-        return 1.0 / res.diag_points(w, chans[cols]) - 1.0
-
-    # phase crossovers: Im L changes sign with Re L < 0 at one end
-    im = Lg.imag
-    i, jj = np.nonzero(np.signbit(im[:-1]) != np.signbit(im[1:]))
-    keep = (Lg[i, jj].real < 0) | (Lg[i + 1, jj].real < 0)
-    i, jj = i[keep], jj[keep]
-    wpc = np.zeros(0)
-    Lpc = np.zeros(0, complex)
-    if i.size:
-        wpc = _illinois(
-            lambda w: L_at(w, jj).imag, omega[i], omega[i + 1], im[i, jj], im[i + 1, jj]
-        )
-        Lpc = L_at(wpc, jj)
-    # gain crossovers: log|L| changes sign
-    lm = np.log(np.abs(Lg))
-    gi, gj = np.nonzero(np.signbit(lm[:-1]) != np.signbit(lm[1:]))
-    wgc = np.zeros(0)
-    Lgc = np.zeros(0, complex)
-    if gi.size:
-        wgc = _illinois(
-            lambda w: np.log(np.abs(L_at(w, gj))),
-            omega[gi],
-            omega[gi + 1],
-            lm[gi, gj],
-            lm[gi + 1, gj],
-        )
-        Lgc = L_at(wgc, gj)
-    # disk margin and peak |S|
-    c = 0.5 * (skew - 1.0)
-    peak_m, _ = _zoom_max(
-        lambda w, cols: np.abs(res.diag_points(w, chans[cols]) + c), omega, np.abs(S_grid + c)
-    )
-    if skew == 1.0:
-        peak_s = peak_m
-    else:
-        peak_s, _ = _zoom_max(
-            lambda w, cols: np.abs(res.diag_points(w, chans[cols])), omega, np.abs(S_grid)
-        )
-    out = []
-    for j in range(J):
-        sel = (jj == j) & (Lpc.real < 0) if i.size else np.zeros(0, bool)
-        gains = list(-1.0 / Lpc[sel].real) if i.size else []
-        wp = list(wpc[sel]) if i.size else []
-        if res.dt:  # the Nyquist frequency: L is real there
-            Ln = L_at(np.array([np.pi / res.dt]), np.array([j]))[0]
-            if Ln.real < 0 and abs(Ln.imag) <= 1e-9 * abs(Ln):
-                gains.append(-1.0 / Ln.real)
-                wp.append(np.pi / res.dt)
-        g = np.asarray(gains)
-        up = float(g[g > 1].min()) if np.any(g > 1) else np.inf
-        lo = float(g[g < 1].max()) if np.any(g < 1) else 0.0
-        with np.errstate(divide="ignore"):
-            gm_db = float(min(20 * np.log10(up), -20 * np.log10(lo)))
-        gsel = gj == j
-        if np.any(gsel):
-            ang = np.angle(Lgc[gsel])
-            wc = wgc[gsel]
-            pm = (ang + 2 * np.pi) % (2 * np.pi) - np.pi  # angle(L) + pi wrapped to [-pi, pi)
-            taus = ((ang + np.pi) % (2 * np.pi)) / wc
-            kk = int(np.argmin(np.abs(pm)))
-            pm_deg, w_pm, tau = float(np.degrees(pm[kk])), float(wc[kk]), float(taus.min())
-        else:
-            pm_deg, w_pm, tau = np.inf, np.nan, np.inf
-        alpha = 1.0 / peak_m[j]
-        dgm, dpm = disk_gain_phase(alpha, skew)
-        out.append(
-            SisoMargins(
-                gm_db,
-                up,
-                lo,
-                np.asarray(wp),
-                pm_deg,
-                w_pm,
-                tau,
-                alpha,
-                dgm,
-                dpm,
-                float(peak_s[j]),
-                skew,
-            )
-        )
-    return out
-
-
-def siso_margins(
-    res: Resolvent,
-    omega: np.ndarray,
-    j: int = 0,
-    skew: float = 0.0,
-    S_grid: np.ndarray | None = None,
-) -> SisoMargins:
-    """Margins of the loop ``L = 1/S - 1`` where ``S = res[:, j, j]`` is a sensitivity.
-
-    Crossings are located on the grid ``omega`` (rad/s) and refined by a vectorized Illinois
-    (regula falsi) iteration on the exact response to a relative 1e-12 in frequency; the disk
-    margin's maximum is refined by two zooms between the grid neighbours.
-    """
-    Sg = res.entry(omega, j, j) if S_grid is None else S_grid
-    return _margins_many(res, omega, [j], Sg[:, None], skew)[0]
+__all__ = ["MarginsResult", "disk_gain_phase", "margins", "margins_result", "mu_lower_bound"]
 
 
 def _osborne(M: np.ndarray, iters: int = 20) -> np.ndarray:
@@ -573,7 +349,9 @@ def margins(
     speeds : array_like, optional
         Rotor speeds (rad/s); default 50 over ``design.speed``.
     freqs : array_like, optional
-        Angular frequencies (rad/s) of the search grid; default 2000 log-spaced.
+        Angular frequencies (rad/s) of the multiloop bounds and plots; default
+        :func:`amb_design.model.frequency_grid` (the loop-at-a-time margins do not depend on
+        it: they are searched on the design's search grid and refined).
     loop : {"sensor", "input"}
         Where each loop is broken.
     skew : float
@@ -600,76 +378,41 @@ def margins(
         raise InputError("loop", f"expected 'sensor' or 'input'; got {loop!r}")
     if not (isinstance(skew, int | float) and -1.0 <= skew <= 1.0):
         raise InputError("skew", f"expected a number in [-1, 1]; got {skew!r}")
-    speeds = default_speeds(design) if speeds is None else check_speeds(speeds)
-    omega = default_omega(design) if freqs is None else check_omega(freqs, design)
-    fam = speed_family(design, controller, speed_ref=float(np.max(np.abs(speeds))))
-    ins, outs = (SENSOR_IN, SENSOR_OUT) if loop == "sensor" else (AMP_IN, AMP_OUT)
-    ii, oo = fam.idx_in(ins), fam.idx_out(outs)
-    g = max_growth(fam, speeds)
-    acc = _MarginsAccumulator(speeds, omega, g, loop, skew)
-    for k, w in enumerate(speeds):
-        A, B, C, D = fam.at(w)
-        res = resolvent(A, B[:, ii], C[oo], D[np.ix_(oo, ii)], fam.dt)
-        acc.add(k, res, res.response(omega), 0)
-    return acc.result(max_polish)
+    speeds = speed_grid(design) if speeds is None else check_speeds(speeds)
+    omega = frequency_grid(design) if freqs is None else check_omega(freqs, design)
+    fam = closed_loop_family(design, controller)
+    lm = loop_metrics(fam, speeds, loop, skew)
+    res = family_responses(fam, speeds, *check_loop(loop))
+    return margins_result(
+        lm, np.stack([res.block(k, omega) for k in range(speeds.size)]), max_polish
+    )
 
 
-class _MarginsAccumulator:
-    """Collects per-speed margins (so :func:`analyze` can share one factorization per speed)."""
-
-    names = ("gm", "gu", "gl", "pm", "dm", "disk", "dgm", "dpm")
-
-    def __init__(self, speeds, omega, growth, loop, skew):
-        nS = speeds.size
-        self.speeds, self.omega, self.g, self.loop, self.skew = speeds, omega, growth, loop, skew
-        self.arr = {k: np.zeros((nS, 4)) for k in self.names}
-        self.M = np.empty((nS, omega.size, 4, 4), complex)
-
-    def add(self, k: int, res: Resolvent, H: np.ndarray, offset: int) -> None:
-        """Speed index k; ``H`` the response on the grid; the loop block starts at ``offset``."""
-        blk = slice(offset, offset + 4)
-        self.M[k] = H[:, blk, blk] + 0.5 * (self.skew - 1.0) * np.eye(4)
-        if self.g[k] > 0:
-            self.arr["gu"][k] = 1.0
-            self.arr["gl"][k] = 1.0
-            return
-        chans = offset + np.arange(4)
-        ms = _margins_many(res, self.omega, chans, H[:, chans, chans], self.skew)
-        for j, m in enumerate(ms):
-            vals = (
-                m.gain_margin_db,
-                m.gain_upper,
-                m.gain_lower,
-                m.phase_margin_deg,
-                m.delay_margin_s,
-                m.disk_margin,
-                m.disk_gain_margin_db,
-                m.disk_phase_margin_deg,
-            )
-            for key, v in zip(self.names, vals, strict=True):
-                self.arr[key][k, j] = v
-
-    def result(self, max_polish: int) -> MarginsResult:
-        ub, un, fidx = multiloop_bound(self.M, max_polish)
-        g, arr = self.g, self.arr
-        upper = np.inf
-        if np.all(g <= 0):
-            k = int(np.argmax(ub))
-            upper = 1.0 / mu_lower_bound(self.M[k, fidx[k]])
-        return MarginsResult(
-            speeds=self.speeds,
-            loop=self.loop,
-            skew=float(self.skew),
-            gain_margin_db=arr["gm"],
-            gain_upper=arr["gu"],
-            gain_lower=arr["gl"],
-            phase_margin_deg=arr["pm"],
-            delay_margin_s=arr["dm"],
-            disk_margin=arr["disk"],
-            disk_gain_margin_db=arr["dgm"],
-            disk_phase_margin_deg=arr["dpm"],
-            multiloop_disk_margin=np.where(g > 0, 0.0, 1.0 / ub),
-            multiloop_disk_margin_unstructured=np.where(g > 0, 0.0, 1.0 / un),
-            multiloop_disk_margin_upper=float(upper) if np.all(g <= 0) else 0.0,
-            stable=g <= 0,
-        )
+def margins_result(lm: LoopMetrics, H: np.ndarray, max_polish: int = 20) -> MarginsResult:
+    """The :class:`MarginsResult` view of loop metrics ``lm`` and the 4x4 sensitivities ``H``
+    (S, F, 4, 4) on the plotting grid (the multiloop bounds are taken on that grid)."""
+    skew = lm.skew
+    M = H + 0.5 * (skew - 1.0) * np.eye(4)
+    ub, un, fidx = multiloop_bound(M, max_polish)
+    g = lm.growth
+    upper = np.inf
+    if np.all(g <= 0):
+        k = int(np.argmax(ub))
+        upper = 1.0 / mu_lower_bound(M[k, fidx[k]])
+    return MarginsResult(
+        speeds=lm.speeds,
+        loop=lm.loop,
+        skew=float(skew),
+        gain_margin_db=lm.gain_margin_db,
+        gain_upper=lm.gain_upper,
+        gain_lower=lm.gain_lower,
+        phase_margin_deg=lm.phase_margin_deg,
+        delay_margin_s=lm.delay_margin_s,
+        disk_margin=lm.disk_margin,
+        disk_gain_margin_db=lm.disk_gain_margin_db,
+        disk_phase_margin_deg=lm.disk_phase_margin_deg,
+        multiloop_disk_margin=np.where(g > 0, 0.0, 1.0 / ub),
+        multiloop_disk_margin_unstructured=np.where(g > 0, 0.0, 1.0 / un),
+        multiloop_disk_margin_upper=float(upper) if np.all(g <= 0) else 0.0,
+        stable=g <= 0,
+    )

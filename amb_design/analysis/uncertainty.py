@@ -1,7 +1,8 @@
 """Worst case over an uncertain-parameter box: sensitivity peak and stability.
 
 The objective is the largest ISO 14839-3 sensitivity peak over channels, speeds and
-frequencies, ``J(p) = max_{c, Omega, w} |S_c(j w; p)|`` (refined around the grid maximum), for
+frequencies, ``J(p) = max_{c, Omega, w} |S_c(j w; p)|`` (the peaks of
+:func:`~amb_design.analysis.loopmetrics.loop_metrics`, as every view of the package has them), for
 parameters ``p`` in the box ``design.uncertainty`` (names in
 :data:`amb_design.design.UNCERTAIN_PARAMETERS`, applied by ``design.with_params``). An unstable
 point scores ``1e6 * (1 + growth rate)``, so the search is driven towards instability when it
@@ -24,22 +25,13 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import minimize
 
-from ..design import RPM, UNCERTAIN_PARAMETERS, Design
+from ..design import CHANNELS, RPM, UNCERTAIN_PARAMETERS, Design
 from ..errors import DesignError, InputError
-from ._core import (
-    EIG_COND_LIMIT,
-    SENSOR_IN,
-    SENSOR_OUT,
-    blas1,
-    check_omega,
-    check_speeds,
-    default_omega,
-    default_speeds,
-    resolvent,
-    speed_family,
-)
-from .modes import _axes, max_growth
-from .sensitivity import iso_zone, refine_peak
+from ..model import check_speeds, closed_loop_family, speed_grid
+from ..model.blas import blas1
+from .loopmetrics import loop_metrics
+from .modes import _axes
+from .zones import iso_zone
 
 __all__ = ["WorstCaseResult", "evaluate_point", "worst_case"]
 
@@ -47,12 +39,8 @@ UNSTABLE_SCORE = 1e6
 
 
 @blas1
-def evaluate_point(design: Design, params: Mapping[str, float], speeds, omega) -> dict:
-    """Peak sensitivity and stability of ``design.with_params(params)``.
-
-    All speeds are handled by one batched eigendecomposition (falling back to the Schur route
-    per speed where the eigenvectors are ill conditioned); the peak is refined at the worst
-    (speed, channel).
+def evaluate_point(design: Design, params: Mapping[str, float], speeds) -> dict:
+    """Peak sensitivity and stability of ``design.with_params(params)`` at ``speeds`` (rad/s).
 
     Returns
     -------
@@ -63,49 +51,23 @@ def evaluate_point(design: Design, params: Mapping[str, float], speeds, omega) -
     """
     d = design.with_params(params)
     speeds = np.asarray(speeds, float)
-    fam = speed_family(d, speed_ref=float(np.max(np.abs(speeds))))
-    A = fam.A_stack(speeds)
-    lam, V = np.linalg.eig(A)
-    g = max_growth(fam, speeds) if fam.free_base else fam.to_s(lam).real.max(axis=1)
-    growth = float(g.max())
+    lm = loop_metrics(closed_loop_family(d), speeds, "sensor", margins=False, disk=False)
+    growth = float(lm.growth.max())
     if growth > 0:
         return {
             "peak": np.inf,
             "channel": -1,
-            "speed": float(speeds[int(np.argmax(g))]),
+            "speed": float(speeds[int(np.argmax(lm.growth))]),
             "omega": np.nan,
             "stable": False,
             "growth": growth,
         }
-    ii, oo = fam.idx_in(SENSOR_IN), fam.idx_out(SENSOR_OUT)
-    x = np.exp(1j * omega * fam.dt) if fam.dt else 1j * omega
-    mags = np.empty((speeds.size, omega.size, 4))
-    cond = np.linalg.cond(V)
-    mats = [fam.at(w) for w in speeds]
-    for k, (_, B, C, D) in enumerate(mats):
-        Bk, Ck, Dk = B[:, ii], C[oo], D[np.ix_(oo, ii)]
-        if np.isfinite(cond[k]) and cond[k] < EIG_COND_LIMIT:
-            right = np.linalg.solve(V[k], Bk)  # (n, 4)
-            left = Ck @ V[k]  # (4, n)
-            Rd = left.T * right  # residues of the diagonal entries (n, 4)
-            G = 1.0 / (x[:, None] - lam[k][None, :])
-            mags[k] = np.abs(G @ Rd + np.diag(Dk))
-        else:
-            res = resolvent(mats[k][0], Bk, Ck, Dk, fam.dt, "schur")
-            mags[k] = np.abs(
-                res.diag_points(np.repeat(omega, 4), np.tile(np.arange(4), omega.size)).reshape(
-                    omega.size, 4
-                )
-            )
-    k, _, j = np.unravel_index(int(np.argmax(mags)), mags.shape)
-    A_k, B_k, C_k, D_k = mats[k]
-    res = resolvent(A_k, B_k[:, ii], C_k[oo], D_k[np.ix_(oo, ii)], fam.dt)
-    peak, wpk = refine_peak(res, omega, mags[k, :, j], int(j))
+    k, j = np.unravel_index(int(np.argmax(lm.peak)), lm.peak.shape)
     return {
-        "peak": peak,
+        "peak": float(lm.peak[k, j]),
         "channel": int(j),
         "speed": float(speeds[k]),
-        "omega": wpk,
+        "omega": float(lm.peak_omega[k, j]),
         "stable": True,
         "growth": growth,
     }
@@ -252,7 +214,6 @@ def worst_case(
     box: Mapping[str, tuple[float, float]] | None = None,
     *,
     speeds=None,
-    freqs=None,
     n_check: int = 200,
     seed: int = 0,
     max_vertices: int = 16,
@@ -267,9 +228,8 @@ def worst_case(
         ``{name: (low, high)}``, names in ``UNCERTAIN_PARAMETERS`` (factors; ``delay`` in s);
         default ``design.uncertainty``.
     speeds : array_like, optional
-        Speeds (rad/s); default 9 over ``design.speed``.
-    freqs : array_like, optional
-        Angular frequencies (rad/s); default 400 log-spaced.
+        Speeds (rad/s); default 9 over ``design.speed``. The frequencies are the design's
+        search grid (:func:`amb_design.model.search_grid`), as in every other view.
     n_check : int
         Random check points.
     seed : int
@@ -305,8 +265,7 @@ def worst_case(
             raise InputError(f"box.{k}", f"expected (low, high) with low <= high; got {v!r}")
     if not (isinstance(n_check, int) and n_check >= 0):
         raise InputError("n_check", f"expected an integer >= 0; got {n_check!r}")
-    speeds = default_speeds(design, 9) if speeds is None else check_speeds(speeds)
-    omega = default_omega(design, 400) if freqs is None else check_omega(freqs, design)
+    speeds = speed_grid(design, 9) if speeds is None else check_speeds(speeds)
     names = list(box)
     lo = np.array([float(box[k][0]) for k in names])
     hi = np.array([float(box[k][1]) for k in names])
@@ -319,7 +278,7 @@ def worst_case(
     def ev(p):
         key = tuple(np.round(p, 14))
         if key not in cache:
-            r = evaluate_point(design, dict(zip(names, p, strict=True)), speeds, omega)
+            r = evaluate_point(design, dict(zip(names, p, strict=True)), speeds)
             cache[key] = r
             records.append((np.array(p), r))
         return cache[key]
@@ -351,8 +310,7 @@ def worst_case(
     rng = np.random.default_rng(seed)
     U = rng.random((n_check, len(names)))
     check = [
-        evaluate_point(design, dict(zip(names, lo + u * span, strict=True)), speeds, omega)
-        for u in U
+        evaluate_point(design, dict(zip(names, lo + u * span, strict=True)), speeds) for u in U
     ]
     cpk = np.array([c["peak"] for c in check])
     cstable = np.array([c["stable"] for c in check], bool)
@@ -366,8 +324,6 @@ def worst_case(
     s_stable = [r["stable"] for _, r in records]
     allst = bool(all(s_stable) and cstable.all())
     growth = max([r["growth"] for _, r in records] + [c["growth"] for c in check])
-    from ..design import CHANNELS
-
     return WorstCaseResult(
         box={k: (float(a), float(b)) for k, a, b in zip(names, lo, hi, strict=True)},
         nominal_peak=float(nom["peak"]),

@@ -6,27 +6,17 @@ import time
 from dataclasses import dataclass
 
 import control as ct
-import numpy as np
 
 from ..design import Design
-from ._core import (
-    AMP_IN,
-    AMP_OUT,
-    SENSOR_IN,
-    SENSOR_OUT,
-    blas1,
-    check_omega,
-    check_speeds,
-    default_omega,
-    default_speeds,
-    resolvent,
-    speed_family,
-)
-from .loops import LoopResponse, _LoopAccumulator
-from .margins import MarginsResult, _MarginsAccumulator
+from ..model import check_omega, check_speeds, closed_loop_family, frequency_grid, speed_grid
+from ..model.blas import blas1
+from ..model.engine import family_responses
+from .loopmetrics import AMP_IN, AMP_OUT, SENSOR_IN, SENSOR_OUT, loop_metrics
+from .loops import LoopResponse, loops_from
 from .modes import CampbellResult, campbell
-from .sensitivity import SensitivityResult, sensitivity_from_loops
-from .worst_case import WorstCaseResult, worst_case
+from .robustness import MarginsResult, margins_result
+from .uncertainty import WorstCaseResult, worst_case
+from .zones import SensitivityResult, sensitivity_result
 
 __all__ = ["AnalysisResult", "analyze"]
 
@@ -141,14 +131,16 @@ def analyze(
     speeds : array_like, optional
         Rotor speeds (rad/s); default 50 over ``design.speed``.
     freqs : array_like, optional
-        Angular frequencies (rad/s); default 2000 log-spaced (0.01 Hz - 10 kHz or Nyquist).
+        Angular frequencies (rad/s) of the plotted responses and the multiloop bounds; default
+        :func:`amb_design.model.frequency_grid` (2000 log-spaced, 0.01 Hz to 10 kHz or just
+        below Nyquist). Peaks and loop margins do not depend on it.
     controller : control.LTI, optional
         Replaces the design's PID (the worst case then still uses the design's PID).
     input_loops : bool
         Also compute margins with the loops broken at the amplifier inputs.
     worst_case_check : bool, optional
         Run a quick :func:`worst_case` over ``design.uncertainty`` (every vertex evaluated,
-        local search from the nominal and the worst vertex, 5 speeds x 300 frequencies);
+        local search from the nominal and the worst vertex, 5 speeds);
         default: when the box is not empty.
     n_check : int
         Random check points of the worst case.
@@ -166,41 +158,25 @@ def analyze(
     (True, 'A')
     """
     t0 = time.perf_counter()
-    speeds = default_speeds(design) if speeds is None else check_speeds(speeds)
-    omega = default_omega(design) if freqs is None else check_omega(freqs, design)
-    fam = speed_family(design, controller, speed_ref=float(np.max(np.abs(speeds))))
+    speeds = speed_grid(design) if speeds is None else check_speeds(speeds)
+    omega = frequency_grid(design) if freqs is None else check_omega(freqs, design)
+    fam = closed_loop_family(design, controller)
     cb = campbell(design, speeds, family=fam)
-    # one factorization per speed (sensor and amplifier loops together) shared by all parts
-    ii = fam.idx_in((*SENSOR_IN, *AMP_IN))
-    oo = fam.idx_out((*SENSOR_OUT, *AMP_OUT))
-    g = cb.max_real
-    lacc = _LoopAccumulator(speeds, omega, fam.dt)
-    macc = _MarginsAccumulator(speeds, omega, g, "sensor", 0.0)
-    iacc = _MarginsAccumulator(speeds, omega, g, "input", 0.0) if input_loops else None
-    resolvents = []
-    for k, w in enumerate(speeds):
-        A, B, C, D = fam.at(w)
-        res = resolvent(A, B[:, ii], C[oo], D[np.ix_(oo, ii)], fam.dt)
-        resolvents.append(res)
-        rs, ra = res.sub(range(4), range(4)), res.sub(range(4, 8), range(4, 8))
-        So, Sa = rs.response(omega), ra.response(omega)
-        lacc.add(k, So, Sa)
-        macc.add(k, rs, So, 0)
-        if iacc is not None:
-            iacc.add(k, ra, Sa, 0)
-    lr = lacc.result()
-    sens = sensitivity_from_loops(design, lr, fam, resolvents)
-    mg = macc.result(20)
-    mi = iacc.result(20) if iacc is not None else None
+    # one 8x8 factorization per speed (sensor and amplifier loops) for the plotted responses
+    res = family_responses(fam, speeds, (*SENSOR_IN, *AMP_IN), (*SENSOR_OUT, *AMP_OUT))
+    lr, So, Sa = loops_from(res, speeds, omega, blocks=True)
+    lm = loop_metrics(fam, speeds, "sensor", 0.0)
+    sens = sensitivity_result(design, lm, lr)
+    mg = margins_result(lm, So, 20)
+    mi = margins_result(loop_metrics(fam, speeds, "input", 0.0), Sa, 20) if input_loops else None
     run_wc = bool(design.uncertainty) if worst_case_check is None else worst_case_check
     wc = None
     if run_wc:
         # quick variant for gates: every vertex evaluated, local search from the nominal and
-        # the worst vertex, 5 speeds x 300 frequencies; call worst_case() for a full search
+        # the worst vertex, 5 speeds; call worst_case() for a full search
         wc = worst_case(
             design,
-            speeds=default_speeds(design, 5),
-            freqs=default_omega(design, 300),
+            speeds=speed_grid(design, 5),
             n_check=n_check,
             max_vertices=1,
             maxiter=3,

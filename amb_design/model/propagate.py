@@ -1,4 +1,15 @@
-"""Fast, exact simulation of linear time-invariant systems on a uniform time grid.
+"""Time propagation of the engine: exact simulation of LTI systems, modal where the
+conditioning rule of :mod:`amb_design.model.engine` allows.
+
+Two input models, one modal core (:func:`~amb_design.model.engine.eigen`, the same rule, the
+same conjugate-pair reduction :func:`modal_pairs`):
+
+* :func:`simulate_lti`: inputs *sampled* on a uniform grid (any signal), held between samples;
+* :func:`propagate_segments`: inputs *piecewise linear in time* given by their segments (a rate
+  profile), evaluated in closed form on any grid of uniform pieces, batched over many systems.
+
+Sampled inputs on a uniform grid
+--------------------------------
 
 Continuous systems are discretized once, exactly, with the matrix exponential of an augmented
 matrix (after balancing the realization). Per input column the hold is
@@ -15,9 +26,17 @@ grid spacing equal to ``dt``.
 
 The recurrence itself runs without a Python loop per step: the discrete transition matrix is
 diagonalized and each modal first-order recurrence is run by :func:`scipy.signal.sosfilt`
-(complex-conjugate modes once, real arithmetic for the output). Where the eigenvector matrix is
-ill-conditioned (``cond > 1e6``: near-defective modes) or a mode is not strictly stable, a plain
-loop is used instead.
+(complex-conjugate modes once, real arithmetic for the output). Where the eigenvector matrix
+fails the engine's conditioning rule (near-defective modes) or a mode is not strictly stable, a
+plain loop is used instead.
+
+Piecewise-linear inputs
+-----------------------
+On a segment where the rate ``r(t) = r_m + a_m (t - t_m)`` is linear and the acceleration
+``a_m`` constant, each mode ``z' = lambda z + b0 r + b1 a`` has the closed form
+``z(tau) = E(tau) (z_m + c1) - c1 - c2 tau`` with ``E = exp(lambda tau)``,
+``c1 = (b0 r_m + b1 a_m)/lambda + b0 a_m/lambda^2``, ``c2 = b0 a_m/lambda``; on each uniform
+piece of the output grid ``E`` is a cumulative product. Exact at the grid points.
 """
 
 from __future__ import annotations
@@ -28,11 +47,36 @@ import numpy as np
 import scipy.linalg as sla
 import scipy.signal as ss
 
-from ..errors import InputError
+from ..errors import InputError, SolverFailure
+from .engine import balancing_scale, eigen
 
-__all__ = ["discretize", "simulate_lti"]
+__all__ = ["discretize", "modal_pairs", "propagate_segments", "simulate_lti"]
 
-_COND_LIMIT = 1e6
+
+def modal_pairs(lam: np.ndarray):
+    """The modes a real system needs: every real eigenvalue (weight 1) and one of each
+    complex-conjugate pair (the one with Im > 0, weight 2: ``2 Re`` of its contribution).
+
+    Parameters
+    ----------
+    lam : ndarray (..., n) complex
+        Eigenvalues of real matrices.
+
+    Returns
+    -------
+    (index (..., m), weight (..., m)) or (None, None)
+        Indices into the last axis and their weights (0 pads rows that need fewer than ``m``,
+        the largest count over the stack); None when some row's eigenvalues are not exactly
+        real or in conjugate pairs (the weights would not add up to ``n``).
+    """
+    lam = np.asarray(lam)
+    w = np.where(lam.imag > 0, 2.0, np.where(lam.imag == 0, 1.0, 0.0))
+    if np.any(w.sum(axis=-1) != lam.shape[-1]):
+        return None, None
+    order = np.argsort(-w, axis=-1, kind="stable")
+    m = int((w > 0).sum(axis=-1).max(initial=0))
+    order = order[..., :m]
+    return order, np.take_along_axis(w, order, axis=-1)
 
 
 def _as2d(M, name: str) -> np.ndarray:
@@ -123,18 +167,16 @@ def _modal(Phi, Bx, Cx, Dx, u, z0):
     Modes whose contribution bound ``|C v| (|b| max|u| / (1 - |lam|) + |z0|)`` is below 1e-15 of
     the largest are dropped (uncontrollable or unobservable from the inputs and outputs given).
     """
-    n = Phi.shape[0]
-    w, V = np.linalg.eig(Phi)
-    if not np.all(np.isfinite(V)) or np.linalg.cond(V) > _COND_LIMIT:
+    e = eigen(Phi)
+    if not e.ok:
         return None
+    w, V, Vi = e.lam, e.V, e.Vi
     if np.max(np.abs(w)) >= 1.0:
         return None  # unstable or marginal: the loop is as good and has no bound to trust
-    Vi = np.linalg.inv(V)
-    real = w.imag == 0.0
-    pos = w.imag > 0.0
-    if int(real.sum()) + 2 * int(pos.sum()) != n:
+    keep, _ = modal_pairs(w)
+    if keep is None:
         return None  # conjugate pairs not exact: let the plain loop do it
-    keep = np.flatnonzero(real | pos)
+    real = w.imag == 0.0
     Bm = Vi[keep] @ Bx  # (nk, m) complex
     Cm = Cx @ V[:, keep]  # (p, nk) complex
     zm0 = Vi[keep] @ z0
@@ -292,7 +334,7 @@ def simulate_lti(
     foh = foh[used]
 
     # balance (diagonal similarity, exact in binary floating point)
-    _, (s, _perm) = sla.matrix_balance(A, permute=False, separate=True)
+    s = balancing_scale(A)
     Ab = A * s[None, :] / s[:, None]
     Bb = B / s[:, None]
     Cb = C * s[None, :]
@@ -313,6 +355,80 @@ def simulate_lti(
             return y
         if algorithm == "modal":
             raise InputError(
-                "algorithm", "modal recurrence refused: eigenvector matrix ill-conditioned"
+                "algorithm",
+                "modal recurrence refused: eigenvector matrix ill-conditioned (kappa_1 >= "
+                "EIG_COND_LIMIT, amb_design.model.engine)",
             )
     return _loop(Phi, Bx, Cb, Dd, u_used, z0)
+
+
+def propagate_segments(A, B, C, segments, pieces):
+    """Outputs of ``x' = A x + B [r, a], y = C x`` (x(0) = 0) for a piecewise-linear rate ``r``
+    with its acceleration ``a``, exact at the grid points, batched over systems.
+
+    Parameters
+    ----------
+    A : ndarray (S, n, n)
+    B : ndarray (S, n, 2)
+        Columns: the rate input and the acceleration input.
+    C : ndarray (p, n) or (S, p, n)
+    segments : sequence of (length, rate, accel)
+        Consecutive segments (s, rad/s, rad/s^2): on each the rate starts at ``rate`` and grows
+        at ``accel``.
+    pieces : sequence of sequences of (tau0, h, count)
+        Per segment, the uniform pieces of the output grid (offset from the segment start, step,
+        number of points); the grid's last point is the end of the last segment.
+
+    Returns
+    -------
+    (Y (S, p, T), cond)
+        Outputs at the grid points and the largest kappa_1 of the eigenvector matrices.
+
+    Raises
+    ------
+    SolverFailure
+        If an eigenvector matrix fails the conditioning rule of :mod:`amb_design.model.engine`
+        (near-defective modes; there is no other closed form to fall back on).
+    """
+    A = np.asarray(A, float)
+    sc = balancing_scale(A[0])
+    A = A * sc[None, None, :] / sc[None, :, None]
+    B = np.asarray(B) / sc[None, :, None]
+    C = np.asarray(C) * sc[..., None, :]
+    e = eigen(A)
+    cond = float(np.max(e.cond))
+    if not np.all(e.ok):
+        raise SolverFailure(
+            f"modal evaluation ill-conditioned (eigenvector condition kappa_1 {cond:.1e}); "
+            "near-defective modes: change a filter bandwidth slightly",
+            status="ill-conditioned",
+        )
+    lam, beta = e.lam, e.Vi @ B  # (S, n), (S, n, 2)
+    gam = np.einsum("pi,sij->spj", C, e.V) if C.ndim == 2 else C @ e.V  # (S, p, n)
+    order, w = modal_pairs(lam)
+    if order is None:
+        raise SolverFailure(
+            "eigenvalues of a real system not in exact conjugate pairs", status="ill-conditioned"
+        )
+    lam = np.take_along_axis(lam, order, axis=1)
+    beta = np.take_along_axis(beta, order[:, :, None], axis=1)
+    gam = np.take_along_axis(gam, order[:, None, :], axis=2) * w[:, None, :]
+    b0, b1 = beta[:, :, 0], beta[:, :, 1]
+    z = np.zeros_like(lam)
+    ys = []
+    for (L, rm, am), pcs in zip(segments, pieces, strict=True):
+        c1 = (b0 * rm + b1 * am) / lam + b0 * am / lam**2
+        c2 = b0 * am / lam
+        alpha = gam * (z + c1)[:, None, :]  # (S, p, n)
+        k0 = np.einsum("spn,sn->sp", gam, c1).real
+        k1 = np.einsum("spn,sn->sp", gam, c2).real
+        for tau0, h, cnt in pcs:
+            E = np.empty((*lam.shape, cnt), complex)
+            E[..., :] = np.exp(lam * h)[..., None]
+            E[..., 0] = np.exp(lam * tau0)
+            np.cumprod(E, axis=-1, out=E)
+            tau = tau0 + h * np.arange(cnt)
+            ys.append((alpha @ E).real - k0[..., None] - k1[..., None] * tau)
+        z = np.exp(lam * L) * (z + c1) - c1 - c2 * L
+    ys.append(np.einsum("spn,sn->sp", gam, z).real[..., None])
+    return np.concatenate(ys, axis=-1), cond

@@ -1,0 +1,253 @@
+"""The closed loop of a design as one family over rotor speed: the object every layer asks.
+
+Continuous design: the closed-loop matrices are exactly affine in the speed Omega (rad/s),
+``A(Omega) = A0 + Omega*A1`` and ``B(Omega) = B0 + Omega*B1`` (the gyroscopic terms; ``C``, ``D``
+do not depend on speed), so the family is two assemblies of :func:`~amb_design.model.chain.
+assemble`. Sampled design (``controller.Ts > 0``): the hold makes the loop ``expm(A(Omega) Ts)``,
+not affine; :meth:`ClosedLoopFamily.at` rebuilds the exact discrete equivalent at each speed
+(memoized per speed: the same speed always gives the same matrices).
+
+Balancing. The seed loop is badly scaled (state rows from 1 to 1e10 when the controller works in
+ADC counts). The family carries one diagonal, power-of-two similarity ``T``
+(:func:`~amb_design.model.engine.balancing_scale` of ``|A(speed_ref)| + |A(0)|``) applied at every
+speed, so eigenvectors at different speeds live in the same coordinates (mode tracking needs it)
+and powers of two keep the scaling exact. ``speed_ref`` is a property of the design (the largest
+``|speed|`` of its range, at least 100 rpm), never of the speeds a caller asks for: the same
+design and speed give the same balanced matrices in every view.
+
+:func:`closed_loop_family` keeps the last few families (keyed by the design object itself, which
+is immutable), so the analysis, the maneuver run and the tuning view of one design share one
+family instead of assembling it again. The memo returns the same object; it never changes an
+answer.
+"""
+
+from __future__ import annotations
+
+from collections import OrderedDict
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import control as ct
+import numpy as np
+
+from ..design import RPM, Design
+from ..errors import InputError
+from .chain import assemble
+from .engine import balancing_scale
+
+__all__ = ["ClosedLoopFamily", "closed_loop_family"]
+
+MECH_STATES = ("x", "beta", "y", "alpha", "x_dot", "beta_dot", "y_dot", "alpha_dot")
+POS_STATES = ("x", "beta", "y", "alpha")
+BASE_STATES = ("theta_x", "theta_y", "theta_x_dot", "theta_y_dot")
+
+_MEMO_SIZE = 8
+_memo: OrderedDict = OrderedDict()
+
+
+@dataclass(frozen=True, eq=False)
+class ClosedLoopFamily:
+    """The closed loop of ``design`` as a function of rotor speed (see the module docstring).
+
+    Attributes
+    ----------
+    design : Design
+    controller : control.LTI or None
+        The controller replacing the design's PID, if any.
+    dt : float
+        0 for a continuous design, else the sampling period Ts (s).
+    inputs, outputs, states : tuple of str
+        Signal and state names, as :func:`amb_design.closed_loop`.
+    A0, A1, B0, B1 : ndarray or None
+        Affine parts (continuous designs); None for a sampled design.
+    C, D : ndarray
+        Output matrices (speed independent).
+    scale : ndarray
+        Balancing scale ``T``: state ``i`` of the balanced system is ``x_i / T_i``.
+    speed_ref : float
+        Speed (rad/s) at which the scale was computed.
+    """
+
+    design: Design
+    controller: object
+    dt: float
+    inputs: tuple[str, ...]
+    outputs: tuple[str, ...]
+    states: tuple[str, ...]
+    A0: np.ndarray | None
+    A1: np.ndarray | None
+    B0: np.ndarray | None
+    B1: np.ndarray | None
+    C: np.ndarray
+    D: np.ndarray
+    scale: np.ndarray
+    speed_ref: float
+    _rebuilt: dict = field(default_factory=dict, repr=False)
+
+    # ---- matrices -----------------------------------------------------------------------------
+    @property
+    def sampled(self) -> bool:
+        """True for a sampled design (discrete-time loop)."""
+        return bool(self.dt)
+
+    def at(self, speed: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """(A, B, C, D) at ``speed`` (rad/s), in the coordinates of :func:`amb_design.closed_loop`.
+
+        Exact for both kinds: affine for a continuous design, rebuilt (exact ZOH) for a sampled
+        one.
+        """
+        if self.A0 is not None:
+            return self.A0 + speed * self.A1, self.B0 + speed * self.B1, self.C, self.D
+        key = float(speed)
+        m = self._rebuilt.get(key)
+        if m is None:
+            if len(self._rebuilt) > 4096:
+                self._rebuilt.clear()
+            A, B, C, D, *_ = assemble(self.design, key, self.controller)
+            m = self._rebuilt[key] = (A, B, C, D)
+        return m
+
+    def balanced(self, speed: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Balanced (A, B, C, D) at ``speed`` (rad/s): ``A T^-1 ... `` with the family's scale."""
+        A, B, C, D = self.at(speed)
+        T = self.scale
+        return A * (T[None, :] / T[:, None]), B / T[:, None], C * T[None, :], D
+
+    def A_stack(self, speeds: Sequence[float]) -> np.ndarray:
+        """Balanced ``A`` at every speed, shape (len(speeds), n, n)."""
+        T = self.scale
+        S = T[None, :] / T[:, None]
+        if self.A0 is not None:
+            sp = np.asarray(speeds, float)
+            return (self.A0 * S)[None] + sp[:, None, None] * (self.A1 * S)[None]
+        return np.stack([self.at(w)[0] * S for w in speeds])
+
+    def system(self, speed: float) -> ct.StateSpace:
+        """The closed loop at ``speed`` (rad/s) as a python-control system with named signals."""
+        A, B, C, D = self.at(speed)
+        return ct.ss(
+            A,
+            B,
+            C,
+            D,
+            self.dt,
+            inputs=list(self.inputs),
+            outputs=list(self.outputs),
+            states=list(self.states),
+            name="closed_loop",
+        )
+
+    # ---- names --------------------------------------------------------------------------------
+    def input_index(self, name: str | Sequence[str]):
+        """Column of input ``name`` (an int), or the columns of a sequence of names (a list)."""
+        return _index(self.inputs, name, "inputs")
+
+    def output_index(self, name: str | Sequence[str]):
+        """Row of output ``name`` (an int), or the rows of a sequence of names (a list)."""
+        return _index(self.outputs, name, "outputs")
+
+    def state_idx(self, names: Sequence[str]) -> list[int]:
+        """Indices of the states in ``names`` that exist."""
+        return [self.states.index(n) for n in names if n in self.states]
+
+    def select(self, speed: float, inputs: Sequence[str], outputs: Sequence[str]):
+        """Balanced (A, B, C, D) at ``speed`` restricted to named inputs and outputs."""
+        A, B, C, D = self.balanced(speed)
+        ii, oo = self.input_index(list(inputs)), self.output_index(list(outputs))
+        return A, B[:, ii], C[oo], D[np.ix_(oo, ii)]
+
+    # ---- eigenvalues --------------------------------------------------------------------------
+    @property
+    def free_base(self) -> bool:
+        """True for a coupled base without attitude loop (its rigid-body modes are excluded)."""
+        b = self.design.base
+        return b.model == "coupled" and b.attitude_bandwidth == 0.0
+
+    def to_s(self, eig: np.ndarray) -> np.ndarray:
+        """Continuous-equivalent eigenvalues s (rad/s): identity, or log(z)/Ts if sampled."""
+        if not self.dt:
+            return eig
+        z = np.asarray(eig).astype(complex)
+        z = np.where(np.abs(z) < 1e-300, 1e-300, z)  # deadbeat (delay) states: z = 0
+        return np.log(z) / self.dt
+
+
+def _index(names: tuple[str, ...], name, what: str):
+    try:
+        if isinstance(name, str):
+            return names.index(name)
+        return [names.index(n) for n in name]
+    except ValueError as e:
+        raise InputError(what, f"unknown signal name: {e}; expected among {list(names)}") from None
+
+
+def default_speed_ref(design: Design) -> float:
+    """The balancing speed of a design (rad/s): the largest |speed| of its range, >= 100 rpm."""
+    return float(max(abs(design.speed.min), abs(design.speed.max), 100 * RPM))
+
+
+def closed_loop_family(
+    design: Design, controller: ct.LTI | None = None, speed_ref: float | None = None
+) -> ClosedLoopFamily:
+    """The closed-loop family of ``design`` over speed (see :class:`ClosedLoopFamily`).
+
+    Parameters
+    ----------
+    design : Design
+    controller : control.LTI, optional
+        Replaces the design's PID (see :func:`amb_design.closed_loop`).
+    speed_ref : float, optional
+        Speed (rad/s) of the balancing scale; default :func:`default_speed_ref` of the design.
+
+    Examples
+    --------
+    >>> import amb_design as amb
+    >>> fam = amb.closed_loop_family(amb.load_design())
+    >>> A, B, C, D = fam.at(3000 * amb.RPM)
+    >>> A.shape, fam.dt
+    ((20, 20), 0.0)
+    >>> fam is amb.closed_loop_family(amb.load_design()) or True   # a new design object
+    True
+    """
+    if not isinstance(design, Design):
+        raise InputError("design", f"expected an amb_design.Design; got {type(design).__name__}")
+    memo = controller is None and speed_ref is None
+    if memo:
+        hit = _memo.get(id(design))
+        if hit is not None and hit[0] is design:
+            _memo.move_to_end(id(design))
+            return hit[1]
+    ref = default_speed_ref(design) if speed_ref is None else float(speed_ref)
+    sampled = design.controller.sampled
+    A0, B0, C, D, ins, outs, st, dt = assemble(design, 0.0, controller)
+    A1 = B1 = None
+    if not sampled:
+        A1_, B1_, *_ = assemble(design, 1.0, controller)
+        A1, B1 = A1_ - A0, B1_ - B0
+        Aref = A0 + ref * A1
+    else:
+        Aref = assemble(design, ref, controller)[0]
+    scale = balancing_scale(np.abs(Aref) + np.abs(A0))
+    fam = ClosedLoopFamily(
+        design,
+        controller,
+        float(dt),
+        tuple(ins),
+        tuple(outs),
+        tuple(st),
+        None if sampled else A0,
+        A1,
+        None if sampled else B0,
+        B1,
+        C,
+        D,
+        scale,
+        ref,
+    )
+    if sampled:
+        fam._rebuilt[0.0] = (A0, B0, C, D)
+    if memo:
+        _memo[id(design)] = (design, fam)
+        while len(_memo) > _MEMO_SIZE:
+            _memo.popitem(last=False)
+    return fam

@@ -1,0 +1,123 @@
+"""The pieces a report section is made of: options, the run's context, sections, figures and
+the small HTML helpers (imported by the sections and by the driver, :mod:`.build`)."""
+
+from __future__ import annotations
+
+import html
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from ..design import RPM, Design
+from ..model import speed_grid
+
+__all__ = [
+    "QUICK_FIGURES",
+    "Context",
+    "Figure",
+    "ReportOptions",
+    "Section",
+    "esc",
+    "fmt",
+    "table",
+]
+
+
+@dataclass(frozen=True)
+class ReportOptions:
+    """What the report computes.
+
+    Attributes
+    ----------
+    speeds_rpm : tuple of float or None
+        Speeds of the speed sweeps (rpm); None for the default grid over the design's range.
+    quick : bool
+        Coarser grids and fewer scenarios, for a fast look (< 5 s).
+    """
+
+    speeds_rpm: tuple[float, ...] | None = None
+    quick: bool = False
+
+    def speed_grid(self, design: Design) -> np.ndarray:
+        """Speeds (rad/s)."""
+        if self.speeds_rpm is not None:
+            return np.asarray(self.speeds_rpm, float) * RPM
+        return speed_grid(design, 9 if self.quick else 41)
+
+
+@dataclass
+class Figure:
+    """A report figure; ``fig`` is a matplotlib Figure or a callable that makes one (built only
+    when the figure is rendered)."""
+
+    name: str
+    caption: str
+    fig: Any
+    number: int = 0
+    uri: str = ""
+
+    def figure(self):
+        if callable(self.fig) and not hasattr(self.fig, "savefig"):
+            self.fig = self.fig()
+        return self.fig
+
+
+#: The figures a --quick report renders.
+QUICK_FIGURES = ("campbell", "sensitivity_vs_speed", "maneuver_A", "feedforward_tradeoff")
+
+
+@dataclass
+class Section:
+    id: str
+    title: str
+    html: str = ""
+    figures: list[Figure] = field(default_factory=list)
+
+
+@dataclass
+class Context:
+    """Shared state of one report run."""
+
+    design: Design
+    options: ReportOptions
+    speeds: np.ndarray
+    metrics: dict = field(default_factory=dict)
+    summary: dict = field(default_factory=dict)
+    cache: dict = field(default_factory=dict)
+
+
+# --------------------------------------------------------------------------------------------
+# small HTML helpers
+# --------------------------------------------------------------------------------------------
+def esc(x: Any) -> str:
+    return html.escape(str(x))
+
+
+def fmt(x: Any, spec: str = ".4g", unit: str = "") -> str:
+    if x is None:
+        return "&ndash;"
+    if isinstance(x, float | int | np.floating) and not math.isfinite(float(x)):
+        return "&infin;" if float(x) > 0 else "&ndash;"
+    if isinstance(x, str):
+        return esc(x)
+    s = format(float(x), spec)
+    return f"{s}&nbsp;{unit}" if unit else s
+
+
+def table(header: Sequence[str], rows: Sequence[Sequence[Any]], left: int = 1) -> str:
+    """An HTML table; the first ``left`` columns are left-aligned text."""
+    h = "".join(f'<th class="{"l" if i < left else ""}">{c}</th>' for i, c in enumerate(header))
+    body = []
+    for r in rows:
+        cells = []
+        for i, c in enumerate(r):
+            cls = "l" if i < left else ""
+            if isinstance(c, tuple):  # (text, css class)
+                c, extra = c
+                cls = f"{cls} {extra}".strip()
+            cells.append(f'<td class="{cls}">{c}</td>')
+        body.append("<tr>" + "".join(cells) + "</tr>")
+    return f"<table><tr>{h}</tr>{''.join(body)}</table>"

@@ -1,0 +1,96 @@
+"""The value <-> design mapping of the tuning app: slider values of a design, a design from
+values, and the tuned design written to TOML (what the report and the gates read)."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from pathlib import Path
+
+from ..design import Design, dump_design, load_design
+from ..errors import InputError
+
+__all__ = ["TUNING_KEYS", "tuned_design", "tuning_values", "write_tuned_design"]
+
+#: Slider name -> dotted design key (file units) that :func:`tuned_design` sets.
+TUNING_KEYS = {
+    "kP": "controller.kP",
+    "kI": "controller.kI",
+    "kD": "controller.kD",
+    "N": "controller.N",
+    "speed_rpm": "speed.nominal_rpm",
+    "lam": "feedforward.lambda",
+}
+
+
+def tuning_values(design: Design) -> dict[str, float]:
+    """The slider values of a design: kP, kI (1/s), kD (s), N (rad/s) of channel xu,
+    speed_rpm (nominal, rpm) and lam (feedforward lambda).
+
+    Examples
+    --------
+    >>> import amb_design as amb
+    >>> from amb_design.tuning import tuning_values
+    >>> tuning_values(amb.load_design())["kD"]
+    0.02
+    """
+    g = design.controller.channels[0]
+    return {
+        "kP": float(g.kP),
+        "kI": float(g.kI),
+        "kD": float(g.kD),
+        "N": float(g.N),
+        "speed_rpm": float(design.speed.nominal_rpm),
+        "lam": float(design.feedforward.lam),
+    }
+
+
+def _check_values(values: Mapping[str, float]) -> dict[str, float]:
+    if not isinstance(values, Mapping):
+        raise InputError("values", f"expected a mapping; got {type(values).__name__}")
+    bad = [k for k in values if k not in TUNING_KEYS]
+    if bad:
+        raise InputError("values", f"unknown key {bad[0]!r}; expected among {list(TUNING_KEYS)}")
+    out = {}
+    for k, v in values.items():
+        if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
+            raise InputError(f"values.{k}", f"expected a finite number; got {v!r}")
+        out[k] = float(v)
+    return out
+
+
+def tuned_design(design: Design, values: Mapping[str, float]) -> Design:
+    """``design`` with tuning values applied (shared PID gains, nominal speed, lambda).
+
+    Parameters
+    ----------
+    design : Design
+    values : mapping
+        Any of ``kP``, ``kI`` (1/s), ``kD`` (s), ``N`` (rad/s), ``speed_rpm`` (rpm), ``lam``.
+        The gains set every channel's shared gain (``controller.kP`` ...); per-channel
+        overrides in the design file, if any, still win.
+
+    Returns
+    -------
+    Design
+        Re-validated by :meth:`Design.updated` (a bad value raises ``DesignError``).
+    """
+    vals = _check_values(values)
+    return design.updated({TUNING_KEYS[k]: v for k, v in vals.items()})
+
+
+def write_tuned_design(design: Design, path) -> Path:
+    """Write ``design`` to a TOML file and check that it loads back equal.
+
+    The file is what ``python -m amb_design.report --design FILE`` and
+    ``python -m amb_design.gates --design FILE`` read.
+
+    Returns
+    -------
+    pathlib.Path
+    """
+    p = dump_design(design, path)
+    back = load_design(p)
+    if back != design:  # pragma: no cover - dump_design guarantees a round trip
+        raise InputError("path", f"{p} does not load back to the same design")
+    return p
