@@ -236,12 +236,8 @@ def _output_block(design: Design) -> Block:
     return Block.static(D, ins, outs)
 
 
-def assemble(design: Design, speed: float, controller: ct.LTI | None):
-    """Return (A, B, C, D, inputs, outputs, states, dt) of the closed loop at ``speed`` (rad/s).
-
-    Continuous: the interconnection of the blocks; sampled: the exact zero-order-hold
-    equivalent of the continuous part, then closed through the discrete controller.
-    """
+def _parts(design: Design, speed: float, controller: ct.LTI | None):
+    """Blocks, wiring and signal names of the loop at ``speed`` (rad/s)."""
     mech = _mech_block(design, speed)
     ctrl = controller_block(design, controller)
     amp = _amplifier_block(design)
@@ -271,15 +267,12 @@ def assemble(design: Design, speed: float, controller: ct.LTI | None):
     for c in CHANNELS:
         wiring[f"a_{c}"] = {f"amp_in_{c}": 1.0}
         wiring[f"da_{c}"] = {f"d_amp_{c}": 1.0}
+    return mech, ctrl, amp, outb, amp_in_blk, mm_w, exo, outputs, cpm, wiring
 
-    if not design.controller.sampled:
-        blocks = [mech, amp, outb, ctrl, amp_in_blk]
-        _wire_to_amplifier(design, blocks, wiring, {c: (f"v_{c}", -1.0) for c in CHANNELS})
-        con = connect(blocks, wiring, exo, outputs)
-        return con.A, con.B, con.C, con.D, con.inputs, con.outputs, con.states, 0.0
 
-    # ---- sampled: continuous part (plant, amplifier, optional continuous delay) held by ZOH
-    Ts = design.controller.Ts
+def _continuous_part(design: Design, speed: float, parts):
+    """The held continuous part of a sampled loop (plant, amplifier, continuous delay)."""
+    mech, _, amp, outb, amp_in_blk, mm_w, _, outputs, _, wiring = parts
     cont_exo = [*mm_w, *(f"d_sensor_{c}" for c in CHANNELS), *(f"hold_{c}" for c in CHANNELS)]
     cwiring = {k: v for k, v in wiring.items() if not k.startswith(("e_", "ua_", "da_"))}
     blocks = [mech, amp, outb, amp_in_blk]
@@ -288,25 +281,22 @@ def assemble(design: Design, speed: float, controller: ct.LTI | None):
     for c in CHANNELS:
         cwiring[f"da_{c}"] = {}
     cont_out = [*outputs, *(f"sensor_{c}" for c in CHANNELS if f"sensor_{c}" not in outputs)]
-    con = connect(blocks, cwiring, cont_exo, cont_out)
-    n = con.A.shape[0]
-    m = con.B.shape[1]
-    Mx = np.zeros((n + m, n + m))
-    Mx[:n, :n] = con.A * Ts
-    Mx[:n, n:] = con.B * Ts
-    E = sla.expm(Mx)
-    Ad, Bd = E[:n, :n], E[:n, n:]
-    plant_d = Block(
-        Ad,
-        Bd,
-        con.C,
-        con.D,
-        tuple("pc_" + s for s in cont_exo),
-        tuple("po_" + s for s in cont_out),
-        con.states,
-    )
+    return connect(blocks, cwiring, cont_exo, cont_out), cont_exo, cont_out
+
+
+def sampled_closer(design: Design, controller: ct.LTI | None):
+    """A function ``speed -> (A, B, C, D, inputs, outputs, states, Ts)`` of a sampled design's
+    exact discrete loop. The continuous part is affine in speed (assembled once, at speeds 0
+    and 1); each call only takes the matrix exponential of the hold and closes the loop."""
+    parts = _parts(design, 0.0, controller)
+    con0, cont_exo, cont_out = _continuous_part(design, 0.0, parts)
+    con1, _, _ = _continuous_part(design, 1.0, _parts(design, 1.0, controller))
+    A1, B1 = con1.A - con0.A, con1.B - con0.B
+    ctrl, exo, outputs, cpm = parts[1], parts[6], parts[7], parts[8]
+    Ts = design.controller.Ts
+    n, m = con0.A.shape[0], con0.B.shape[1]
     nd = design.controller.delay_samples
-    blocks_d = [plant_d, ctrl]
+    extra = []
     dwiring: dict[str, dict[str, float]] = {}
     for s in cont_exo:
         if not s.startswith("hold_"):
@@ -320,16 +310,17 @@ def assemble(design: Design, speed: float, controller: ct.LTI | None):
         Bsh[0, 0] = 1.0
         Csh = np.zeros((1, nd))
         Csh[0, -1] = 1.0
-        sh = Block(
-            sla.block_diag(*[Ash] * 4),
-            sla.block_diag(*[Bsh] * 4),
-            sla.block_diag(*[Csh] * 4),
-            np.zeros((4, 4)),
-            tuple(f"sh_in_{c}" for c in CHANNELS),
-            tuple(f"sh_out_{c}" for c in CHANNELS),
-            tuple(f"delay_{c}_{k}" for c in CHANNELS for k in range(nd)),
+        extra.append(
+            Block(
+                sla.block_diag(*[Ash] * 4),
+                sla.block_diag(*[Bsh] * 4),
+                sla.block_diag(*[Csh] * 4),
+                np.zeros((4, 4)),
+                tuple(f"sh_in_{c}" for c in CHANNELS),
+                tuple(f"sh_out_{c}" for c in CHANNELS),
+                tuple(f"delay_{c}_{k}" for c in CHANNELS for k in range(nd)),
+            )
         )
-        blocks_d.append(sh)
         for c in CHANNELS:
             dwiring[f"sh_in_{c}"] = {f"v_{c}": -1.0}
             dwiring[f"pc_hold_{c}"] = {f"sh_out_{c}": 1.0, f"d_amp_{c}": 1.0}
@@ -337,19 +328,54 @@ def assemble(design: Design, speed: float, controller: ct.LTI | None):
         for c in CHANNELS:
             dwiring[f"pc_hold_{c}"] = {f"v_{c}": -1.0, f"d_amp_{c}": 1.0}
     d_out = ["po_" + o for o in outputs]
-    # amp_in seen by the loop includes d_amp (held): amp_in output of the plant block already
-    # carries hold_*, which is u + d_amp here.
-    con_d = connect(blocks_d, dwiring, exo, d_out)
-    return (
-        con_d.A,
-        con_d.B,
-        con_d.C,
-        con_d.D,
-        con_d.inputs,
-        tuple(o[3:] for o in con_d.outputs),
-        con_d.states,
-        Ts,
+
+    def close(speed: float):
+        Mx = np.zeros((n + m, n + m))
+        Mx[:n, :n] = (con0.A + speed * A1) * Ts
+        Mx[:n, n:] = (con0.B + speed * B1) * Ts
+        E = sla.expm(Mx)
+        plant_d = Block(
+            E[:n, :n],
+            E[:n, n:],
+            con0.C,
+            con0.D,
+            tuple("pc_" + s for s in cont_exo),
+            tuple("po_" + s for s in cont_out),
+            con0.states,
+        )
+        # amp_in seen by the loop includes d_amp (held): the amp_in output of the plant block
+        # already carries hold_*, which is u + d_amp here.
+        con_d = connect([plant_d, ctrl, *extra], dwiring, exo, d_out)
+        return (
+            con_d.A,
+            con_d.B,
+            con_d.C,
+            con_d.D,
+            con_d.inputs,
+            tuple(o[3:] for o in con_d.outputs),
+            con_d.states,
+            Ts,
+        )
+
+    return close
+
+
+def assemble(design: Design, speed: float, controller: ct.LTI | None):
+    """Return (A, B, C, D, inputs, outputs, states, dt) of the closed loop at ``speed`` (rad/s).
+
+    Continuous: the interconnection of the blocks; sampled: the exact zero-order-hold
+    equivalent of the continuous part, then closed through the discrete controller
+    (:func:`sampled_closer`).
+    """
+    if design.controller.sampled:
+        return sampled_closer(design, controller)(speed)
+    mech, ctrl, amp, outb, amp_in_blk, _, exo, outputs, _, wiring = _parts(
+        design, speed, controller
     )
+    blocks = [mech, amp, outb, ctrl, amp_in_blk]
+    _wire_to_amplifier(design, blocks, wiring, {c: (f"v_{c}", -1.0) for c in CHANNELS})
+    con = connect(blocks, wiring, exo, outputs)
+    return con.A, con.B, con.C, con.D, con.inputs, con.outputs, con.states, 0.0
 
 
 def closed_loop(design: Design, speed: float, controller: ct.LTI | None = None) -> ct.StateSpace:

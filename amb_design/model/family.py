@@ -32,7 +32,7 @@ import numpy as np
 
 from ..design import RPM, Design
 from ..errors import InputError
-from .chain import assemble
+from .chain import assemble, sampled_closer
 from .engine import balancing_scale
 
 __all__ = ["ClosedLoopFamily", "closed_loop_family"]
@@ -83,6 +83,7 @@ class ClosedLoopFamily:
     scale: np.ndarray
     speed_ref: float
     _rebuilt: dict = field(default_factory=dict, repr=False)
+    _closer: object = field(default=None, repr=False)
 
     # ---- matrices -----------------------------------------------------------------------------
     @property
@@ -103,7 +104,7 @@ class ClosedLoopFamily:
         if m is None:
             if len(self._rebuilt) > 4096:
                 self._rebuilt.clear()
-            A, B, C, D, *_ = assemble(self.design, key, self.controller)
+            A, B, C, D, *_ = self._closer(key)
             m = self._rebuilt[key] = (A, B, C, D)
         return m
 
@@ -219,14 +220,16 @@ def closed_loop_family(
             return hit[1]
     ref = default_speed_ref(design) if speed_ref is None else float(speed_ref)
     sampled = design.controller.sampled
-    A0, B0, C, D, ins, outs, st, dt = assemble(design, 0.0, controller)
-    A1 = B1 = None
-    if not sampled:
+    closer = sampled_closer(design, controller) if sampled else None
+    if sampled:
+        A0, B0, C, D, ins, outs, st, dt = closer(0.0)
+        A1 = B1 = None
+        Aref = closer(ref)[0]
+    else:
+        A0, B0, C, D, ins, outs, st, dt = assemble(design, 0.0, controller)
         A1_, B1_, *_ = assemble(design, 1.0, controller)
         A1, B1 = A1_ - A0, B1_ - B0
         Aref = A0 + ref * A1
-    else:
-        Aref = assemble(design, ref, controller)[0]
     scale = balancing_scale(np.abs(Aref) + np.abs(A0))
     fam = ClosedLoopFamily(
         design,
@@ -243,6 +246,8 @@ def closed_loop_family(
         D,
         scale,
         ref,
+        {},
+        closer,
     )
     if sampled:
         fam._rebuilt[0.0] = (A0, B0, C, D)
