@@ -25,7 +25,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 import amb_design as amb
-from amb_design._output import write_atomic
+from amb_design.report import write_atomic
 from amb_design.feedforward import (
     DEFAULT_MISMATCH,
     feedforward_compensator,

@@ -19,7 +19,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 import amb_design as amb
-from amb_design._output import write_atomic
+from amb_design.report import write_atomic
 from amb_design.maneuver import maneuver_A, simulate
 from amb_design.seed_paper import PAPER_NUMBERS
 
