@@ -56,30 +56,42 @@ def main() -> None:
     ap.add_argument("--speeds", type=int, default=1000)
     ap.add_argument("--ross-python", default=None, help="Python with ross-rotordynamics 2.3.0")
     ap.add_argument("--peer-speeds", type=int, default=100, help="speeds timed for python-control")
+    ap.add_argument("--repeat", type=int, default=3, help="warm runs (median)")
     args = ap.parse_args()
 
     d = amb.load_design("seed_table1")
     speeds = np.linspace(0.0, 6000.0, args.speeds) * amb.RPM
-    campbell(d, speeds[:5])  # warm-up (imports, caches)
     t0 = time.perf_counter()
-    r = campbell(d, speeds)
-    t_ours = time.perf_counter() - t0
+    r = campbell(d, speeds)  # cold: the first call builds the design's family
+    t_cold = time.perf_counter() - t0
+    warm = []
+    for _ in range(args.repeat):
+        t0 = time.perf_counter()
+        r = campbell(d, speeds)
+        warm.append(time.perf_counter() - t0)
+    t_ours = float(np.median(warm))
     print(f"seed design, {speeds.size} speeds 0-6000 rpm, {r.all_eigenvalues.shape[1]} states")
     print(
-        f"amb_design.analysis.campbell (eigen + whirl + tracking): {t_ours:.3f} s "
-        f"({1e3 * t_ours / speeds.size:.3f} ms per speed); modes {r.labels}"
+        f"amb_design.analysis.campbell (eigen + whirl + tracking): cold {t_cold:.3f} s, warm "
+        f"{t_ours:.3f} s (median of {args.repeat}; {1e3 * t_ours / speeds.size:.3f} ms per "
+        f"speed); modes {r.labels}"
     )
     print(f"  at 6000 rpm: {np.round(r.freq_hz[-1], 2).tolist()} Hz, whirl {list(r.whirl[-1])}")
-    print(f"  1000-speed sweep under 1 s: {'yes' if t_ours < 1.0 else 'NO'}")
+    print(f"  1000-speed sweep under 1 s (warm): {'yes' if t_ours < 1.0 else 'NO'}")
 
     sub = np.linspace(0, speeds.size - 1, args.peer_speeds).astype(int)
-    t0 = time.perf_counter()
-    for k in sub:
-        amb.closed_loop(d, speeds[k]).poles()
-    t_ct = (time.perf_counter() - t0) / sub.size * speeds.size
+
+    def peer():
+        t0 = time.perf_counter()
+        for k in sub:
+            amb.closed_loop(d, speeds[k]).poles()
+        return (time.perf_counter() - t0) / sub.size * speeds.size
+
+    t_ct_cold = peer()
+    t_ct = float(np.median([peer() for _ in range(max(1, args.repeat // 2))]))
     print(
         f"python-control closed_loop(...).poles() per speed (no tracking), timed on "
-        f"{sub.size} speeds: {t_ct:.3f} s for {speeds.size} -> ratio {t_ct / t_ours:.1f}x"
+        f"{sub.size} speeds, for {speeds.size}: cold {t_ct_cold:.3f} s, warm {t_ct:.3f} s"
     )
 
     if args.ross_python:
@@ -110,10 +122,16 @@ def main() -> None:
                 f"for {speeds.size} speeds; at 6000 rpm wd = "
                 f"{np.round(res['wd_last_hz'], 2).tolist()} Hz"
             )
-            print(f"speedup vs ROSS run_campbell: {res['t'] / t_ours:.1f}x")
+            print(
+                "speedup vs ROSS run_campbell (its one run in a fresh process vs ours warm): "
+                f"{res['t'] / t_ours:.1f}x"
+            )
         except (subprocess.SubprocessError, OSError, ValueError, KeyError) as e:
             print(f"ROSS run failed: {type(e).__name__}: {str(e)[:300]}")
-    print(f"speedup vs python-control poles per speed: {t_ct / t_ours:.1f}x")
+    print(
+        f"speedup vs python-control poles per speed: cold {t_ct_cold / t_cold:.1f}x, "
+        f"warm {t_ct / t_ours:.1f}x"
+    )
 
 
 if __name__ == "__main__":

@@ -52,21 +52,26 @@ def main(argv=None) -> int:
     ap.add_argument("--subset", type=int, default=2, help="scenarios simulated by brute force")
     ap.add_argument("--lambdas", type=int, default=25, help="brute-force lambda grid size")
     ap.add_argument("--h", type=float, default=5e-4, help="brute-force time step (s)")
+    ap.add_argument("--repeat", type=int, default=2, help="warm runs of our job (median)")
     args = ap.parse_args(argv)
     d = amb.load_design()
     W = 3000 * amb.RPM
     prof = maneuver_A()
     sc = mismatch_set(d, n=1000, seed=0)
-    # warm-up (imports, cvxpy compile caches)
-    robust_lambda(d, prof, speed=W, scenarios=mismatch_set(d, n=5, seed=9))
-    t0 = time.perf_counter()
-    r = robust_lambda(d, prof, speed=W, scenarios=sc, certify_n=10000)
-    t_job = time.perf_counter() - t0
+    # cold: the first job in the process (cvxpy's first compile, the first family); warm: the
+    # median of --repeat more
+    times = []
+    for _ in range(1 + args.repeat):
+        t0 = time.perf_counter()
+        r = robust_lambda(d, prof, speed=W, scenarios=sc, certify_n=10000)
+        times.append(time.perf_counter() - t0)
+    t_cold, t_job = times[0], float(np.median(times[1:]))
     t_cert = r.certification.wall_time
     print(
         f"amb_design robust lambda: {len(sc)} design scenarios, certification on "
-        f"{r.certification.n}: whole job {t_job:.2f} s (certification {t_cert:.2f} s, "
-        f"solver {r.solve_time * 1e3:.1f} ms, {r.iterations} iteration(s))"
+        f"{r.certification.n}: whole job cold {t_cold:.2f} s, warm {t_job:.2f} s (median of "
+        f"{args.repeat}; certification {t_cert:.2f} s, solver {r.solve_time * 1e3:.1f} ms, "
+        f"{r.iterations} iteration(s))"
     )
     print(
         f"  lambda = {r.lam:.4f}, worst peak tilt {math.degrees(r.worst_peak_tilt):.5g} deg, "
@@ -76,29 +81,35 @@ def main(argv=None) -> int:
     idx = [r.worst_index] + [int(i) for i in range(100, 100 + args.subset - 1)]
     sub = sc.subset(idx)
     ours = scenario_responses(d, prof, sub, speed=W).Y
-    runs, t_bf = 0, 0.0
+    run_times = []
     errs = []
     for j in range(len(sub)):
         for lam in (0.0, r.lam):
             t1 = time.perf_counter()
             pk = brute_peak(d, prof, W, sub.scenario(j), lam, args.h)
-            t_bf += time.perf_counter() - t1
-            runs += 1
+            run_times.append(time.perf_counter() - t1)
             y = ours[j, 0] + lam * (ours[j, 1] + ours[j, 2])
             errs.append(abs(pk / np.abs(y).max() - 1))
-    per_run = t_bf / runs
+    runs = len(run_times)
+    per_cold = run_times[0]
+    per_run = float(np.median(run_times[1:])) if runs > 1 else per_cold
     n_runs_full = args.lambdas * len(sc) + r.certification.n
     t_full = per_run * n_runs_full
+    t_full_cold = per_cold + per_run * (n_runs_full - 1)
     print(
         f"control.forced_response brute force: measured {runs} runs ({args.h * 1e3:g} ms grid), "
-        f"{per_run:.2f} s per run; peaks agree with ours to {max(errs):.1e} (relative; "
-        "forced_response interpolates the acceleration step linearly over one step)"
+        f"first run {per_cold:.2f} s, then {per_run:.2f} s per run (median); peaks agree with "
+        f"ours to {max(errs):.1e} (relative; forced_response interpolates the acceleration step "
+        "linearly over one step)"
     )
     print(
         f"  EXTRAPOLATED to {args.lambdas} lambdas x {len(sc)} scenarios + "
         f"{r.certification.n} certification runs = {n_runs_full} runs: {t_full / 3600:.1f} h"
     )
-    print(f"ratio (brute force extrapolated / amb_design measured): {t_full / t_job:.0f}x")
+    print(
+        "ratio (brute force extrapolated / amb_design measured): "
+        f"cold {t_full_cold / t_cold:.0f}x, warm {t_full / t_job:.0f}x"
+    )
     return 0
 
 

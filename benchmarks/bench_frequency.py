@@ -8,10 +8,17 @@ python-control (no slycot here, so its fallback solves (jw I - A) X = B per freq
 its StateSpace objects prebuilt outside the timing. Accuracy is checked against a direct solve
 of (jw I - A) X = B (dense LU, balanced matrices), relative to each SISO response's peak.
 
+Cold and warm, both sides. *Cold* is the first call in the process after the imports: for
+amb_design that includes building the closed-loop family of the design (two assemblies, the
+balancing), the factorizations and the thread-limiter set-up; for python-control the first
+``frequency_response`` calls. *Warm* is the median of ``--repeat`` later calls (amb_design then
+reuses the family it keeps for the design object; the factorizations are redone every call).
+The ratios are per speed (the peer is timed on a subset of the speeds unless ``--full``).
+
     python benchmarks/bench_frequency.py            # peer timed on 20 of the 200 speeds
     python benchmarks/bench_frequency.py --full     # peer timed on all 200 speeds
 
-The last line is ``speedup vs control.frequency_response: <x>x`` (per-speed time ratio).
+The last lines are ``speedup vs control.frequency_response: cold <x>x, warm <y>x``.
 """
 
 from __future__ import annotations
@@ -23,10 +30,17 @@ import control as ct
 import numpy as np
 
 import amb_design as amb
-from amb_design.analysis import direct_response, frequency_responses, speed_family
-from amb_design.analysis._core import AMP_IN, AMP_OUT, SENSOR_IN, SENSOR_OUT, default_omega
+from amb_design.analysis import frequency_responses
+from amb_design.analysis.loopmetrics import LOOP_SIGNALS
+from amb_design.model import direct_response, frequency_grid
 
-SYSTEMS = ((SENSOR_IN, SENSOR_OUT), (AMP_IN, AMP_OUT))
+SYSTEMS = (LOOP_SIGNALS["sensor"], LOOP_SIGNALS["input"])
+
+
+def _timed(f):
+    t0 = time.perf_counter()
+    out = f()
+    return time.perf_counter() - t0, out
 
 
 def main() -> None:
@@ -34,46 +48,53 @@ def main() -> None:
     ap.add_argument("--full", action="store_true", help="time the peer at all speeds")
     ap.add_argument("--speeds", type=int, default=200)
     ap.add_argument("--freqs", type=int, default=2000)
+    ap.add_argument("--repeat", type=int, default=5, help="warm runs (median)")
     args = ap.parse_args()
 
     d = amb.load_design("seed_table1")
     speeds = np.linspace(0.0, 6000.0, args.speeds) * amb.RPM
-    w = default_omega(d, args.freqs)
+    w = frequency_grid(d, args.freqs)
     print(
         f"seed design, {speeds.size} speeds 0-6000 rpm x {w.size} frequencies "
         f"{w[0] / 2 / np.pi:.3g}-{w[-1] / 2 / np.pi:.3g} Hz, two 4x4 systems per speed (S, input S)"
     )
 
-    # amb_design: everything included (family build, balancing, factorization, evaluation)
-    t0 = time.perf_counter()
-    H = [frequency_responses(d, speeds, w, i, o) for i, o in SYSTEMS]
-    t_ours = time.perf_counter() - t0
+    # ---- amb_design: everything included (family, balancing, factorization, evaluation) -------
+    def ours():
+        return [frequency_responses(d, speeds, w, i, o) for i, o in SYSTEMS]
+
+    t_cold, H = _timed(ours)
+    warm = [_timed(ours)[0] for _ in range(args.repeat)]
+    t_warm = float(np.median(warm))
     print(
-        f"amb_design.analysis.frequency_responses: {t_ours:.3f} s total, "
-        f"{1e3 * t_ours / speeds.size:.2f} ms per speed"
+        f"amb_design.analysis.frequency_responses: cold {t_cold:.3f} s, warm {t_warm:.3f} s "
+        f"(median of {args.repeat}); per speed cold {1e3 * t_cold / speeds.size:.2f} ms, "
+        f"warm {1e3 * t_warm / speeds.size:.2f} ms"
     )
 
-    # the same balanced systems for the peer and for the direct solve
-    fam = speed_family(d, speed_ref=speeds.max())
+    # ---- the same balanced systems for the peer and for the direct solve ----------------------
+    fam = amb.closed_loop_family(d)
     idx = np.arange(speeds.size) if args.full else np.linspace(0, speeds.size - 1, 20).astype(int)
     cases = []  # (speed index, system index, balanced matrices)
     for k in idx:
-        A, B, C, D = fam.at(speeds[k])
         for s, (i, o) in enumerate(SYSTEMS):
-            ii, oo = fam.idx_in(i), fam.idx_out(o)
-            cases.append((k, s, (A, B[:, ii], C[oo], D[np.ix_(oo, ii)])))
+            cases.append((k, s, fam.select(speeds[k], i, o)))
     peers = [ct.ss(*m) for _, _, m in cases]
-    t0 = time.perf_counter()
-    ref = [ct.frequency_response(p, w) for p in peers]
-    t_peer = time.perf_counter() - t0
-    per_peer = t_peer / idx.size
+
+    def peer():
+        return [ct.frequency_response(p, w) for p in peers]
+
+    p_cold, ref = _timed(peer)
+    p_warm = float(np.median([_timed(peer)[0] for _ in range(max(1, args.repeat // 2))]))
+    per_cold, per_warm = p_cold / idx.size, p_warm / idx.size
     print(
-        f"control.frequency_response (python-control {ct.__version__}, per speed, "
-        f"timed on {idx.size} speeds): {1e3 * per_peer:.2f} ms per speed, "
-        f"{per_peer * speeds.size:.2f} s for {speeds.size} speeds"
+        f"control.frequency_response (python-control {ct.__version__}), timed on {idx.size} "
+        f"speeds: per speed cold {1e3 * per_cold:.2f} ms, warm {1e3 * per_warm:.2f} ms "
+        f"(median of {max(1, args.repeat // 2)}); {per_warm * speeds.size:.2f} s for "
+        f"{speeds.size} speeds"
     )
 
-    # accuracy vs direct solve, relative to each SISO response's peak
+    # ---- accuracy vs direct solve, relative to each SISO response's peak ----------------------
     worst_ours = worst_peer = 0.0
     for (k, s, m), r in zip(cases, ref, strict=True):
         Hd = direct_response(*m, 1j * w)
@@ -89,8 +110,9 @@ def main() -> None:
         f"({idx.size} speeds): amb_design {worst_ours:.2e}, python-control {worst_peer:.2e}"
     )
     print(f"accuracy requirement 1e-9: {'met' if worst_ours < 1e-9 else 'NOT met'}")
-    speedup = per_peer / (t_ours / speeds.size)
-    print(f"speedup vs control.frequency_response: {speedup:.1f}x")
+    cold = per_cold / (t_cold / speeds.size)
+    warm_r = per_warm / (t_warm / speeds.size)
+    print(f"speedup vs control.frequency_response: cold {cold:.1f}x, warm {warm_r:.1f}x")
 
 
 if __name__ == "__main__":

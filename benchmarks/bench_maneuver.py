@@ -1,18 +1,25 @@
 """Benchmark: maneuver A on the seed closed loop, 22 s at 10 kHz output.
 
-amb_design.maneuver.simulate_lti (exact FOH discretization, modal lfilter recurrence) against
+amb_design.model.simulate_lti (exact FOH discretization, modal sosfilt recurrence) against
 control.forced_response (matrix exponential, Python loop, inputs linear between samples) on the
 same continuous system (all 18 inputs, all 26 outputs) and the same sampled inputs, side by side
 in one process. Both use the first-order-hold input convention, so the outputs must agree to
 rounding; the relative error is reported per output, normalized by that output's peak (outputs
 the maneuver does not excite, whose peak is rounding noise, are listed apart).
 
-Timing: ``--repeat`` rounds, each timing our run (best of 3) and then one forced_response run;
-the speedup printed is the median over rounds of the per-round ratio (robust to the load of a
-shared machine). BLAS is single-threaded unless OPENBLAS_NUM_THREADS is set (on 2 shared cores
-threaded BLAS only adds contention; forced_response's 20x20 products do not thread anyway).
+Cold and warm, both sides: *cold* is the first call in the process (after the imports), *warm*
+the median of ``--repeat`` later calls; the ratios cold/cold and warm/warm are printed.
 
-Run: python benchmarks/bench_maneuver.py [--repeat 3]
+What bounds the ratio: with all 26 outputs, forming the outputs (one (N x states) by
+(states x outputs) product, N = 220 001 samples) is a large share of amb_design's time, while
+forced_response's per-step loop does not depend much on the number of outputs. The benchmark
+prints amb_design's time split (discretization and modal recurrence vs the output product) and
+the same run for the 6 outputs a maneuver check reads (tilts and control currents), the faster
+path when only those are wanted. BLAS is single-threaded (amb_design's own limiter, and
+OPENBLAS_NUM_THREADS=1 for the peer unless set: on 2 shared cores threaded BLAS only adds
+contention; forced_response's 20x20 products do not thread anyway).
+
+Run: python benchmarks/bench_maneuver.py [--repeat 5]
 """
 
 from __future__ import annotations
@@ -29,24 +36,35 @@ import control as ct  # noqa: E402
 import numpy as np  # noqa: E402
 
 import amb_design as amb  # noqa: E402
-from amb_design.maneuver import maneuver_A, simulate_lti  # noqa: E402
+from amb_design.maneuver import maneuver_A  # noqa: E402
+from amb_design.model import simulate_lti  # noqa: E402
+
+SUBSET = ("beta", "alpha", "i_xu", "i_xd", "i_yu", "i_yd")
+
+
+def _timed(f):
+    t0 = time.perf_counter()
+    out = f()
+    return time.perf_counter() - t0, out
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--repeat", type=int, default=3, help="timed repetitions (best is kept)")
+    ap.add_argument("--repeat", type=int, default=5, help="warm runs (median)")
     args = ap.parse_args()
 
     d = amb.load_design("seed_table1")
     speed = d.speed.nominal
     cl = amb.closed_loop(d, speed)
-    ins = list(cl.input_labels)
+    ins, names = list(cl.input_labels), list(cl.output_labels)
     dt, t_end = 1e-4, 22.0
     t = np.arange(round(t_end / dt) + 1) * dt
     p = maneuver_A("x")
     U = np.zeros((t.size, cl.ninputs))
     U[:, ins.index("thetadot_x")] = p.rate(t)[:, 0]
     U[:, ins.index("thetaddot_x")] = p.accel(t)[:, 0]  # sampled; both simulators see the same
+    A, B, C, D = cl.A, cl.B, cl.C, cl.D
+    rows = [names.index(o) for o in SUBSET]
 
     print(
         f"system: seed closed loop at {speed / amb.RPM:.0f} rpm, {cl.nstates} states, "
@@ -55,27 +73,24 @@ def main() -> None:
     )
 
     def ours():
-        return simulate_lti(cl.A, cl.B, cl.C, cl.D, t, U, method="foh")
+        return simulate_lti(A, B, C, D, t, U, method="foh")
+
+    def ours_subset():
+        return simulate_lti(A, B, C[rows], D[rows], t, U, method="foh")
+
+    def recurrence_only():  # the same run with no output but one: the output product removed
+        return simulate_lti(A, B, C[:1], D[:1], t, U, method="foh")
 
     def peer():
         return ct.forced_response(cl, T=t, U=U.T).outputs.T
 
-    ours()  # warm-up (imports, BLAS)
-    ratios, t_ours, t_peer = [], [], []
-    for _ in range(args.repeat):
-        best = np.inf
-        for _ in range(3):
-            t0 = time.perf_counter()
-            y = ours()
-            best = min(best, time.perf_counter() - t0)
-        t0 = time.perf_counter()
-        yr = peer()
-        tp = time.perf_counter() - t0
-        t_ours.append(best)
-        t_peer.append(tp)
-        ratios.append(tp / best)
+    o_cold, y = _timed(ours)
+    o_warm = float(np.median([_timed(ours)[0] for _ in range(args.repeat)]))
+    s_warm = float(np.median([_timed(ours_subset)[0] for _ in range(args.repeat)]))
+    r_warm = float(np.median([_timed(recurrence_only)[0] for _ in range(args.repeat)]))
+    p_cold, yr = _timed(peer)
+    p_warm = float(np.median([_timed(peer)[0] for _ in range(max(1, args.repeat // 2))]))
 
-    names = list(cl.output_labels)
     peak = np.max(np.abs(yr), axis=0)
     err = np.max(np.abs(y - yr), axis=0)
     # outputs not excited by a maneuver about x with the pivot at the centre: translation
@@ -93,11 +108,26 @@ def main() -> None:
         f"worst relative difference {rel.max():.2e} ({names[worst]}): "
         f"{'within' if ok else 'OUTSIDE'} 1e-9"
     )
-    print(f"BLAS threads: OPENBLAS_NUM_THREADS={os.environ.get('OPENBLAS_NUM_THREADS')}")
-    print("round  amb_design (ms)  forced_response (ms)  ratio")
-    for k, (a, b, r) in enumerate(zip(t_ours, t_peer, ratios, strict=True)):
-        print(f"{k:>5}  {a * 1e3:>15.1f}  {b * 1e3:>20.1f}  {r:>5.1f}")
-    print(f"speedup vs control.forced_response: {float(np.median(ratios)):.1f}x")
+    print(
+        f"amb_design.model.simulate_lti, all {len(names)} outputs: cold {o_cold * 1e3:.1f} ms, "
+        f"warm {o_warm * 1e3:.1f} ms (median of {args.repeat})"
+    )
+    print(
+        f"  of which the output product: about {max(o_warm - r_warm, 0) * 1e3:.1f} ms "
+        f"(warm run with one output: {r_warm * 1e3:.1f} ms)"
+    )
+    print(
+        f"  {len(SUBSET)} outputs ({', '.join(SUBSET)}): warm {s_warm * 1e3:.1f} ms; "
+        f"ratio vs forced_response (all outputs, warm): {p_warm / s_warm:.1f}x"
+    )
+    print(
+        f"control.forced_response, all outputs: cold {p_cold * 1e3:.1f} ms, "
+        f"warm {p_warm * 1e3:.1f} ms (median of {max(1, args.repeat // 2)})"
+    )
+    print(
+        f"speedup vs control.forced_response (all outputs): cold {p_cold / o_cold:.1f}x, "
+        f"warm {p_warm / o_warm:.1f}x"
+    )
 
 
 if __name__ == "__main__":

@@ -20,8 +20,8 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 import amb_design as amb
-from amb_design.report import figure_bytes, write_atomic
 from amb_design.maneuver import maneuver_A, maneuver_B
+from amb_design.report import figure_bytes, write_atomic
 from amb_design.reproduction import reproduce
 
 FIGS = {

@@ -25,7 +25,6 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 import amb_design as amb
-from amb_design.report import write_atomic
 from amb_design.feedforward import (
     DEFAULT_MISMATCH,
     feedforward_compensator,
@@ -36,6 +35,7 @@ from amb_design.feedforward import (
     tradeoff_curve,
 )
 from amb_design.maneuver import maneuver_A, simulate, simulate_lti
+from amb_design.report import write_atomic
 from amb_design.seed_paper import PAPER_NUMBERS
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -19,8 +19,8 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 import amb_design as amb
-from amb_design.report import write_atomic
 from amb_design.maneuver import maneuver_A, simulate
+from amb_design.report import write_atomic
 from amb_design.seed_paper import PAPER_NUMBERS
 
 ROOT = Path(__file__).resolve().parents[1]

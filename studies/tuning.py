@@ -20,8 +20,8 @@
 #
 # Open it with `pip install -e ".[notebook]" jupyterlab` then `jupyter lab studies/tuning.ipynb`.
 #
-# What is evaluated on each change (`amb_design.tuning.evaluate`, well under 150 ms for the
-# seed design):
+# What is evaluated on each change (`amb_design.tuning.evaluate`; its time per part is printed
+# below):
 #
 # * the ISO 14839-3 sensitivity peak |S| of every channel over 50 speeds of the design's
 #   range, and its zone (A < 3 <= B < 4 <= C < 5 <= D);
@@ -41,6 +41,7 @@ from IPython.display import display
 
 import amb_design as amb
 from amb_design.gates.__main__ import main as gates_main
+from amb_design.report import report_analysis
 from amb_design.tuning import evaluate, tuning_app, tuning_update, write_tuned_design
 
 design = amb.load_design("seed_table1")
@@ -58,6 +59,27 @@ fig = result.plot()
 
 # %%
 print("time per part (ms):", {k: round(v, 1) for k, v in result.timings_ms.items()})
+
+# %% [markdown]
+# ## The report's numbers, exactly
+#
+# The tuning view is not a second engine: its peaks and margins are
+# `amb_design.analysis.loop_metrics`, which the report and the gates read too. The analysis the
+# report makes of the same speeds gives the same numbers to the last bit.
+
+# %%
+rep = report_analysis(design, result.speeds, quick=True)
+same = (
+    np.array_equal(rep.sensitivity.peak, result.peak)
+    and np.array_equal(rep.margins.gain_margin_db, result.gain_margin_db)
+    and np.array_equal(rep.margins.phase_margin_deg, result.phase_margin_deg)
+    and np.array_equal(rep.margins.disk_margin, result.disk_margin)
+)
+w = rep.sensitivity.worst
+print(
+    f"report: worst |S| {w['peak']:.6f} ({w['channel']}, {w['freq_hz']:.3f} Hz, "
+    f"{w['speed_rpm']:.0f} rpm); tuning: {result.worst['peak']:.6f}; identical: {same}"
+)
 
 # %% [markdown]
 # ## The app

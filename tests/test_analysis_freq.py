@@ -7,8 +7,8 @@ import pytest
 import amb_design as amb
 from amb_design.analysis import frequency_responses, loop_responses
 from amb_design.analysis.loopmetrics import AMP_IN, AMP_OUT, SENSOR_IN, SENSOR_OUT
-from amb_design.model import closed_loop_family, direct_response, factorize, frequency_grid
 from amb_design.errors import InputError
+from amb_design.model import closed_loop_family, direct_response, factorize, frequency_grid
 
 INS = (*SENSOR_IN, *AMP_IN)
 OUTS = (*SENSOR_OUT, *AMP_OUT)

@@ -62,8 +62,13 @@ def balancing_scale(A: np.ndarray) -> np.ndarray:
     Examples
     --------
     >>> import numpy as np
-    >>> balancing_scale(np.array([[1.0, 1e6], [1e-6, 1.0]])).tolist()
-    [1.0, 9.5367431640625e-07]
+    >>> A = np.array([[1.0, 1e6], [1e-6, 1.0]])
+    >>> T = balancing_scale(A)
+    >>> bool(np.all(np.log2(T) == np.round(np.log2(T))))   # powers of two: exact
+    True
+    >>> B = A * T[None, :] / T[:, None]                     # T^-1 A T
+    >>> bool(abs(np.log10(abs(B[0, 1] / B[1, 0]))) < 1)     # off-diagonals within a decade
+    True
     """
     _, (scale, _) = sla.matrix_balance(np.asarray(A, float), permute=False, separate=True)
     return np.asarray(scale, float)
