@@ -3,7 +3,7 @@
 :func:`reproduce` runs every case behind a number the paper states (``seed_paper.PAPER_NUMBERS``)
 under the default prescribed base and under the paper's Eq. (21) variant, and checks the paper's
 qualitative findings (``seed_paper.FINDINGS``) on the results. Nothing is tuned: the design is
-the seed preset as the reading page settles it.
+the seed preset as ``docs/seed-reading.md`` settles it.
 
 Examples
 --------
@@ -39,7 +39,8 @@ GAP_EXPLANATIONS: dict[str, str] = {
         "3000 rpm tilts the rotor by about 1.44/1.7e3 = 8e-4 rad = 0.05 deg before the integral "
         "action takes it back. The paper's 0.74 deg would be 0.26 mm at the bearing (l_m = 20 mm), "
         "beyond any magnetic-bearing gap: no consistent unit reading of Table 1 found so far gives "
-        "it (reading page). Ratios between cases (speed doubling, A vs B) are what compares."
+        "it (docs/seed-reading.md). Ratios between cases (speed doubling, A vs B) are what "
+        "compares."
     ),
     "current": (
         "Currents are far above the paper's. Carrying Jp Omega thetadot = 1.44 N m with a "

@@ -97,7 +97,7 @@ Limits: A {a["status"]} (peak radial displacement {a["disp"]:.1f} um), B {b["sta
 Trends: the faster maneuver B tilts the rotor more in the first phase and after the reversal
 (ratios above), and the current that holds the constant rate is the same for both (it depends on
 the rate, not on how fast it was reached): both as the paper says. The absolute values are
-about 15x smaller in tilt and 20x larger in current than the paper's; the reading page explains
+about 15x smaller in tilt and 20x larger in current than the paper's; docs/seed-reading.md explains
 why Table 1 cannot give the paper's values.
 
 ![Figs. 8-9]({fig_path})

@@ -219,7 +219,7 @@ def main(argv=None) -> int:
         "Why the absolute values differ: with Table 1 read in SI the gyroscopic torque "
         "Jp*Omega*thetadot = 1.44 N m needs about 0.29 A of differential current, and the "
         "bearing tilt stiffness (~1.4e3 N m/rad) turns it into ~0.06 deg, not 0.74 deg "
-        "(reading page, 'Where the paper's numbers cannot be met')."
+        "(docs/seed-reading.md, 'Where the paper's numbers cannot be met')."
     )
     out()
     out(f"![Fig. 14]({f14})")

@@ -139,7 +139,7 @@ Limits: {s["limit_status"]}; peak coil current {s["peak_coil_current_a"]:.3f} A 
 Trend reproduced: a maneuver about x barely moves the other axis (alpha/beta above).
 Why the absolute values differ: with Table 1 read in SI the gyroscopic torque needs about
 0.29 A, and the bearing tilt stiffness turns it into a few hundredths of a degree, not 0.75 deg
-(reading page, "Where the paper's numbers cannot be met"). The paper's peak at ~4.5 s is
+(docs/seed-reading.md, "Where the paper's numbers cannot be met"). The paper's peak at ~4.5 s is
 inside the acceleration ramp; ours comes at the end of the ramp ({ph[3]:.2f} s), where the rate
 (and so the gyroscopic torque) is largest.
 

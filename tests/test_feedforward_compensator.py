@@ -28,7 +28,7 @@ def test_distribution_torque_and_zero_force(design, lu, ld, M):
     d = design.updated({"bearings.l_mu": lu, "bearings.l_md": ld, "bearings.Ki": 110.0})
     i = torque_distribution(d) @ np.array(M)
     F = np.array(d.bearings.Ki) * i
-    # reading page: M_beta = l_mu F_xu - l_md F_xd, M_alpha = l_md F_yd - l_mu F_yu
+    # docs/seed-reading.md: M_beta = l_mu F_xu - l_md F_xd, M_alpha = l_md F_yd - l_mu F_yu
     assert lu * F[0] - ld * F[1] == pytest.approx(M[0], abs=1e-12)
     assert ld * F[3] - lu * F[2] == pytest.approx(M[1], abs=1e-12)
     assert F[0] + F[1] == pytest.approx(0.0, abs=1e-12)

@@ -1,6 +1,6 @@
 """Base-motion feedforward: the compensator ``H*Ki*Gw*G_FC = W`` of the seed's Section 5.
 
-The base's body rates produce the disturbance torques on the rotor tilt (reading page,
+The base's body rates produce the disturbance torques on the rotor tilt (``docs/seed-reading.md``,
 "Base motion")::
 
     W_beta  = +Jp*Omega*thetadot_x - Jd*thetaddot_y

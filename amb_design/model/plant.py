@@ -1,7 +1,7 @@
 """The speed-dependent rigid-rotor plant with gyroscopic coupling and base motion.
 
-Coordinates (reading page, "Coordinates and signs"): ``q = [x, beta, y, alpha]``, the rotor
-relative to the stator/base; ``beta`` tilts about y, ``alpha`` about x. Bearing forces are
+Coordinates (``docs/seed-reading.md``, "Coordinates, positions and signs"):
+``q = [x, beta, y, alpha]``, the rotor relative to the stator/base; ``beta`` tilts about y, ``alpha`` about x. Bearing forces are
 linearized per channel (xu, xd, yu, yd): ``F = Ki*i + Kh*d`` with ``d = Tm q``, and act on the
 rotor through ``H = Tm^T`` (virtual work).
 

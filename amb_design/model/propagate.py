@@ -201,23 +201,23 @@ def _modal(Phi, Bx, Cx, Dx, u, z0):
             cols.append(2.0 * Cm[:, j].real)
             cols.append(-2.0 * Cm[:, j].imag)
     Ceff = np.column_stack(cols)
-    Bre, Bim = Bm.real, Bm.imag
     nz = Ceff.shape[1]
     has_d = bool(np.any(Dx))
+    # the modal forcings of every mode in two products (real and imaginary parts)
+    Wr, Wi = Bm.real @ ut, Bm.imag @ ut  # (nk, N)
     # modal states, then (when there is feedthrough) the inputs: one product gives the outputs
     Z = np.empty((nz + (ut.shape[0] if has_d else 0), N))
     r = 0
     for j in range(keep.size):
         # section q^-1/(1 - lam q^-1), state z[0]: gives z[0..N-1], z[k+1] = lam z[k] + w[k]
         if isreal[j]:
-            wj = Bre[j] @ ut
             sos = np.array([[0.0, 1.0, 0.0, 1.0, -lam[j].real, 0.0]])
-            Z[r], _ = ss.sosfilt(sos, wj, zi=np.array([[zm0[j].real, 0.0]]))
+            Z[r], _ = ss.sosfilt(sos, Wr[j], zi=np.array([[zm0[j].real, 0.0]]))
             r += 1
         else:
             wj = np.empty(N, complex)
-            wj.real = Bre[j] @ ut
-            wj.imag = Bim[j] @ ut
+            wj.real = Wr[j]
+            wj.imag = Wi[j]
             sos = np.array([[0.0, 1.0, 0.0, 1.0, -lam[j], 0.0]], dtype=complex)
             sj, _ = ss.sosfilt(sos, wj, zi=np.array([[zm0[j], 0.0]], dtype=complex))
             Z[r] = sj.real
@@ -226,8 +226,9 @@ def _modal(Phi, Bx, Cx, Dx, u, z0):
     if has_d:
         Z[nz:] = ut
         Ceff = np.hstack([Ceff, Dx])
-    # one large product for the outputs (a single BLAS call amortizes its threading)
-    return np.dot(Z.T, np.ascontiguousarray(Ceff.T))
+    # one product for the outputs, (p x states) by (states x N): the long axis contiguous, which
+    # is several times faster than the (N x states) by (states x p) form; the transpose is a view
+    return (Ceff @ Z).T
 
 
 def simulate_lti(

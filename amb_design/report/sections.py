@@ -349,7 +349,7 @@ def section_maneuvers(ctx: Context) -> Section:
     ctx.metrics["maneuvers"] = res
     lim = current_limit(d)
     body = (
-        "<p>The seed's maneuvers (reading page, 'Maneuvers A and B'): zero rate until 4 s, "
+        "<p>The seed's maneuvers (docs/seed-reading.md, 'Maneuvers A and B'): zero rate until 4 s, "
         "constant acceleration (A 0.1, B 0.2 rad/s<sup>2</sup>) to 0.1 rad/s, hold, reversal at "
         "10 s to -0.1 rad/s, then back to zero rate and zero angle. About x, prescribed base, "
         f"nominal speed. Limits: backup clearance {d.bearings.clearance * 1e6:.0f} &micro;m "

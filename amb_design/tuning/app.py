@@ -32,7 +32,7 @@ def tuning_update(
     values : mapping
         As :func:`tuned_design`.
     **evaluate_kw
-        Passed to :func:`evaluate` (``speeds``, ``maneuver``, ``n_freq`` ...).
+        Passed to :func:`evaluate` (``speeds``, ``maneuver``, ``margins`` ...).
 
     Returns
     -------
