@@ -1,8 +1,8 @@
 """The speed-dependent rigid-rotor plant with gyroscopic coupling and base motion.
 
 Coordinates (``docs/seed-reading.md``, "Coordinates, positions and signs"):
-``q = [x, beta, y, alpha]``, the rotor relative to the stator/base; ``beta`` tilts about y, ``alpha`` about x. Bearing forces are
-linearized per channel (xu, xd, yu, yd): ``F = Ki*i + Kh*d`` with ``d = Tm q``, and act on the
+``q = [x, beta, y, alpha]``, the rotor relative to the stator/base; ``beta`` tilts about y,
+``alpha`` about x. Bearing forces are linearized per channel (xu, xd, yu, yd): ``F = Ki*i + Kh*d`` with ``d = Tm q``, and act on the
 rotor through ``H = Tm^T`` (virtual work).
 
 Equations, rotor rows, for the default *prescribed* base (body rates are inputs)::
