@@ -2,8 +2,9 @@
 
 Coordinates (``docs/seed-reading.md``, "Coordinates, positions and signs"):
 ``q = [x, beta, y, alpha]``, the rotor relative to the stator/base; ``beta`` tilts about y,
-``alpha`` about x. Bearing forces are linearized per channel (xu, xd, yu, yd): ``F = Ki*i + Kh*d`` with ``d = Tm q``, and act on the
-rotor through ``H = Tm^T`` (virtual work).
+``alpha`` about x. Bearing forces are linearized per channel (xu, xd, yu, yd):
+``F = Ki*i + Kh*d`` with ``d = Tm q``, and act on the rotor through ``H = Tm^T`` (virtual
+work).
 
 Equations, rotor rows, for the default *prescribed* base (body rates are inputs)::
 
