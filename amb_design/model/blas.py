@@ -8,9 +8,10 @@ run under :func:`single_blas_thread`. Set ``LIMIT_BLAS_THREADS = False`` to opt 
 
 Cost of the limiter itself. ``threadpoolctl.ThreadpoolController()`` resolves the real path of
 every loaded shared library (about 180 with cvxpy loaded): 0.1-0.4 s on the first call. Here the
-OpenBLAS libraries are found from ``/proc/self/maps`` (one file read) and limited through their
+OpenBLAS libraries numpy and scipy ship are found in their wheels' ``.libs`` folders (a directory
+listing; ``/proc/self/maps`` otherwise), opened only if already loaded, and limited through their
 own ``openblas_set_num_threads`` entry points (the plain, ``scipy_`` and ``64_`` spellings the
-scipy-openblas wheels use): about a millisecond. Nothing is done at all when the process may use
+scipy-openblas wheels use): well under a millisecond. Nothing is done at all when the process may use
 one core only or ``OPENBLAS_NUM_THREADS``/``OMP_NUM_THREADS`` is 1. Anywhere else (another BLAS,
 another OS) the limiter falls back to threadpoolctl, constructed on first need.
 """
@@ -43,20 +44,38 @@ def _single_core() -> bool:
         return (os.cpu_count() or 1) <= 1
 
 
-def _openblas_handles() -> list:
-    """(get, set) thread-count functions of every OpenBLAS mapped into this process."""
+def _candidate_paths() -> list[str]:
+    """OpenBLAS libraries numpy and scipy ship (their ``*.libs`` folders, as the wheels lay
+    them out), else every OpenBLAS mapped into the process (``/proc/self/maps``)."""
+    import numpy
+    import scipy
+
     paths = []
-    try:
+    for mod in (numpy, scipy):
+        root = os.path.dirname(mod.__file__)
+        folder = root + ".libs"
+        if os.path.isdir(folder):
+            paths += [
+                os.path.join(folder, f) for f in sorted(os.listdir(folder)) if "openblas" in f
+            ]
+    if paths:
+        return paths
+    try:  # pragma: no cover - a system or conda BLAS
         with open("/proc/self/maps", encoding="utf-8", errors="replace") as f:
             for line in f:
                 p = line.rsplit(" ", 1)[-1].strip()
                 if "openblas" in os.path.basename(p).lower() and p not in paths:
                     paths.append(p)
     except OSError:  # pragma: no cover - not Linux
-        return []
+        pass
+    return paths
+
+
+def _openblas_handles() -> list:
+    """(get, set) thread-count functions of the OpenBLAS libraries loaded in this process."""
     out = []
-    for p in paths:
-        try:
+    for p in _candidate_paths():
+        try:  # RTLD_NOLOAD: only a library already loaded (no new library is ever loaded here)
             lib = ctypes.CDLL(p, mode=os.RTLD_NOLOAD | os.RTLD_LAZY)
         except (OSError, AttributeError):
             continue
