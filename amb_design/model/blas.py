@@ -11,8 +11,9 @@ every loaded shared library (about 180 with cvxpy loaded): 0.1-0.4 s on the firs
 OpenBLAS libraries numpy and scipy ship are found in their wheels' ``.libs`` folders (a directory
 listing; ``/proc/self/maps`` otherwise), opened only if already loaded, and limited through their
 own ``openblas_set_num_threads`` entry points (the plain, ``scipy_`` and ``64_`` spellings the
-scipy-openblas wheels use): well under a millisecond. Nothing is done at all when the process may use
-one core only or ``OPENBLAS_NUM_THREADS``/``OMP_NUM_THREADS`` is 1. Anywhere else (another BLAS,
+scipy-openblas wheels use): about a millisecond on the first call, 0.05 ms after. Nothing is
+done at all when the process may use one core only or ``OPENBLAS_NUM_THREADS``/``OMP_NUM_THREADS``
+is 1. Anywhere else (another BLAS,
 another OS) the limiter falls back to threadpoolctl, constructed on first need.
 """
 
