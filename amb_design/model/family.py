@@ -123,21 +123,6 @@ class ClosedLoopFamily:
             return (self.A0 * S)[None] + sp[:, None, None] * (self.A1 * S)[None]
         return np.stack([self.at(w)[0] * S for w in speeds])
 
-    def system(self, speed: float) -> ct.StateSpace:
-        """The closed loop at ``speed`` (rad/s) as a python-control system with named signals."""
-        A, B, C, D = self.at(speed)
-        return ct.ss(
-            A,
-            B,
-            C,
-            D,
-            self.dt,
-            inputs=list(self.inputs),
-            outputs=list(self.outputs),
-            states=list(self.states),
-            name="closed_loop",
-        )
-
     # ---- names --------------------------------------------------------------------------------
     def input_index(self, name: str | Sequence[str]):
         """Column of input ``name`` (an int), or the columns of a sequence of names (a list)."""

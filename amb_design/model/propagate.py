@@ -226,9 +226,10 @@ def _modal(Phi, Bx, Cx, Dx, u, z0):
     if has_d:
         Z[nz:] = ut
         Ceff = np.hstack([Ceff, Dx])
-    # one product for the outputs, (p x states) by (states x N): the long axis contiguous, which
-    # is several times faster than the (N x states) by (states x p) form; the transpose is a view
-    return (Ceff @ Z).T
+    # one product for the outputs, (p x states) by (states x N) with the long axis contiguous and
+    # the small factor in Fortran order (measured several times faster than the (N x states) by
+    # (states x p) form on OpenBLAS); the transpose is a view
+    return (np.asfortranarray(Ceff) @ Z).T
 
 
 def simulate_lti(
