@@ -1,6 +1,6 @@
 """Benchmark: maneuver A on the seed closed loop, 22 s at 10 kHz output.
 
-amb_design.model.simulate_lti (exact FOH discretization, modal sosfilt recurrence) against
+amb_design.model.simulate_lti (exact FOH discretization, modal lfilter recurrence) against
 control.forced_response (matrix exponential, Python loop, inputs linear between samples) on the
 same continuous system (all 18 inputs, all 26 outputs) and the same sampled inputs, side by side
 in one process. Both use the first-order-hold input convention, so the outputs must agree to
@@ -50,7 +50,7 @@ def _timed(f):
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--repeat", type=int, default=5, help="warm runs (median)")
+    ap.add_argument("--repeat", type=int, default=7, help="warm runs (median)")
     args = ap.parse_args()
 
     d = amb.load_design("seed_table1")
@@ -85,9 +85,11 @@ def main() -> None:
         return ct.forced_response(cl, T=t, U=U.T).outputs.T
 
     o_cold, y = _timed(ours)
-    o_warm = float(np.median([_timed(ours)[0] for _ in range(args.repeat)]))
+    o_runs = [_timed(ours)[0] for _ in range(args.repeat)]
+    o_warm = float(np.median(o_runs))
     s_warm = float(np.median([_timed(ours_subset)[0] for _ in range(args.repeat)]))
-    r_warm = float(np.median([_timed(recurrence_only)[0] for _ in range(args.repeat)]))
+    # the split by best-of runs (the least disturbed by other jobs on a shared machine)
+    r_best = min(_timed(recurrence_only)[0] for _ in range(args.repeat))
     p_cold, yr = _timed(peer)
     p_warm = float(np.median([_timed(peer)[0] for _ in range(max(1, args.repeat // 2))]))
 
@@ -113,8 +115,9 @@ def main() -> None:
         f"warm {o_warm * 1e3:.1f} ms (median of {args.repeat})"
     )
     print(
-        f"  of which the output product: about {max(o_warm - r_warm, 0) * 1e3:.1f} ms "
-        f"(warm run with one output: {r_warm * 1e3:.1f} ms)"
+        f"  best of {args.repeat}: all outputs {min(o_runs) * 1e3:.1f} ms, one output "
+        f"{r_best * 1e3:.1f} ms: forming the {len(names)} outputs costs about "
+        f"{max(min(o_runs) - r_best, 0) * 1e3:.1f} ms"
     )
     print(
         f"  {len(SUBSET)} outputs ({', '.join(SUBSET)}): warm {s_warm * 1e3:.1f} ms; "

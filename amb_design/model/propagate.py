@@ -25,7 +25,7 @@ Discrete systems (``dt > 0``) run their own recurrence ``x[k+1] = A x[k] + B u[k
 grid spacing equal to ``dt``.
 
 The recurrence itself runs without a Python loop per step: the discrete transition matrix is
-diagonalized and each modal first-order recurrence is run by :func:`scipy.signal.sosfilt`
+diagonalized and each modal first-order recurrence is run by :func:`scipy.signal.lfilter`
 (complex-conjugate modes once, real arithmetic for the output). Where the eigenvector matrix
 fails the engine's conditioning rule (near-defective modes) or a mode is not strictly stable, a
 plain loop is used instead.
@@ -51,6 +51,9 @@ from ..errors import InputError, SolverFailure
 from .engine import balancing_scale, eigen
 
 __all__ = ["discretize", "modal_pairs", "propagate_segments", "simulate_lti"]
+
+#: Samples per time chunk of the modal recurrence (keeps its working set in cache).
+_CHUNK = 16384
 
 
 def modal_pairs(lam: np.ndarray):
@@ -162,7 +165,7 @@ def _loop(Phi, Bx, Cx, Dx, u, z0):
 
 
 def _modal(Phi, Bx, Cx, Dx, u, z0):
-    """Modal recurrence with sosfilt; returns None if the eigenvectors are ill-conditioned.
+    """Modal recurrence with lfilter; returns None if the eigenvectors are ill-conditioned.
 
     Modes whose contribution bound ``|C v| (|b| max|u| / (1 - |lam|) + |z0|)`` is below 1e-15 of
     the largest are dropped (uncontrollable or unobservable from the inputs and outputs given).
@@ -203,33 +206,49 @@ def _modal(Phi, Bx, Cx, Dx, u, z0):
     Ceff = np.column_stack(cols)
     nz = Ceff.shape[1]
     has_d = bool(np.any(Dx))
-    # the modal forcings of every mode in two products (real and imaginary parts)
-    Wr, Wi = Bm.real @ ut, Bm.imag @ ut  # (nk, N)
-    # modal states, then (when there is feedthrough) the inputs: one product gives the outputs
-    Z = np.empty((nz + (ut.shape[0] if has_d else 0), N))
-    r = 0
-    for j in range(keep.size):
-        # section q^-1/(1 - lam q^-1), state z[0]: gives z[0..N-1], z[k+1] = lam z[k] + w[k]
-        if isreal[j]:
-            sos = np.array([[0.0, 1.0, 0.0, 1.0, -lam[j].real, 0.0]])
-            Z[r], _ = ss.sosfilt(sos, Wr[j], zi=np.array([[zm0[j].real, 0.0]]))
-            r += 1
-        else:
-            wj = np.empty(N, complex)
-            wj.real = Wr[j]
-            wj.imag = Wi[j]
-            sos = np.array([[0.0, 1.0, 0.0, 1.0, -lam[j], 0.0]], dtype=complex)
-            sj, _ = ss.sosfilt(sos, wj, zi=np.array([[zm0[j], 0.0]], dtype=complex))
-            Z[r] = sj.real
-            Z[r + 1] = sj.imag
-            r += 2
     if has_d:
-        Z[nz:] = ut
         Ceff = np.hstack([Ceff, Dx])
-    # one product for the outputs, (p x states) by (states x N) with the long axis contiguous and
-    # the small factor in Fortran order (measured several times faster than the (N x states) by
-    # (states x p) form on OpenBLAS); the transpose is a view
-    return (np.asfortranarray(Ceff) @ Z).T
+    F = np.asfortranarray(Ceff)
+    Br = np.ascontiguousarray(Bm.real)  # contiguous small factors: numpy then uses BLAS
+    Bi = np.ascontiguousarray(Bm.imag)
+    b_re, b_cx = np.array([0.0, 1.0]), np.array([0.0, 1.0], complex)
+    a_ = [
+        np.array([1.0, -lam[j].real]) if isreal[j] else np.array([1.0, -lam[j]], complex)
+        for j in range(keep.size)
+    ]
+    zi = [np.array([zm0[j].real]) if isreal[j] else np.array([zm0[j]]) for j in range(keep.size)]
+    Y = np.empty((Ceff.shape[0], N))
+    # in time chunks: the modal states of one chunk (modes, then the inputs for the feedthrough)
+    # stay small and in cache, and each output chunk is one (p x states) by (states x chunk)
+    # product; the recurrences carry their state across chunks (lfilter's zi), so the chunks
+    # change nothing but the order of the work
+    Z = np.empty((nz + (ut.shape[0] if has_d else 0), min(N, _CHUNK)))
+    for s0 in range(0, N, _CHUNK):
+        s1 = min(N, s0 + _CHUNK)
+        n = s1 - s0
+        Zc = Z[:, :n]
+        Wr = Br @ ut[:, s0:s1]  # modal forcings of every mode, real and imaginary parts
+        Wi = Bi @ ut[:, s0:s1]
+        r = 0
+        for j in range(keep.size):
+            # filter q^-1/(1 - lam q^-1) with state z: z[k+1] = lam z[k] + w[k]
+            if isreal[j]:
+                Zc[r], zi[j] = ss.lfilter(b_re, a_[j], Wr[j], zi=zi[j])
+                r += 1
+            else:
+                wj = np.empty(n, complex)
+                wj.real = Wr[j]
+                wj.imag = Wi[j]
+                sj, zi[j] = ss.lfilter(b_cx, a_[j], wj, zi=zi[j])
+                Zc[r] = sj.real
+                Zc[r + 1] = sj.imag
+                r += 2
+        if has_d:
+            Zc[nz:] = ut[:, s0:s1]
+        # (p x states) by (states x chunk), the small factor in Fortran order: measured several
+        # times faster on OpenBLAS than the (chunk x states) by (states x p) form
+        np.matmul(F, Zc, out=Y[:, s0:s1])
+    return Y.T
 
 
 def simulate_lti(
@@ -263,7 +282,7 @@ def simulate_lti(
         0 for a continuous system; the sampling period (s) of a discrete one, which must equal
         the grid spacing.
     algorithm : {"auto", "modal", "loop"}
-        ``"modal"``: diagonalize and run each mode with ``sosfilt`` (fast); ``"loop"``: a plain
+        ``"modal"``: diagonalize and run each mode with ``lfilter`` (fast); ``"loop"``: a plain
         per-step recurrence. ``"auto"`` uses modal unless the eigenvector matrix has condition
         number above 1e6 or a mode is on or outside the unit circle (e.g. a free integrator),
         where it runs the loop.
