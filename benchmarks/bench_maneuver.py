@@ -10,12 +10,11 @@ the maneuver does not excite, whose peak is rounding noise, are listed apart).
 Cold and warm, both sides: *cold* is the first call in the process (after the imports), *warm*
 the median of ``--repeat`` later calls; the ratios cold/cold and warm/warm are printed.
 
-What bounds the ratio: with all 26 outputs, forming the outputs (one (N x states) by
-(states x outputs) product, N = 220 001 samples) is a large share of amb_design's time, while
-forced_response's per-step loop does not depend much on the number of outputs. The benchmark
-prints amb_design's time split (discretization and modal recurrence vs the output product) and
-the same run for the 6 outputs a maneuver check reads (tilts and control currents), the faster
-path when only those are wanted. BLAS is single-threaded (amb_design's own limiter, and
+What bounds the ratio: with all 26 outputs, forming the outputs (a (outputs x states) by
+(states x N) product, N = 220 001 samples, done in time chunks) is a large share of amb_design's
+time, while forced_response's per-step loop hardly depends on the number of outputs. The
+benchmark also prints the run for the 6 outputs a maneuver check reads (tilts and control
+currents), the faster path when only those are wanted. BLAS is single-threaded (amb_design's own limiter, and
 OPENBLAS_NUM_THREADS=1 for the peer unless set: on 2 shared cores threaded BLAS only adds
 contention; forced_response's 20x20 products do not thread anyway).
 
@@ -78,9 +77,6 @@ def main() -> None:
     def ours_subset():
         return simulate_lti(A, B, C[rows], D[rows], t, U, method="foh")
 
-    def recurrence_only():  # the same run with no output but one: the output product removed
-        return simulate_lti(A, B, C[:1], D[:1], t, U, method="foh")
-
     def peer():
         return ct.forced_response(cl, T=t, U=U.T).outputs.T
 
@@ -88,8 +84,7 @@ def main() -> None:
     o_runs = [_timed(ours)[0] for _ in range(args.repeat)]
     o_warm = float(np.median(o_runs))
     s_warm = float(np.median([_timed(ours_subset)[0] for _ in range(args.repeat)]))
-    # the split by best-of runs (the least disturbed by other jobs on a shared machine)
-    r_best = min(_timed(recurrence_only)[0] for _ in range(args.repeat))
+
     p_cold, yr = _timed(peer)
     p_warm = float(np.median([_timed(peer)[0] for _ in range(max(1, args.repeat // 2))]))
 
@@ -113,11 +108,6 @@ def main() -> None:
     print(
         f"amb_design.model.simulate_lti, all {len(names)} outputs: cold {o_cold * 1e3:.1f} ms, "
         f"warm {o_warm * 1e3:.1f} ms (median of {args.repeat})"
-    )
-    print(
-        f"  best of {args.repeat}: all outputs {min(o_runs) * 1e3:.1f} ms, one output "
-        f"{r_best * 1e3:.1f} ms: forming the {len(names)} outputs costs about "
-        f"{max(min(o_runs) - r_best, 0) * 1e3:.1f} ms"
     )
     print(
         f"  {len(SUBSET)} outputs ({', '.join(SUBSET)}): warm {s_warm * 1e3:.1f} ms; "
