@@ -14,9 +14,9 @@ What bounds the ratio: with all 26 outputs, forming the outputs (a (outputs x st
 (states x N) product, N = 220 001 samples, done in time chunks) is a large share of amb_design's
 time, while forced_response's per-step loop hardly depends on the number of outputs. The
 benchmark also prints the run for the 6 outputs a maneuver check reads (tilts and control
-currents), the faster path when only those are wanted. BLAS is single-threaded (amb_design's own limiter, and
-OPENBLAS_NUM_THREADS=1 for the peer unless set: on 2 shared cores threaded BLAS only adds
-contention; forced_response's 20x20 products do not thread anyway).
+currents), the faster path when only those are wanted. BLAS is single-threaded (amb_design's
+own limiter, and OPENBLAS_NUM_THREADS=1 for the peer unless set: on 2 shared cores threaded BLAS
+only adds contention; forced_response's 20x20 products do not thread anyway).
 
 Run: python benchmarks/bench_maneuver.py [--repeat 5]
 """
