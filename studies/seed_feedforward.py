@@ -25,7 +25,6 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 import amb_design as amb
-from amb_design._output import write_atomic
 from amb_design.feedforward import (
     DEFAULT_MISMATCH,
     feedforward_compensator,
@@ -36,6 +35,7 @@ from amb_design.feedforward import (
     tradeoff_curve,
 )
 from amb_design.maneuver import maneuver_A, simulate, simulate_lti
+from amb_design.report import write_atomic
 from amb_design.seed_paper import PAPER_NUMBERS
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -219,7 +219,7 @@ def main(argv=None) -> int:
         "Why the absolute values differ: with Table 1 read in SI the gyroscopic torque "
         "Jp*Omega*thetadot = 1.44 N m needs about 0.29 A of differential current, and the "
         "bearing tilt stiffness (~1.4e3 N m/rad) turns it into ~0.06 deg, not 0.74 deg "
-        "(reading page, 'Where the paper's numbers cannot be met')."
+        "(docs/seed-reading.md, 'Where the paper's numbers cannot be met')."
     )
     out()
     out(f"![Fig. 14]({f14})")

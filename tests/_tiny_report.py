@@ -13,7 +13,7 @@ N_FIGURES = 3
 
 
 def _tiny_section(ctx):
-    from amb_design.report.build import Figure, Section
+    from amb_design.report.page import Figure, Section
 
     def make(k):
         def fig():

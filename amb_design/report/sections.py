@@ -9,28 +9,38 @@ from __future__ import annotations
 import numpy as np
 
 from ..design import CHANNELS, RPM
-from .build import Context, Figure, Section, esc, fmt, table
+from .page import Context, Figure, Section, esc, fmt, table
 
-__all__ = ["SECTIONS"]
+__all__ = ["SECTIONS", "report_analysis"]
 
 ZONE_CLASS = {"A": "zoneA", "B": "zoneB", "C": "zoneC", "D": "zoneD"}
 
 
 def _analysis(ctx: Context):
     if "analysis" not in ctx.cache:
-        from ..analysis import analyze
-
-        d = ctx.design
-        n_f = 400 if ctx.options.quick else 2000
-        freqs = np.logspace(0.0, np.log10(2 * np.pi * 5000.0), n_f)
-        ctx.cache["analysis"] = analyze(
-            d,
-            speeds=ctx.speeds,
-            freqs=freqs,
-            worst_case_check=bool(d.uncertainty) and not ctx.options.quick,
-            n_check=100,
-        )
+        ctx.cache["analysis"] = report_analysis(ctx.design, ctx.speeds, ctx.options.quick)
     return ctx.cache["analysis"]
+
+
+#: Frequencies of the report's plotted responses (full, quick). Peaks and margins do not depend
+#: on them: the analysis searches the design's search grid (grid policy of amb_design.model).
+REPORT_PLOT_FREQS = (2000, 400)
+
+
+def report_analysis(design, speeds, quick: bool = False):
+    """The :class:`~amb_design.analysis.AnalysisResult` a report of ``design`` shows at
+    ``speeds`` (rad/s): the library's grids (:func:`amb_design.model.frequency_grid`), the worst
+    case over the uncertainty box unless ``quick``."""
+    from ..analysis import analyze
+    from ..model import frequency_grid
+
+    return analyze(
+        design,
+        speeds=speeds,
+        freqs=frequency_grid(design, REPORT_PLOT_FREQS[1 if quick else 0]),
+        worst_case_check=bool(design.uncertainty) and not quick,
+        n_check=100,
+    )
 
 
 # --------------------------------------------------------------------------------------------
@@ -179,8 +189,13 @@ def section_sensitivity(ctx: Context) -> Section:
     body = (
         f"<p>Peak |S| of each channel over frequency and the speed range; ISO 14839-3 zones "
         f"A &lt; {lim[0]:g}, B &lt; {lim[1]:g}, C &lt; {lim[2]:g}, else D. Worst: "
-        f"<b>zone {w['zone']}</b>, |S| = {w['peak']:.3f} ({w['peak_db']:.2f} dB) in channel "
-        f"{esc(w.get('channel'))} at {w['freq_hz']:.1f} Hz, {w['speed_rpm']:.0f} rpm.</p>"
+        + (
+            f"<b>zone {w['zone']}</b>, |S| = {w['peak']:.3f} ({w['peak_db']:.2f} dB) in channel "
+            f"{esc(w.get('channel'))} at {w['freq_hz']:.1f} Hz, {w['speed_rpm']:.0f} rpm.</p>"
+            if w["peak"] is not None
+            else f"<b>zone D</b>: the closed loop is unstable at {fmt(w['speed_rpm'], '.0f')} rpm, "
+            "so no sensitivity peak exists there.</p>"
+        )
         + table(["channel", "peak |S|", "dB", "at (Hz)", "at (rpm)", "zone"], rows)
     )
     figs = [
@@ -339,7 +354,7 @@ def section_maneuvers(ctx: Context) -> Section:
     ctx.metrics["maneuvers"] = res
     lim = current_limit(d)
     body = (
-        "<p>The seed's maneuvers (reading page, 'Maneuvers A and B'): zero rate until 4 s, "
+        "<p>The seed's maneuvers (docs/seed-reading.md, 'Maneuvers A and B'): zero rate until 4 s, "
         "constant acceleration (A 0.1, B 0.2 rad/s<sup>2</sup>) to 0.1 rad/s, hold, reversal at "
         "10 s to -0.1 rad/s, then back to zero rate and zero angle. About x, prescribed base, "
         f"nominal speed. Limits: backup clearance {d.bearings.clearance * 1e6:.0f} &micro;m "

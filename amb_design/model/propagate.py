@@ -1,4 +1,15 @@
-"""Fast, exact simulation of linear time-invariant systems on a uniform time grid.
+"""Time propagation of the engine: exact simulation of LTI systems, modal where the
+conditioning rule of :mod:`amb_design.model.engine` allows.
+
+Two input models, one modal core (:func:`~amb_design.model.engine.eigen`, the same rule, the
+same conjugate-pair reduction :func:`modal_pairs`):
+
+* :func:`simulate_lti`: inputs *sampled* on a uniform grid (any signal), held between samples;
+* :func:`propagate_segments`: inputs *piecewise linear in time* given by their segments (a rate
+  profile), evaluated in closed form on any grid of uniform pieces, batched over many systems.
+
+Sampled inputs on a uniform grid
+--------------------------------
 
 Continuous systems are discretized once, exactly, with the matrix exponential of an augmented
 matrix (after balancing the realization). Per input column the hold is
@@ -14,10 +25,18 @@ Discrete systems (``dt > 0``) run their own recurrence ``x[k+1] = A x[k] + B u[k
 grid spacing equal to ``dt``.
 
 The recurrence itself runs without a Python loop per step: the discrete transition matrix is
-diagonalized and each modal first-order recurrence is run by :func:`scipy.signal.sosfilt`
-(complex-conjugate modes once, real arithmetic for the output). Where the eigenvector matrix is
-ill-conditioned (``cond > 1e6``: near-defective modes) or a mode is not strictly stable, a plain
-loop is used instead.
+diagonalized and each modal first-order recurrence is run by :func:`scipy.signal.lfilter`
+(complex-conjugate modes once, real arithmetic for the output). Where the eigenvector matrix
+fails the engine's conditioning rule (near-defective modes) or a mode is not strictly stable, a
+plain loop is used instead.
+
+Piecewise-linear inputs
+-----------------------
+On a segment where the rate ``r(t) = r_m + a_m (t - t_m)`` is linear and the acceleration
+``a_m`` constant, each mode ``z' = lambda z + b0 r + b1 a`` has the closed form
+``z(tau) = E(tau) (z_m + c1) - c1 - c2 tau`` with ``E = exp(lambda tau)``,
+``c1 = (b0 r_m + b1 a_m)/lambda + b0 a_m/lambda^2``, ``c2 = b0 a_m/lambda``; on each uniform
+piece of the output grid ``E`` is a cumulative product. Exact at the grid points.
 """
 
 from __future__ import annotations
@@ -28,11 +47,39 @@ import numpy as np
 import scipy.linalg as sla
 import scipy.signal as ss
 
-from ..errors import InputError
+from ..errors import InputError, SolverFailure
+from .engine import balancing_scale, eigen
 
-__all__ = ["discretize", "simulate_lti"]
+__all__ = ["discretize", "modal_pairs", "propagate_segments", "simulate_lti"]
 
-_COND_LIMIT = 1e6
+#: Samples per time chunk of the modal recurrence (keeps its working set in cache).
+_CHUNK = 16384
+
+
+def modal_pairs(lam: np.ndarray):
+    """The modes a real system needs: every real eigenvalue (weight 1) and one of each
+    complex-conjugate pair (the one with Im > 0, weight 2: ``2 Re`` of its contribution).
+
+    Parameters
+    ----------
+    lam : ndarray (..., n) complex
+        Eigenvalues of real matrices.
+
+    Returns
+    -------
+    (index (..., m), weight (..., m)) or (None, None)
+        Indices into the last axis and their weights (0 pads rows that need fewer than ``m``,
+        the largest count over the stack); None when some row's eigenvalues are not exactly
+        real or in conjugate pairs (the weights would not add up to ``n``).
+    """
+    lam = np.asarray(lam)
+    w = np.where(lam.imag > 0, 2.0, np.where(lam.imag == 0, 1.0, 0.0))
+    if np.any(w.sum(axis=-1) != lam.shape[-1]):
+        return None, None
+    order = np.argsort(-w, axis=-1, kind="stable")
+    m = int((w > 0).sum(axis=-1).max(initial=0))
+    order = order[..., :m]
+    return order, np.take_along_axis(w, order, axis=-1)
 
 
 def _as2d(M, name: str) -> np.ndarray:
@@ -118,23 +165,21 @@ def _loop(Phi, Bx, Cx, Dx, u, z0):
 
 
 def _modal(Phi, Bx, Cx, Dx, u, z0):
-    """Modal recurrence with sosfilt; returns None if the eigenvectors are ill-conditioned.
+    """Modal recurrence with lfilter; returns None if the eigenvectors are ill-conditioned.
 
     Modes whose contribution bound ``|C v| (|b| max|u| / (1 - |lam|) + |z0|)`` is below 1e-15 of
     the largest are dropped (uncontrollable or unobservable from the inputs and outputs given).
     """
-    n = Phi.shape[0]
-    w, V = np.linalg.eig(Phi)
-    if not np.all(np.isfinite(V)) or np.linalg.cond(V) > _COND_LIMIT:
+    e = eigen(Phi)
+    if not e.ok:
         return None
+    w, V, Vi = e.lam, e.V, e.Vi
     if np.max(np.abs(w)) >= 1.0:
         return None  # unstable or marginal: the loop is as good and has no bound to trust
-    Vi = np.linalg.inv(V)
-    real = w.imag == 0.0
-    pos = w.imag > 0.0
-    if int(real.sum()) + 2 * int(pos.sum()) != n:
+    keep, _ = modal_pairs(w)
+    if keep is None:
         return None  # conjugate pairs not exact: let the plain loop do it
-    keep = np.flatnonzero(real | pos)
+    real = w.imag == 0.0
     Bm = Vi[keep] @ Bx  # (nk, m) complex
     Cm = Cx @ V[:, keep]  # (p, nk) complex
     zm0 = Vi[keep] @ z0
@@ -159,33 +204,51 @@ def _modal(Phi, Bx, Cx, Dx, u, z0):
             cols.append(2.0 * Cm[:, j].real)
             cols.append(-2.0 * Cm[:, j].imag)
     Ceff = np.column_stack(cols)
-    Bre, Bim = Bm.real, Bm.imag
     nz = Ceff.shape[1]
     has_d = bool(np.any(Dx))
-    # modal states, then (when there is feedthrough) the inputs: one product gives the outputs
-    Z = np.empty((nz + (ut.shape[0] if has_d else 0), N))
-    r = 0
-    for j in range(keep.size):
-        # section q^-1/(1 - lam q^-1), state z[0]: gives z[0..N-1], z[k+1] = lam z[k] + w[k]
-        if isreal[j]:
-            wj = Bre[j] @ ut
-            sos = np.array([[0.0, 1.0, 0.0, 1.0, -lam[j].real, 0.0]])
-            Z[r], _ = ss.sosfilt(sos, wj, zi=np.array([[zm0[j].real, 0.0]]))
-            r += 1
-        else:
-            wj = np.empty(N, complex)
-            wj.real = Bre[j] @ ut
-            wj.imag = Bim[j] @ ut
-            sos = np.array([[0.0, 1.0, 0.0, 1.0, -lam[j], 0.0]], dtype=complex)
-            sj, _ = ss.sosfilt(sos, wj, zi=np.array([[zm0[j], 0.0]], dtype=complex))
-            Z[r] = sj.real
-            Z[r + 1] = sj.imag
-            r += 2
     if has_d:
-        Z[nz:] = ut
         Ceff = np.hstack([Ceff, Dx])
-    # one large product for the outputs (a single BLAS call amortizes its threading)
-    return np.dot(Z.T, np.ascontiguousarray(Ceff.T))
+    F = np.asfortranarray(Ceff)
+    Br = np.ascontiguousarray(Bm.real)  # contiguous small factors: numpy then uses BLAS
+    Bi = np.ascontiguousarray(Bm.imag)
+    b_re, b_cx = np.array([0.0, 1.0]), np.array([0.0, 1.0], complex)
+    a_ = [
+        np.array([1.0, -lam[j].real]) if isreal[j] else np.array([1.0, -lam[j]], complex)
+        for j in range(keep.size)
+    ]
+    zi = [np.array([zm0[j].real]) if isreal[j] else np.array([zm0[j]]) for j in range(keep.size)]
+    Y = np.empty((Ceff.shape[0], N))
+    # in time chunks: the modal states of one chunk (modes, then the inputs for the feedthrough)
+    # stay small and in cache, and each output chunk is one (p x states) by (states x chunk)
+    # product; the recurrences carry their state across chunks (lfilter's zi), so the chunks
+    # change nothing but the order of the work
+    Z = np.empty((nz + (ut.shape[0] if has_d else 0), min(N, _CHUNK)))
+    for s0 in range(0, N, _CHUNK):
+        s1 = min(N, s0 + _CHUNK)
+        n = s1 - s0
+        Zc = Z[:, :n]
+        Wr = Br @ ut[:, s0:s1]  # modal forcings of every mode, real and imaginary parts
+        Wi = Bi @ ut[:, s0:s1]
+        r = 0
+        for j in range(keep.size):
+            # filter q^-1/(1 - lam q^-1) with state z: z[k+1] = lam z[k] + w[k]
+            if isreal[j]:
+                Zc[r], zi[j] = ss.lfilter(b_re, a_[j], Wr[j], zi=zi[j])
+                r += 1
+            else:
+                wj = np.empty(n, complex)
+                wj.real = Wr[j]
+                wj.imag = Wi[j]
+                sj, zi[j] = ss.lfilter(b_cx, a_[j], wj, zi=zi[j])
+                Zc[r] = sj.real
+                Zc[r + 1] = sj.imag
+                r += 2
+        if has_d:
+            Zc[nz:] = ut[:, s0:s1]
+        # (p x states) by (states x chunk), the small factor in Fortran order: measured several
+        # times faster on OpenBLAS than the (chunk x states) by (states x p) form
+        np.matmul(F, Zc, out=Y[:, s0:s1])
+    return Y.T
 
 
 def simulate_lti(
@@ -219,7 +282,7 @@ def simulate_lti(
         0 for a continuous system; the sampling period (s) of a discrete one, which must equal
         the grid spacing.
     algorithm : {"auto", "modal", "loop"}
-        ``"modal"``: diagonalize and run each mode with ``sosfilt`` (fast); ``"loop"``: a plain
+        ``"modal"``: diagonalize and run each mode with ``lfilter`` (fast); ``"loop"``: a plain
         per-step recurrence. ``"auto"`` uses modal unless the eigenvector matrix has condition
         number above 1e6 or a mode is on or outside the unit circle (e.g. a free integrator),
         where it runs the loop.
@@ -292,7 +355,7 @@ def simulate_lti(
     foh = foh[used]
 
     # balance (diagonal similarity, exact in binary floating point)
-    _, (s, _perm) = sla.matrix_balance(A, permute=False, separate=True)
+    s = balancing_scale(A)
     Ab = A * s[None, :] / s[:, None]
     Bb = B / s[:, None]
     Cb = C * s[None, :]
@@ -313,6 +376,80 @@ def simulate_lti(
             return y
         if algorithm == "modal":
             raise InputError(
-                "algorithm", "modal recurrence refused: eigenvector matrix ill-conditioned"
+                "algorithm",
+                "modal recurrence refused: eigenvector matrix ill-conditioned (kappa_1 >= "
+                "EIG_COND_LIMIT, amb_design.model.engine)",
             )
     return _loop(Phi, Bx, Cb, Dd, u_used, z0)
+
+
+def propagate_segments(A, B, C, segments, pieces):
+    """Outputs of ``x' = A x + B [r, a], y = C x`` (x(0) = 0) for a piecewise-linear rate ``r``
+    with its acceleration ``a``, exact at the grid points, batched over systems.
+
+    Parameters
+    ----------
+    A : ndarray (S, n, n)
+    B : ndarray (S, n, 2)
+        Columns: the rate input and the acceleration input.
+    C : ndarray (p, n) or (S, p, n)
+    segments : sequence of (length, rate, accel)
+        Consecutive segments (s, rad/s, rad/s^2): on each the rate starts at ``rate`` and grows
+        at ``accel``.
+    pieces : sequence of sequences of (tau0, h, count)
+        Per segment, the uniform pieces of the output grid (offset from the segment start, step,
+        number of points); the grid's last point is the end of the last segment.
+
+    Returns
+    -------
+    (Y (S, p, T), cond)
+        Outputs at the grid points and the largest kappa_1 of the eigenvector matrices.
+
+    Raises
+    ------
+    SolverFailure
+        If an eigenvector matrix fails the conditioning rule of :mod:`amb_design.model.engine`
+        (near-defective modes; there is no other closed form to fall back on).
+    """
+    A = np.asarray(A, float)
+    sc = balancing_scale(A[0])
+    A = A * sc[None, None, :] / sc[None, :, None]
+    B = np.asarray(B) / sc[None, :, None]
+    C = np.asarray(C) * sc[..., None, :]
+    e = eigen(A)
+    cond = float(np.max(e.cond))
+    if not np.all(e.ok):
+        raise SolverFailure(
+            f"modal evaluation ill-conditioned (eigenvector condition kappa_1 {cond:.1e}); "
+            "near-defective modes: change a filter bandwidth slightly",
+            status="ill-conditioned",
+        )
+    lam, beta = e.lam, e.Vi @ B  # (S, n), (S, n, 2)
+    gam = np.einsum("pi,sij->spj", C, e.V) if C.ndim == 2 else C @ e.V  # (S, p, n)
+    order, w = modal_pairs(lam)
+    if order is None:
+        raise SolverFailure(
+            "eigenvalues of a real system not in exact conjugate pairs", status="ill-conditioned"
+        )
+    lam = np.take_along_axis(lam, order, axis=1)
+    beta = np.take_along_axis(beta, order[:, :, None], axis=1)
+    gam = np.take_along_axis(gam, order[:, None, :], axis=2) * w[:, None, :]
+    b0, b1 = beta[:, :, 0], beta[:, :, 1]
+    z = np.zeros_like(lam)
+    ys = []
+    for (L, rm, am), pcs in zip(segments, pieces, strict=True):
+        c1 = (b0 * rm + b1 * am) / lam + b0 * am / lam**2
+        c2 = b0 * am / lam
+        alpha = gam * (z + c1)[:, None, :]  # (S, p, n)
+        k0 = np.einsum("spn,sn->sp", gam, c1).real
+        k1 = np.einsum("spn,sn->sp", gam, c2).real
+        for tau0, h, cnt in pcs:
+            E = np.empty((*lam.shape, cnt), complex)
+            E[..., :] = np.exp(lam * h)[..., None]
+            E[..., 0] = np.exp(lam * tau0)
+            np.cumprod(E, axis=-1, out=E)
+            tau = tau0 + h * np.arange(cnt)
+            ys.append((alpha @ E).real - k0[..., None] - k1[..., None] * tau)
+        z = np.exp(lam * L) * (z + c1) - c1 - c2 * L
+    ys.append(np.einsum("spn,sn->sp", gam, z).real[..., None])
+    return np.concatenate(ys, axis=-1), cond

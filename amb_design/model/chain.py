@@ -17,8 +17,6 @@ equivalent at the sampling instants for inputs held constant over each period.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import control as ct
 import numpy as np
 import scipy.linalg as sla
@@ -29,13 +27,7 @@ from ..errors import InputError
 from .blocks import Block, connect
 from .plant import plant_at
 
-__all__ = [
-    "ClosedLoopFamily",
-    "closed_loop",
-    "closed_loop_family",
-    "controller_block",
-    "counts_per_metre",
-]
+__all__ = ["closed_loop", "controller_block", "counts_per_metre"]
 
 _FEEDBACK_OUTPUTS = (
     "x",
@@ -244,8 +236,8 @@ def _output_block(design: Design) -> Block:
     return Block.static(D, ins, outs)
 
 
-def _assemble(design: Design, speed: float, controller: ct.LTI | None):
-    """Return (A, B, C, D, inputs, outputs, states, dt) of the closed loop."""
+def _parts(design: Design, speed: float, controller: ct.LTI | None):
+    """Blocks, wiring and signal names of the loop at ``speed`` (rad/s)."""
     mech = _mech_block(design, speed)
     ctrl = controller_block(design, controller)
     amp = _amplifier_block(design)
@@ -275,15 +267,12 @@ def _assemble(design: Design, speed: float, controller: ct.LTI | None):
     for c in CHANNELS:
         wiring[f"a_{c}"] = {f"amp_in_{c}": 1.0}
         wiring[f"da_{c}"] = {f"d_amp_{c}": 1.0}
+    return mech, ctrl, amp, outb, amp_in_blk, mm_w, exo, outputs, cpm, wiring
 
-    if not design.controller.sampled:
-        blocks = [mech, amp, outb, ctrl, amp_in_blk]
-        _wire_to_amplifier(design, blocks, wiring, {c: (f"v_{c}", -1.0) for c in CHANNELS})
-        con = connect(blocks, wiring, exo, outputs)
-        return con.A, con.B, con.C, con.D, con.inputs, con.outputs, con.states, 0.0
 
-    # ---- sampled: continuous part (plant, amplifier, optional continuous delay) held by ZOH
-    Ts = design.controller.Ts
+def _continuous_part(design: Design, speed: float, parts):
+    """The held continuous part of a sampled loop (plant, amplifier, continuous delay)."""
+    mech, _, amp, outb, amp_in_blk, mm_w, _, outputs, _, wiring = parts
     cont_exo = [*mm_w, *(f"d_sensor_{c}" for c in CHANNELS), *(f"hold_{c}" for c in CHANNELS)]
     cwiring = {k: v for k, v in wiring.items() if not k.startswith(("e_", "ua_", "da_"))}
     blocks = [mech, amp, outb, amp_in_blk]
@@ -292,25 +281,22 @@ def _assemble(design: Design, speed: float, controller: ct.LTI | None):
     for c in CHANNELS:
         cwiring[f"da_{c}"] = {}
     cont_out = [*outputs, *(f"sensor_{c}" for c in CHANNELS if f"sensor_{c}" not in outputs)]
-    con = connect(blocks, cwiring, cont_exo, cont_out)
-    n = con.A.shape[0]
-    m = con.B.shape[1]
-    Mx = np.zeros((n + m, n + m))
-    Mx[:n, :n] = con.A * Ts
-    Mx[:n, n:] = con.B * Ts
-    E = sla.expm(Mx)
-    Ad, Bd = E[:n, :n], E[:n, n:]
-    plant_d = Block(
-        Ad,
-        Bd,
-        con.C,
-        con.D,
-        tuple("pc_" + s for s in cont_exo),
-        tuple("po_" + s for s in cont_out),
-        con.states,
-    )
+    return connect(blocks, cwiring, cont_exo, cont_out), cont_exo, cont_out
+
+
+def sampled_closer(design: Design, controller: ct.LTI | None):
+    """A function ``speed -> (A, B, C, D, inputs, outputs, states, Ts)`` of a sampled design's
+    exact discrete loop. The continuous part is affine in speed (assembled once, at speeds 0
+    and 1); each call only takes the matrix exponential of the hold and closes the loop."""
+    parts = _parts(design, 0.0, controller)
+    con0, cont_exo, cont_out = _continuous_part(design, 0.0, parts)
+    con1, _, _ = _continuous_part(design, 1.0, _parts(design, 1.0, controller))
+    A1, B1 = con1.A - con0.A, con1.B - con0.B
+    ctrl, exo, outputs, cpm = parts[1], parts[6], parts[7], parts[8]
+    Ts = design.controller.Ts
+    n, m = con0.A.shape[0], con0.B.shape[1]
     nd = design.controller.delay_samples
-    blocks_d = [plant_d, ctrl]
+    extra = []
     dwiring: dict[str, dict[str, float]] = {}
     for s in cont_exo:
         if not s.startswith("hold_"):
@@ -324,16 +310,17 @@ def _assemble(design: Design, speed: float, controller: ct.LTI | None):
         Bsh[0, 0] = 1.0
         Csh = np.zeros((1, nd))
         Csh[0, -1] = 1.0
-        sh = Block(
-            sla.block_diag(*[Ash] * 4),
-            sla.block_diag(*[Bsh] * 4),
-            sla.block_diag(*[Csh] * 4),
-            np.zeros((4, 4)),
-            tuple(f"sh_in_{c}" for c in CHANNELS),
-            tuple(f"sh_out_{c}" for c in CHANNELS),
-            tuple(f"delay_{c}_{k}" for c in CHANNELS for k in range(nd)),
+        extra.append(
+            Block(
+                sla.block_diag(*[Ash] * 4),
+                sla.block_diag(*[Bsh] * 4),
+                sla.block_diag(*[Csh] * 4),
+                np.zeros((4, 4)),
+                tuple(f"sh_in_{c}" for c in CHANNELS),
+                tuple(f"sh_out_{c}" for c in CHANNELS),
+                tuple(f"delay_{c}_{k}" for c in CHANNELS for k in range(nd)),
+            )
         )
-        blocks_d.append(sh)
         for c in CHANNELS:
             dwiring[f"sh_in_{c}"] = {f"v_{c}": -1.0}
             dwiring[f"pc_hold_{c}"] = {f"sh_out_{c}": 1.0, f"d_amp_{c}": 1.0}
@@ -341,19 +328,54 @@ def _assemble(design: Design, speed: float, controller: ct.LTI | None):
         for c in CHANNELS:
             dwiring[f"pc_hold_{c}"] = {f"v_{c}": -1.0, f"d_amp_{c}": 1.0}
     d_out = ["po_" + o for o in outputs]
-    # amp_in seen by the loop includes d_amp (held): amp_in output of the plant block already
-    # carries hold_*, which is u + d_amp here.
-    con_d = connect(blocks_d, dwiring, exo, d_out)
-    return (
-        con_d.A,
-        con_d.B,
-        con_d.C,
-        con_d.D,
-        con_d.inputs,
-        tuple(o[3:] for o in con_d.outputs),
-        con_d.states,
-        Ts,
+
+    def close(speed: float):
+        Mx = np.zeros((n + m, n + m))
+        Mx[:n, :n] = (con0.A + speed * A1) * Ts
+        Mx[:n, n:] = (con0.B + speed * B1) * Ts
+        E = sla.expm(Mx)
+        plant_d = Block(
+            E[:n, :n],
+            E[:n, n:],
+            con0.C,
+            con0.D,
+            tuple("pc_" + s for s in cont_exo),
+            tuple("po_" + s for s in cont_out),
+            con0.states,
+        )
+        # amp_in seen by the loop includes d_amp (held): the amp_in output of the plant block
+        # already carries hold_*, which is u + d_amp here.
+        con_d = connect([plant_d, ctrl, *extra], dwiring, exo, d_out)
+        return (
+            con_d.A,
+            con_d.B,
+            con_d.C,
+            con_d.D,
+            con_d.inputs,
+            tuple(o[3:] for o in con_d.outputs),
+            con_d.states,
+            Ts,
+        )
+
+    return close
+
+
+def assemble(design: Design, speed: float, controller: ct.LTI | None):
+    """Return (A, B, C, D, inputs, outputs, states, dt) of the closed loop at ``speed`` (rad/s).
+
+    Continuous: the interconnection of the blocks; sampled: the exact zero-order-hold
+    equivalent of the continuous part, then closed through the discrete controller
+    (:func:`sampled_closer`).
+    """
+    if design.controller.sampled:
+        return sampled_closer(design, controller)(speed)
+    mech, ctrl, amp, outb, amp_in_blk, _, exo, outputs, _, wiring = _parts(
+        design, speed, controller
     )
+    blocks = [mech, amp, outb, ctrl, amp_in_blk]
+    _wire_to_amplifier(design, blocks, wiring, {c: (f"v_{c}", -1.0) for c in CHANNELS})
+    con = connect(blocks, wiring, exo, outputs)
+    return con.A, con.B, con.C, con.D, con.inputs, con.outputs, con.states, 0.0
 
 
 def closed_loop(design: Design, speed: float, controller: ct.LTI | None = None) -> ct.StateSpace:
@@ -391,7 +413,7 @@ def closed_loop(design: Design, speed: float, controller: ct.LTI | None = None) 
     (20, True)
     >>> G = cl["beta", "thetadot_x"]          # tilt response to a base rate
     """
-    A, B, C, D, inputs, outputs, states, dt = _assemble(design, speed, controller)
+    A, B, C, D, inputs, outputs, states, dt = assemble(design, speed, controller)
     return ct.ss(
         A,
         B,
@@ -403,47 +425,3 @@ def closed_loop(design: Design, speed: float, controller: ct.LTI | None = None) 
         states=list(states),
         name="closed_loop",
     )
-
-
-@dataclass(frozen=True)
-class ClosedLoopFamily:
-    """Closed-loop matrices as a function of speed, for fast sweeps.
-
-    For a continuous design the matrices are exactly affine in Omega:
-    ``A(Omega) = A0 + Omega*A1`` and ``B(Omega) = B0 + Omega*B1`` (the gyroscopic terms);
-    ``C`` and ``D`` do not depend on speed. For a sampled design :meth:`at` rebuilds.
-    """
-
-    design: Design
-    A0: np.ndarray
-    A1: np.ndarray
-    B0: np.ndarray
-    B1: np.ndarray
-    C: np.ndarray
-    D: np.ndarray
-    inputs: tuple[str, ...]
-    outputs: tuple[str, ...]
-    states: tuple[str, ...]
-    dt: float
-
-    def at(self, speed: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """(A, B, C, D) at ``speed`` (rad/s)."""
-        if self.dt:
-            A, B, C, D, *_ = _assemble(self.design, speed, None)
-            return A, B, C, D
-        return self.A0 + speed * self.A1, self.B0 + speed * self.B1, self.C, self.D
-
-    def input_index(self, name: str) -> int:
-        """Column of input ``name``."""
-        return self.inputs.index(name)
-
-    def output_index(self, name: str) -> int:
-        """Row of output ``name``."""
-        return self.outputs.index(name)
-
-
-def closed_loop_family(design: Design) -> ClosedLoopFamily:
-    """Precompute the speed-affine closed loop of ``design`` (see :class:`ClosedLoopFamily`)."""
-    A0, B0, C, D, ins, outs, st, dt = _assemble(design, 0.0, None)
-    A1, B1, *_ = _assemble(design, 1.0, None)
-    return ClosedLoopFamily(design, A0, A1 - A0, B0, B1 - B0, C, D, ins, outs, st, dt)
