@@ -124,11 +124,16 @@ def test_sampled_design_maps_z_poles_to_s(seed):
         assert np.min(np.abs(z - np.exp(s * 2e-5))) < 1e-9
 
 
-def test_coupled_free_base_modes_are_flagged_not_unstable(seed):
+def test_free_base_only_modes_at_zero_are_rigid_body_modes(seed):
+    """A coupled base without attitude loop: the base attitude (zero at every speed) and, at
+    standstill, the free drift of the base rate are the rigid-body modes; the whole-spacecraft
+    nutation they turn into when the rotor spins is a mode like any other (here it grows)."""
     dc = seed.updated({"base.model": "coupled"})
     r = campbell(dc, speeds=np.array([0.0, 3000.0]) * amb.RPM)
-    assert r.base_mode.any()
-    assert r.stable
+    assert r.base_mode[0].sum() == 4 and r.base_mode[1].sum() == 2
+    assert np.all(np.abs(r.all_eigenvalues[r.base_mode]) < 1e-9)
+    assert r.max_real[0] < 0 < r.max_real[1]
+    assert not r.stable
     assert len(r.labels) == 4
     assert r.to_dict()["excluded_base_modes"] == int(r.base_mode.sum())
 

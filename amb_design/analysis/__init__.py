@@ -11,8 +11,9 @@ Modules: ``modes`` (Campbell), ``loops``, ``loopmetrics`` (the per-speed peak an
 view reads), ``zones`` (ISO 14839-3 sensitivity), ``robustness`` (margins, multiloop bounds),
 ``uncertainty`` (worst case over the box), ``overview`` (analyze).
 
-Modes
-    campbell, CampbellResult, first_unstable_speed, eigen_sweep, max_growth
+Modes and stability over the continuous speed range
+    campbell, CampbellResult, first_unstable_speed, eigen_sweep, max_growth, speed_stability,
+    SpeedStability, nutation_mode, NutationMode
 Loops
     loop_responses, LoopResponse, loop_system, frequency_responses, nyquist_stability,
     NyquistResult
@@ -48,6 +49,7 @@ from .loops import (
 from .modes import CampbellResult, campbell, eigen_sweep, first_unstable_speed, max_growth
 from .overview import AnalysisResult, analyze
 from .robustness import MarginsResult, margins, mu_lower_bound
+from .stability import NutationMode, SpeedStability, nutation_mode, speed_stability
 from .uncertainty import WorstCaseResult, evaluate_point, worst_case
 from .zones import SensitivityResult, iso_zone, sensitivity
 
@@ -57,8 +59,10 @@ __all__ = [
     "LoopMetrics",
     "LoopResponse",
     "MarginsResult",
+    "NutationMode",
     "NyquistResult",
     "SensitivityResult",
+    "SpeedStability",
     "WorstCaseResult",
     "analyze",
     "campbell",
@@ -74,7 +78,9 @@ __all__ = [
     "margins",
     "max_growth",
     "mu_lower_bound",
+    "nutation_mode",
     "nyquist_stability",
     "sensitivity",
+    "speed_stability",
     "worst_case",
 ]

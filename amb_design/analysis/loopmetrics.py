@@ -1,4 +1,4 @@
-"""The per-speed numbers of every channel's loop: peak |S| and the margins, from one search.
+"""The per-speed numbers of every channel's loop: peak |S| and the margins, exact in frequency.
 
 Every view that reports a sensitivity peak or a loop margin (``sensitivity``, ``margins``,
 ``analyze``, ``worst_case``, the tuning view, the gates and the report) reads it from
@@ -6,27 +6,31 @@ Every view that reports a sensitivity peak or a loop margin (``sensitivity``, ``
 wherever they are shown.
 
 For the loop ``L_c = 1/S_c - 1`` of channel c broken at its sensor (ISO 14839-3) or at its
-amplifier input, with the other loops closed:
+amplifier input, with the other loops closed, at each speed and over ALL frequencies (the
+exact methods of :mod:`amb_design.model.exact.loops`, started from the design's search grid):
 
-* **peak** ``max_w |S_c|`` and its frequency;
-* **gain margins**: at each phase crossover (``Im L = 0`` with ``Re L < 0``) the gain factor
-  ``k = -1/L``; ``gain_upper`` the nearest above 1 (inf if none), ``gain_lower`` the nearest
-  below 1 (0 if none; AMB loops are open-loop unstable so it exists), ``gain_margin_db`` the
-  smaller of ``20 log10(upper)`` and ``-20 log10(lower)`` (python-control's nearest-to-0-dB
-  choice as a positive distance); for a sampled loop the Nyquist frequency counts where L is real;
-* **phase margin**: ``angle(L) + 180 deg`` wrapped to [-180, 180) at each gain crossover
-  (``|L| = 1``), the one of smallest magnitude (signed), and its frequency;
+* **peak** ``max_w |S_c|`` and its frequency: the two-step Hamiltonian method, proved to
+  within a relative 2e-9 (the norm lies in ``[peak, peak (1 + 2e-9)]``);
+* **gain margins on both sides**: the loop-gain factors at which a closed-loop pole reaches
+  the stability boundary (``1 + k L(jw) = 0`` at a phase crossover, the imaginary zeros of
+  ``L(s) - L(-s)``; the unstable count checked between candidates): ``gain_lower`` the
+  nearest below 1 (0 if none; AMB loops are open-loop unstable so it exists),
+  ``gain_upper`` the nearest above 1 (inf if none); ``gain_margin_down_db`` =
+  ``-20 log10(lower)``, ``gain_margin_up_db`` = ``20 log10(upper)``, ``gain_margin_db`` the
+  smaller (python-control's nearest-to-0-dB choice as a positive distance);
+* **phase margin**: ``angle(L) + 180 deg`` wrapped to (-180, 180] at each gain crossover
+  (``|L| = 1``: the imaginary eigenvalues of the Hamiltonian of L at gamma = 1), the one of
+  smallest magnitude (signed), and its frequency;
 * **delay margin**: ``min mod(angle(L) + pi, 2 pi)/w_c`` over the gain crossovers;
-* **disk margin** (skew ``sigma``): ``1/max_w |S + (sigma - 1)/2|`` and its gain and phase
-  margins (:func:`disk_gain_phase`, the formulas of ``control.disk_margins``).
+* **disk margin** (skew ``sigma``): ``1/max_w |S + (sigma - 1)/2|`` (Hamiltonian) and its
+  gain and phase margins (:func:`disk_gain_phase`, the formulas of ``control.disk_margins``).
 
-Where the closed loop is unstable the peak is inf and every margin 0 (gain factors 1).
+Where the closed loop is unstable the peak is inf and every margin 0 (gain factors 1): not
+defined. A free base's rigid-body modes (eigenvalues at zero) are the only modes set aside.
 
-The frequencies are searched on :func:`amb_design.model.search_grid` (the design's grid policy
-plus points across each lightly damped mode at that speed) and refined on the exact response:
-peaks by :func:`amb_design.model.search.peak_search`, crossings by
-:func:`amb_design.model.search.crossing_search` (Illinois). Those two calls are where an exact
-(Hamiltonian) method replaces the search.
+The search grid (:func:`amb_design.model.search_grid`) and the peak refinement
+(:func:`amb_design.model.search.peak_search`) only give the starting point of the Hamiltonian
+iteration; they cannot change a number beyond the stated tolerance.
 """
 
 from __future__ import annotations
@@ -38,7 +42,8 @@ import numpy as np
 from ..design import CHANNELS, Design
 from ..errors import InputError
 from ..model import ClosedLoopFamily, eigen, factorize, search_grid
-from ..model.search import crossing_search, peak_search
+from ..model.exact.loops import SisoStack
+from ..model.search import peak_search
 from .modes import growth_rates
 
 __all__ = ["LOOP_SIGNALS", "LoopMetrics", "disk_gain_phase", "loop_metrics"]
@@ -77,6 +82,14 @@ def disk_gain_phase(alpha: float, skew: float = 0.0) -> tuple[float, float]:
     return float(gm) if np.isfinite(gm) else np.inf, float(pm)
 
 
+METHOD = (
+    "exact over frequency at each speed: peaks by the two-step Hamiltonian method (relative "
+    "tolerance 2e-9), gain crossovers as imaginary Hamiltonian eigenvalues, phase crossovers "
+    "as imaginary zeros of L(s) - L(-s), gain margins from the unstable count between the "
+    "loop gains where a pole reaches the boundary"
+)
+
+
 def check_loop(loop) -> tuple[tuple[str, ...], tuple[str, ...]]:
     """(inputs, outputs) of the sensitivity of loops broken at ``loop``."""
     if loop not in LOOP_SIGNALS:
@@ -103,8 +116,16 @@ class LoopMetrics:
         Refined max |S_c| (inf where unstable) and its frequency (rad/s; nan where unstable).
     disk_margin, disk_gain_margin_db, disk_phase_margin_deg : ndarray (S, 4)
     gain_margin_db, gain_upper, gain_lower : ndarray (S, 4) or None
-    phase_margin_deg, phase_margin_omega, delay_margin_s : ndarray (S, 4) or None
+        Nearest of the two sides (dB), and the destabilizing gain factors above / below 1.
+    gain_margin_down_db, gain_margin_up_db : ndarray (S, 4) or None
+        The two sides (dB, >= 0; inf when there is none).
+    gain_down_omega, gain_up_omega : ndarray (S, 4) or None
+        Frequency (rad/s) of the closed-loop pole on the boundary at those gains (0 for a real
+        pole; nan for none).
+    phase_margin_deg, phase_margin_omega, delay_margin_s, delay_margin_omega : ndarray or None
         None when computed without margins.
+    method : str
+        What was computed (exact over frequency).
     """
 
     speeds: np.ndarray
@@ -123,7 +144,13 @@ class LoopMetrics:
     phase_margin_deg: np.ndarray | None = None
     phase_margin_omega: np.ndarray | None = None
     delay_margin_s: np.ndarray | None = None
+    gain_margin_down_db: np.ndarray | None = None
+    gain_margin_up_db: np.ndarray | None = None
+    gain_down_omega: np.ndarray | None = None
+    gain_up_omega: np.ndarray | None = None
+    delay_margin_omega: np.ndarray | None = None
     channels: tuple[str, ...] = CHANNELS
+    method: str = METHOD
 
 
 def loop_metrics(
@@ -146,9 +173,9 @@ def loop_metrics(
     skew : float
         Disk-margin skew in [-1, 1].
     margins : bool
-        Also the gain, phase and delay margins (crossing searches).
+        Also the gain, phase and delay margins.
     disk : bool
-        Also the disk margins (a second peak search unless ``skew`` is 1); 0 when False.
+        Also the disk margins (a second H-infinity norm unless ``skew`` is 1); 0 when False.
 
     Returns
     -------
@@ -175,14 +202,8 @@ def loop_metrics(
         Bf = fam.B0[None] + speeds[:, None, None] * fam.B1[None]
     else:
         Bf = np.stack([fam.at(w)[1] for w in speeds])
-    res = factorize(
-        A,
-        Bf[:, :, ii] / T[None, :, None],
-        (fam.C * T[None, :])[oo],
-        fam.D[np.ix_(oo, ii)],
-        fam.dt,
-        eig=e,
-    )
+    Bb, Cb, Db = Bf[:, :, ii] / T[None, :, None], (fam.C * T[None, :])[oo], fam.D[np.ix_(oo, ii)]
+    res = factorize(A, Bb, Cb, Db, fam.dt, eig=e)
     nan = np.full((S, J), np.nan)
     out = {
         "peak": np.full((S, J), np.inf),
@@ -199,31 +220,53 @@ def loop_metrics(
             phase_margin_deg=np.zeros((S, J)),
             phase_margin_omega=nan.copy(),
             delay_margin_s=np.zeros((S, J)),
+            gain_margin_down_db=np.zeros((S, J)),
+            gain_margin_up_db=np.zeros((S, J)),
+            gain_down_omega=nan.copy(),
+            gain_up_omega=nan.copy(),
+            delay_margin_omega=nan.copy(),
         )
     ks = np.flatnonzero(stable)
     if ks.size:
-        _search(fam.design, fam.to_s(e.lam[ks]), res, ks, J, skew, margins, disk, out)
+        stack = (A, Bb, Cb, Db)
+        images = fam.channel_images
+        reps = np.array(sorted(set(images)))
+        _search(fam.design, fam.to_s(e.lam[ks]), res, ks, reps, skew, margins, disk, out, stack)
+        for j, i in enumerate(images):  # channels equal by the rotation symmetry
+            if i != j:
+                for arr in out.values():
+                    arr[:, j] = arr[:, i]
     return LoopMetrics(speeds, loop, float(skew), stable, growth, **out)
 
 
-def _search(design: Design, s, res, ks, J, skew, want_margins, want_disk, out) -> None:
-    """Fill ``out`` at the stable speed indices ``ks``."""
+def _search(design: Design, s, res, ks, reps, skew, want_margins, want_disk, out, stack) -> None:
+    """Fill ``out`` at the stable speed indices ``ks`` for the channels ``reps``: the grid
+    seeds, the exact methods of :class:`amb_design.model.exact.loops.SisoStack` decide."""
     W = search_grid(design, s)  # (K, F)
     K, F = W.shape
-    kk = np.repeat(ks, J)  # pair q = (speed ks[q // J], channel q % J)
-    jj = np.tile(np.arange(J), K)
+    J = reps.size
+    kk = np.repeat(ks, J)  # pair q = (speed ks[q // J], channel reps[q % J])
+    jj = np.tile(reps, K)
     Wp = np.repeat(W, J, axis=0)  # (Q, F)
     Sq = res.entries(kk, jj, jj)  # exact S_c at any frequency
+
+    def evaluate(rows, w):
+        return res.entries(kk[rows], jj[rows], jj[rows])(np.asarray(w, float))
+
+    A, B, C, D = stack
+    stk = SisoStack(A[kk], B[kk, :, jj], C[jj, :], D[jj, jj], res.dt, evaluate)
     with np.errstate(divide="ignore", invalid="ignore"):
-        Sg = res.diagonal(ks, W)[:, :, :J].transpose(0, 2, 1).reshape(K * J, F)  # (Q, F)
+        Sg = res.diagonal(ks, W)[:, :, reps].transpose(0, 2, 1).reshape(K * J, F)  # (Q, F)
         pk, wpk = peak_search(lambda w: np.abs(Sq(w)), Wp, np.abs(Sg))
+        pk, wpk, _ = stk.peaks(0.0, wpk, pk)
         c = 0.5 * (skew - 1.0)
         dpk = None
         if want_disk:
             dpk = pk
             if skew != 1.0:
-                dpk, _ = peak_search(lambda w: np.abs(Sq(w) + c), Wp, np.abs(Sg + c))
-    r, col = ks.repeat(J), np.tile(np.arange(J), K)
+                dpk, wd = peak_search(lambda w: np.abs(Sq(w) + c), Wp, np.abs(Sg + c))
+                dpk, _, _ = stk.peaks(c, wd, dpk)
+    r, col = kk, jj
     out["peak"][r, col] = pk
     out["peak_omega"][r, col] = wpk
     if dpk is not None:
@@ -233,70 +276,19 @@ def _search(design: Design, s, res, ks, J, skew, want_margins, want_disk, out) -
         out["disk_gain_margin_db"][r, col] = dg[:, 0]
         out["disk_phase_margin_deg"][r, col] = dg[:, 1]
     if want_margins:
-        _crossings(res, kk, jj, Wp, Sg, Sq, r, col, out)
-
-
-def _crossings(res, kk, jj, Wp, Sg, Sq, r, col, out) -> None:
-    Q = kk.size
-    with np.errstate(divide="ignore", invalid="ignore"):
-        Lg = 1.0 / Sg - 1.0
-
-        def L_of(rows):
-            sub = res.entries(kk[rows], jj[rows], jj[rows])
-            return lambda w: 1.0 / sub(w) - 1.0
-
-        def im_L(rows):
-            L = L_of(rows)
-            return lambda w: L(w).imag
-
-        def log_abs_L(rows):
-            L = L_of(rows)
-            return lambda w: np.log(np.abs(L(w)))
-
-        # phase crossovers: Im L changes sign with Re L < 0 at one end
-        rows, wpc = crossing_search(
-            im_L,
-            Wp,
-            Lg.imag,
-            keep=lambda q, i: (Lg[q, i].real < 0) | (Lg[q, i + 1].real < 0),
-        )
-        up = np.full(Q, np.inf)
-        low = np.zeros(Q)
-        if rows.size:
-            Lpc = L_of(rows)(wpc)
-            neg = Lpc.real < 0
-            g = -1.0 / Lpc.real[neg]
-            q = rows[neg]
-            np.minimum.at(up, q[g > 1], g[g > 1])
-            np.maximum.at(low, q[g < 1], g[g < 1])
-        if res.dt:  # the Nyquist frequency: L is real there
-            wn = np.full(Q, np.pi / res.dt)
-            Ln = 1.0 / Sq(wn) - 1.0
-            at = (Ln.real < 0) & (np.abs(Ln.imag) <= 1e-9 * np.abs(Ln))
-            gn = np.where(at, -1.0 / Ln.real, np.nan)
-            hi_n, lo_n = at & (gn > 1), at & (gn < 1)
-            up[hi_n] = np.minimum(up[hi_n], gn[hi_n])
-            low[lo_n] = np.maximum(low[lo_n], gn[lo_n])
-        gm = np.minimum(20 * np.log10(up), -20 * np.log10(low))
-        # gain crossovers: log|L| changes sign
-        rows, wgc = crossing_search(log_abs_L, Wp, np.log(np.abs(Lg)))
-        pm = np.full(Q, np.inf)
-        wpm = np.full(Q, np.nan)
-        tau = np.full(Q, np.inf)
-        if rows.size:
-            ang = np.angle(L_of(rows)(wgc))
-            p = (ang + 2 * np.pi) % (2 * np.pi) - np.pi  # angle(L) + pi wrapped to [-pi, pi)
-            taus = ((ang + np.pi) % (2 * np.pi)) / wgc
-            np.minimum.at(tau, rows, taus)
-            order = np.lexsort((np.abs(p), rows))  # by pair, then |pm|
-            ro, po, wo = rows[order], p[order], wgc[order]
-            first = np.ones(ro.size, bool)
-            first[1:] = ro[1:] != ro[:-1]
-            pm[ro[first]] = np.degrees(po[first])
-            wpm[ro[first]] = wo[first]
-    out["gain_margin_db"][r, col] = gm
-    out["gain_upper"][r, col] = up
-    out["gain_lower"][r, col] = low
-    out["phase_margin_deg"][r, col] = pm
-    out["phase_margin_omega"][r, col] = wpm
-    out["delay_margin_s"][r, col] = tau
+        k_down, k_up, w_down, w_up = stk.gain_margins()
+        pm, wpm, tau, wtau = stk.phase_margins()
+        with np.errstate(divide="ignore"):
+            down_db = np.where(k_down > 0, -20 * np.log10(np.maximum(k_down, 1e-300)), np.inf)
+            up_db = np.where(np.isfinite(k_up), 20 * np.log10(k_up), np.inf)
+        out["gain_margin_db"][r, col] = np.minimum(down_db, up_db)
+        out["gain_margin_down_db"][r, col] = down_db + 0.0
+        out["gain_margin_up_db"][r, col] = up_db
+        out["gain_upper"][r, col] = k_up
+        out["gain_lower"][r, col] = k_down
+        out["gain_down_omega"][r, col] = w_down
+        out["gain_up_omega"][r, col] = w_up
+        out["phase_margin_deg"][r, col] = pm
+        out["phase_margin_omega"][r, col] = wpm
+        out["delay_margin_s"][r, col] = tau
+        out["delay_margin_omega"][r, col] = wtau

@@ -14,8 +14,11 @@ Modes are tracked across speeds by an assignment (Hungarian method,
 ``1 - MAC`` and the relative eigenvalue distance. Whirl modes are the tracked branches with
 positive frequency whose participation factors lie mostly (median >= 0.3) in the rotor states.
 
-Free-base rigid-body modes of a coupled base without attitude loop (base states participate
-more than 0.5) are flagged and left out of the stability verdict.
+Rigid-body modes of a free base (a coupled base without attitude loop): only eigenvalues AT
+ZERO (``|s| <= RIGID_TOL * max|s|`` at that speed) are flagged and left out of the stability
+verdict: the base attitude (zero at every speed) and, at standstill, the free drift of the base
+rate. Any other growing mode is unstable, whatever its base participation: the slow
+whole-spacecraft nutation (:func:`amb_design.analysis.nutation_mode`) included.
 """
 
 from __future__ import annotations
@@ -34,17 +37,21 @@ from ..model import (
     bearing_transform,
     check_speeds,
     closed_loop_family,
-    illinois,
     participation,
     speed_grid,
 )
 from ..model.blas import blas1
-from ..model.family import BASE_STATES, MECH_STATES, POS_STATES
+from ..model.family import MECH_STATES, POS_STATES
 
 __all__ = ["CampbellResult", "campbell", "eigen_sweep", "first_unstable_speed", "max_growth"]
 
 WHIRL_THRESHOLD = 0.2  # |whirl ratio| below this is tagged "mixed"
 _CLUSTER_RTOL = 1e-7
+#: An eigenvalue of a free base's closed loop is a rigid-body mode (at zero) when
+#: ``|s| <= RIGID_TOL * max|s|``: the structural zeros come out of LAPACK at or near rounding
+#: (``n eps ||A||`` ~ 1e-12 of the largest eigenvalue), while the slowest real mode, the
+#: nutation of the seed at 100 rpm, is at 2.5e-7 of it.
+RIGID_TOL = 1e-10
 
 
 @dataclass(frozen=True)
@@ -185,66 +192,35 @@ def eigen_sweep(fam: ClosedLoopFamily, speeds: np.ndarray) -> EigenSweep:
     r = np.where(np.abs(s.imag) <= 1e-12 * np.maximum(np.abs(s), 1.0), 0.0, r)
     sgn = np.where(speeds >= 0, 1.0, -1.0)[:, None]
     mech = P[:, fam.state_idx(MECH_STATES), :].sum(axis=1)
-    base = np.zeros((S, n), bool)
-    bi = fam.state_idx(BASE_STATES)
-    if fam.free_base and bi:
-        base = P[:, bi, :].sum(axis=1) > 0.5
-    return EigenSweep(speeds, s, sgn * r, tilt, mech, base)
+    return EigenSweep(speeds, s, sgn * r, tilt, mech, rigid_body(fam, s))
+
+
+def rigid_body(fam: ClosedLoopFamily, s: np.ndarray) -> np.ndarray:
+    """Which continuous-equivalent eigenvalues ``s`` (S, n) are rigid-body modes: for a free
+    base the ones at zero (``|s| <= RIGID_TOL max|s|`` per speed); none otherwise."""
+    s = np.atleast_2d(s)
+    if not fam.free_base:
+        return np.zeros(s.shape, bool)
+    mag = np.abs(s)
+    return mag <= RIGID_TOL * np.max(mag, axis=1, keepdims=True)
 
 
 def growth_rates(fam: ClosedLoopFamily, lam: np.ndarray, V: np.ndarray | None = None):
     """Largest real part (1/s) of the continuous-equivalent eigenvalues ``lam`` (S, n) per
-    speed; for a free base (``V`` needed) the rigid-body modes of the base (base states
-    participating more than 0.5) are left out."""
+    speed; a free base's rigid-body modes (at zero, :func:`rigid_body`) are left out. ``V`` is
+    not needed (kept for callers that pass it)."""
     s = fam.to_s(lam)
-    if fam.free_base:
-        bi = fam.state_idx(BASE_STATES)
-        is_base = participation(V)[:, bi, :].sum(axis=1) > 0.5
-        return np.max(np.where(is_base, -np.inf, s.real), axis=1)
-    return np.max(s.real, axis=1)
+    return np.max(np.where(rigid_body(fam, s), -np.inf, s.real), axis=1)
 
 
 @blas1
 def max_growth(fam: ClosedLoopFamily, speeds: np.ndarray) -> np.ndarray:
     """Largest real part of the closed-loop eigenvalues s (1/s) at each speed.
 
-    Free-base rigid-body modes are excluded (see the module docstring).
+    A free base's rigid-body modes (eigenvalues at zero) are excluded (see the module).
     """
     speeds = check_speeds(speeds)
-    A = fam.A_stack(speeds)
-    if fam.free_base:
-        lam, V = np.linalg.eig(A)
-        return growth_rates(fam, lam, V)
-    return growth_rates(fam, np.linalg.eigvals(A))
-
-
-def _unstable_edge(fam: ClosedLoopFamily, lo: float, hi: float, tol: float) -> float:
-    """Smallest speed in (lo, hi] that is unstable, given lo stable and hi unstable: the
-    largest eigenvalue real part's zero bracketed by Illinois to ``tol`` (rad/s); the unstable
-    end of the final bracket."""
-
-    def g(w):
-        return max_growth(fam, np.atleast_1d(w))
-
-    glo, ghi = g(lo)[0], g(hi)[0]
-    if hi - lo <= tol:
-        return hi
-    a, b, fa, fb = illinois(g, [lo], [hi], [glo], [ghi], tol / max(abs(hi), abs(lo)), 200, True)
-    ends = sorted([(float(a[0]), float(fa[0])), (float(b[0]), float(fb[0]))])
-    unstable = [w for w, f in ends if f > 0]
-    return unstable[0] if unstable else hi
-
-
-def _first_unstable(fam, speed_min, speed_max, tol, n_grid=200):
-    grid = np.linspace(speed_min, speed_max, n_grid)
-    g = max_growth(fam, grid)
-    bad = np.flatnonzero(g > 0)
-    if bad.size == 0:
-        return None
-    k = bad[0]
-    if k == 0:
-        return float(grid[0])
-    return _unstable_edge(fam, grid[k - 1], grid[k], tol)
+    return growth_rates(fam, np.linalg.eigvals(fam.A_stack(speeds)))
 
 
 @blas1
@@ -255,30 +231,30 @@ def first_unstable_speed(
     *,
     speed_min: float | None = None,
     controller: ct.LTI | None = None,
-    n_grid: int = 200,
+    n_grid: int = 401,
 ) -> float | None:
     """The lowest speed (rad/s) at which the closed loop is unstable, or None.
 
-    The range ``[speed_min, speed_max]`` is scanned on ``n_grid`` equally spaced speeds; the
-    first unstable grid speed is bracketed with its stable predecessor and refined to
-    ``tol_rpm`` by the package's root finder (Illinois, :func:`amb_design.model.illinois`) on
-    the largest eigenvalue real part. The returned speed is unstable and within ``tol_rpm`` of
-    a stable one. An unstable window narrower than the grid spacing can be missed (raise
-    ``n_grid``): this is a search, not a certificate.
+    :func:`amb_design.analysis.speed_stability` over ``[speed_min, speed_max]``: for a
+    continuous design the exact speed certificate (every crossing of the imaginary axis over
+    the continuous range; the infimum of the unstable speeds, where an eigenvalue is on the
+    axis); for a sampled design the search on ``n_grid`` speeds with refinement (an instability
+    found is certain, none found is not a proof).
 
     Parameters
     ----------
     design : Design
     speed_max : float, optional
-        Upper end of the scan (rad/s); default ``design.speed.max``.
+        Upper end of the range (rad/s); default ``design.speed.max``.
     tol_rpm : float
-        Bisection tolerance (rpm), > 0.
+        Kept for compatibility (> 0 rpm); the certificate is exact, the sampled search
+        refines to 1e-9 of the range.
     speed_min : float, optional
         Lower end (rad/s); default ``design.speed.min``.
     controller : control.LTI, optional
         Replaces the design's PID.
     n_grid : int
-        Scan points, >= 2.
+        Grid speeds of the sampled search, >= 3.
 
     Returns
     -------
@@ -295,16 +271,18 @@ def first_unstable_speed(
     >>> first_unstable_speed(weak)
     0.0
     """
+    from .stability import speed_stability
+
     if not (isinstance(tol_rpm, int | float) and tol_rpm > 0):
         raise InputError("tol_rpm", f"must be > 0 rpm; got {tol_rpm!r}")
-    if not (isinstance(n_grid, int) and n_grid >= 2):
-        raise InputError("n_grid", f"must be an integer >= 2; got {n_grid!r}")
+    if not (isinstance(n_grid, int) and n_grid >= 3):
+        raise InputError("n_grid", f"must be an integer >= 3; got {n_grid!r}")
     lo = design.speed.min if speed_min is None else float(speed_min)
     hi = design.speed.max if speed_max is None else float(speed_max)
     if not (math.isfinite(lo) and math.isfinite(hi) and hi >= lo):
         raise InputError("speed_max", f"expected finite speed_min <= speed_max; got {lo}, {hi}")
-    fam = closed_loop_family(design, controller)
-    return _first_unstable(fam, lo, hi, tol_rpm * RPM, n_grid)
+    r = speed_stability(design, controller, speed_min=lo, speed_max=hi, n_grid=n_grid)
+    return r.first_unstable_speed
 
 
 def _whirl_tag(r: float) -> str:
@@ -340,7 +318,10 @@ class CampbellResult:
     min_damping : ndarray (S,)
         Smallest damping ratio of the non-excluded eigenvalues at each speed.
     first_unstable_speed : float or None
-        Refined (Illinois) to ``tol_rpm`` within the speed range (rad/s), None if stable.
+        The first grid speed found unstable, refined between it and its stable predecessor
+        by :func:`amb_design.analysis.speed_stability` (rad/s); None if every grid speed is
+        stable (an instability between grid speeds is the certificate's to find:
+        :func:`amb_design.analysis.speed_stability`).
     sampled : bool
         True when z-poles were mapped by s = log(z)/Ts.
     """
@@ -550,7 +531,7 @@ def campbell(
     controller : control.LTI, optional
         Replaces the design's PID (see :func:`amb_design.closed_loop`).
     tol_rpm : float
-        Tolerance (rpm) of ``first_unstable_speed`` when the sweep finds an instability.
+        Kept for compatibility (the refinement of ``first_unstable_speed`` is exact).
     family : ClosedLoopFamily, optional
         A prebuilt family (internal reuse).
 
@@ -588,15 +569,18 @@ def campbell(
         zeta = np.where(ok, -s.real / np.maximum(np.abs(s), 1e-300), np.inf)
     min_damp = zeta.min(axis=1)
     fu = None
-    bad = np.flatnonzero(max_real > 0)
-    if bad.size:
-        k = bad[0]
+    if np.any(max_real > 0):
+        k = int(np.flatnonzero(max_real > 0)[0])
+        fu = float(speeds[k])
         increasing = bool(np.all(np.diff(speeds) > 0))
-        fu = (
-            float(speeds[k])
-            if (k == 0 or not increasing)
-            else _unstable_edge(fam, float(speeds[k - 1]), float(speeds[k]), tol_rpm * RPM)
-        )
+        if k > 0 and increasing:
+            from .stability import speed_stability
+
+            st = speed_stability(
+                design, speed_min=float(speeds[k - 1]), speed_max=float(speeds[k]), family=fam
+            )
+            if st.first_unstable_speed is not None:
+                fu = float(st.first_unstable_speed)
     return CampbellResult(
         speeds=speeds,
         eigenvalues=s[:, keep],

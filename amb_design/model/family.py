@@ -84,6 +84,7 @@ class ClosedLoopFamily:
     speed_ref: float
     _rebuilt: dict = field(default_factory=dict, repr=False)
     _closer: object = field(default=None, repr=False)
+    _derived: dict = field(default_factory=dict, repr=False)
 
     # ---- matrices -----------------------------------------------------------------------------
     @property
@@ -148,6 +149,53 @@ class ClosedLoopFamily:
         """True for a coupled base without attitude loop (its rigid-body modes are excluded)."""
         b = self.design.base
         return b.model == "coupled" and b.attitude_bandwidth == 0.0
+
+    @property
+    def channel_images(self) -> tuple[int, ...]:
+        """For each channel (xu, xd, yu, yd), the channel whose loop is the same by the
+        design's rotation symmetry about the spin axis: ``(0, 1, 0, 1)`` when the design is
+        x/y symmetric (Ki, Kh and the controller gains equal in x and y, no pivot offset, the
+        design's own controller), else ``(0, 1, 2, 3)``.
+
+        A rotation of the frame by 90 degrees about the spin axis maps the x loops onto the y
+        loops; when it maps the closed loop onto itself, ``S_yu = S_xu`` and ``S_yd = S_xd``
+        exactly. The structural condition is confirmed on the matrices: the diagonal
+        sensitivities of x and y agree to 1e-9 at three frequencies at the balancing speed.
+        """
+        cached = self._derived.get("channel_images")
+        if cached is not None:
+            return cached
+        d = self.design
+        ki, kh, ch = d.bearings.Ki, d.bearings.Kh, d.controller.channels
+        sym = ki[0] == ki[2] and ki[1] == ki[3] and kh[0] == kh[2] and kh[1] == kh[3]
+        sym = sym and ch[0] == ch[2] and ch[1] == ch[3] and self.controller is None
+        sym = sym and tuple(d.base.pivot_offset) == (0.0, 0.0, 0.0)
+        if sym:
+            sym = self._symmetric_on_matrices()
+        out = (0, 1, 0, 1) if sym else (0, 1, 2, 3)
+        self._derived["channel_images"] = out
+        return out
+
+    def _symmetric_on_matrices(self) -> bool:
+        names = [f"d_sensor_{c}" for c in ("xu", "xd", "yu", "yd")]
+        outs = [f"sensor_{c}" for c in ("xu", "xd", "yu", "yd")]
+        if not (set(names) <= set(self.inputs) and set(outs) <= set(self.outputs)):
+            return False
+        A, B, C, D = self.select(self.speed_ref, names, outs)
+        n = A.shape[0]
+        w = np.array([1.0, 100.0, 3000.0])
+        if self.dt:
+            w = np.minimum(w, 0.5 * np.pi / self.dt)
+        x = np.exp(1j * w * self.dt) if self.dt else 1j * w
+        try:
+            X = np.linalg.solve(x[:, None, None] * np.eye(n) - A, np.broadcast_to(B, (3, *B.shape)))
+        except np.linalg.LinAlgError:
+            return False
+        H = np.einsum("pn,fnm->fpm", C, X) + D
+        diag = np.abs(np.diagonal(H, axis1=1, axis2=2))
+        return bool(
+            np.all(np.abs(diag[:, 2:] - diag[:, :2]) <= 1e-9 * np.maximum(diag[:, :2], 1e-300))
+        )
 
     def to_s(self, eig: np.ndarray) -> np.ndarray:
         """Continuous-equivalent eigenvalues s (rad/s): identity, or log(z)/Ts if sampled."""
