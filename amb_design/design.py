@@ -79,6 +79,7 @@ __all__ = [
     "Amplifier",
     "Base",
     "Bearings",
+    "BoxGates",
     "Controller",
     "Design",
     "Feedforward",
@@ -92,6 +93,7 @@ __all__ = [
     "dump_design",
     "list_presets",
     "load_design",
+    "zone_margins",
 ]
 
 #: Bearing channels, in the order used by every 4-vector of the toolkit.
@@ -411,6 +413,31 @@ class Feedforward:
 
 
 @dataclass(frozen=True)
+class BoxGates:
+    """Limits of the gates over the uncertainty box (``[gates.box]``). ``None`` disables one.
+
+    Each defaults to the nominal limit of the same name; when ``max_zone`` here is looser
+    than the nominal ``max_zone``, the margin limits the file does not set default instead to
+    what the box zone's upper |S| boundary guarantees (as the nominal ones follow zone A).
+
+    Attributes
+    ----------
+    stable : bool
+    max_zone : str
+    min_gain_margin_down_db, min_gain_margin_up_db, min_phase_margin_deg, min_disk_margin,
+    min_multiloop_disk_margin : float or None
+    """
+
+    stable: bool = True
+    max_zone: str = "A"
+    min_gain_margin_down_db: float | None = 2.4988
+    min_gain_margin_up_db: float | None = 3.5218
+    min_phase_margin_deg: float | None = 19.19
+    min_disk_margin: float | None = 0.2857
+    min_multiloop_disk_margin: float | None = 0.2857
+
+
+@dataclass(frozen=True)
 class Gates:
     """CI gate limits (``[gates]``). ``None`` disables a gate.
 
@@ -420,11 +447,22 @@ class Gates:
         Require stability over the whole speed range (and the uncertainty box if given).
     max_zone : str
         Worst ISO 14839-3 sensitivity zone allowed.
-    min_gain_margin_db, min_phase_margin_deg, min_disk_margin, min_damping_ratio : float
-        Minimum loop-at-a-time margins and closed-loop damping ratio. The margin defaults are
-        the margins a loop is guaranteed by the ISO 14839-3 zone A/B boundary |S| < s_A
-        (``limits.sensitivity_zones[0]``, default 3): gain margin 20 log10(s_A/(s_A - 1)) dB,
-        phase margin 2 asin(1/(2 s_A)), balanced (skew 0) disk margin 1/(s_A + 1/2).
+    min_gain_margin_down_db, min_gain_margin_up_db : float
+        Gain margins on the two sides (dB): how far the loop gain may drop / rise before a
+        closed-loop pole reaches the axis. Defaults: what the ISO 14839-3 zone A/B boundary
+        |S| < s_A (``limits.sensitivity_zones[0]``, default 3) guarantees, ``|1 + L| >= 1/s_A``
+        => gains in [s_A/(s_A + 1), s_A/(s_A - 1)]: 20 log10((s_A + 1)/s_A) = 2.50 dB down and
+        20 log10(s_A/(s_A - 1)) = 3.52 dB up. An older file's single ``min_gain_margin_db``
+        sets both sides (what it meant: the nearest crossing at least that far).
+    min_phase_margin_deg, min_disk_margin : float
+        Loop-at-a-time phase and (balanced) disk margins; defaults from the same boundary:
+        2 asin(1/(2 s_A)) and 1/(s_A + 1/2).
+    min_multiloop_disk_margin : float
+        Simultaneous, independent disk perturbations of all four loops; default 1/(s_A + 1/2):
+        the disk zone A guarantees one loop, demanded of all loops at once (ISO 14839-3 is
+        loop-at-a-time, so this is stricter than the standard).
+    min_damping_ratio : float
+        Closed-loop damping ratio.
     max_displacement_fraction, max_current_fraction : float
         Maneuver peaks allowed: radial bearing displacement as a fraction of the backup
         clearance (default 0.3, the ISO 14839-2 style A/B boundary), and control current as a
@@ -434,18 +472,46 @@ class Gates:
         Maneuvers the maneuver gates run.
     max_ff_worst_tilt_deg : float or None
         Robust feedforward worst-case peak tilt allowed (deg).
+    box : BoxGates
+        The limits over the uncertainty box (``[gates.box]``).
     """
 
     stable: bool = True
     max_zone: str = "A"
-    min_gain_margin_db: float | None = 3.52
+    min_gain_margin_down_db: float | None = 2.4988
+    min_gain_margin_up_db: float | None = 3.5218
     min_phase_margin_deg: float | None = 19.19
     min_disk_margin: float | None = 0.2857
+    min_multiloop_disk_margin: float | None = 0.2857
     min_damping_ratio: float | None = 0.05
     max_displacement_fraction: float | None = 0.3
     max_current_fraction: float | None = 1.0
     maneuvers: tuple[str, ...] = ("A", "B")
     max_ff_worst_tilt_deg: float | None = None
+    box: BoxGates = field(default_factory=BoxGates)
+
+
+def zone_margins(s: float) -> dict[str, float]:
+    """The loop margins a sensitivity bound ``|S| < s`` guarantees (``|1 + L| >= 1/s``):
+    gains in [s/(s + 1), s/(s - 1)], phase 2 asin(1/(2s)), balanced disk 1/(s + 1/2).
+
+    Examples
+    --------
+    >>> from amb_design.design import zone_margins
+    >>> {k: round(v, 4) for k, v in zone_margins(3.0).items()}  # doctest: +NORMALIZE_WHITESPACE
+    {'min_gain_margin_down_db': 2.4988, 'min_gain_margin_up_db': 3.5218,
+     'min_phase_margin_deg': 19.1881, 'min_disk_margin': 0.2857,
+     'min_multiloop_disk_margin': 0.2857}
+    """
+    if not (s > 1 and math.isfinite(s)):
+        return {}
+    return {
+        "min_gain_margin_down_db": 20 * math.log10((s + 1) / s),
+        "min_gain_margin_up_db": 20 * math.log10(s / (s - 1)),
+        "min_phase_margin_deg": math.degrees(2 * math.asin(min(1.0, 1 / (2 * s)))),
+        "min_disk_margin": 1 / (s + 0.5),
+        "min_multiloop_disk_margin": 1 / (s + 0.5),
+    }
 
 
 @dataclass(frozen=True)
@@ -1226,27 +1292,43 @@ def design_from_dict(raw: Mapping[str, Any], source: str = "", sha256: str = "")
     t = _table(raw, "gates", "", required=False)
     gdef = Gates()
     gate_num = {
-        "min_gain_margin_db": "dB",
+        "min_gain_margin_down_db": "dB",
+        "min_gain_margin_up_db": "dB",
         "min_phase_margin_deg": "deg",
         "min_disk_margin": "(-)",
+        "min_multiloop_disk_margin": "(-)",
         "min_damping_ratio": "(-)",
         "max_displacement_fraction": "of clearance",
         "max_current_fraction": "of max current",
         "max_ff_worst_tilt_deg": "deg",
     }
-    _check_keys(t, set(gate_num) | {"stable", "max_zone", "maneuvers"}, "gates")
-    sA = limits.sensitivity_zones[0]
-    gkw: dict[str, Any] = {
-        "min_gain_margin_db": 20 * math.log10(sA / (sA - 1)) if sA > 1 else 0.0,
-        "min_phase_margin_deg": math.degrees(2 * math.asin(min(1.0, 1 / (2 * sA)))),
-        "min_disk_margin": 1 / (sA + 0.5),
-    }
+    margin_keys = tuple(zone_margins(3.0))
+    _check_keys(
+        t, set(gate_num) | {"stable", "max_zone", "maneuvers", "min_gain_margin_db", "box"}, "gates"
+    )
+    if "min_gain_margin_db" in t:
+        both = [k for k in ("min_gain_margin_down_db", "min_gain_margin_up_db") if k in t]
+        if both:
+            raise DesignError(
+                "gates.min_gain_margin_db",
+                f"sets both sides of the gain margin; give it or {' and '.join(both)}, not both",
+            )
+        t = dict(t)
+        v = t.pop("min_gain_margin_db")
+        if v is not False:  # validated under its own name
+            v = _number(
+                {"min_gain_margin_db": v}, "min_gain_margin_db", "gates", unit="dB", nonneg=True
+            )
+        t["min_gain_margin_down_db"] = t["min_gain_margin_up_db"] = v
+    zones = limits.sensitivity_zones
+    gkw: dict[str, Any] = dict(zone_margins(zones[0]))
+    explicit: dict[str, Any] = {}
     for k, unit in gate_num.items():
         if k in t:
             if t[k] is False:
-                gkw[k] = None  # "false" disables the gate
+                gkw[k] = explicit[k] = None  # "false" disables the gate
             else:
-                gkw[k] = _number(t, k, "gates", unit=unit, nonneg=True)
+                gkw[k] = explicit[k] = _number(t, k, "gates", unit=unit, nonneg=True)
     if "stable" in t:
         if not isinstance(t["stable"], bool):
             raise DesignError("gates.stable", f"expected true or false; got {_show(t['stable'])}")
@@ -1265,6 +1347,32 @@ def design_from_dict(raw: Mapping[str, Any], source: str = "", sha256: str = "")
                 f"expected names from {list(MANEUVER_NAMES)}; got {_show(bad[0])}",
             )
         gkw["maneuvers"] = tuple(dict.fromkeys(m))
+    # the box: each limit defaults to the nominal one; a looser box zone moves the margin
+    # defaults the file does not set to what that zone's boundary guarantees
+    tb = _table(t, "box", "gates", required=False)
+    _check_keys(tb, set(margin_keys) | {"stable", "max_zone"}, "gates.box")
+    bkw: dict[str, Any] = {k: gkw[k] for k in margin_keys}
+    bkw["stable"] = gkw.get("stable", True)
+    bkw["max_zone"] = _string(tb, "max_zone", "gates.box", gkw["max_zone"], choices=tuple("ABCD"))
+    zi = "ABCD".index(bkw["max_zone"])
+    if zi > "ABCD".index(gkw["max_zone"]) and zi < 3:
+        for k, v in zone_margins(zones[zi]).items():
+            if k not in explicit:
+                bkw[k] = v
+    for k in margin_keys:
+        if k in tb:
+            bkw[k] = (
+                None
+                if tb[k] is False
+                else _number(tb, k, "gates.box", unit=gate_num[k], nonneg=True)
+            )
+    if "stable" in tb:
+        if not isinstance(tb["stable"], bool):
+            raise DesignError(
+                "gates.box.stable", f"expected true or false; got {_show(tb['stable'])}"
+            )
+        bkw["stable"] = tb["stable"]
+    gkw["box"] = BoxGates(**bkw)
     gates = Gates(**gkw)
 
     # uncertainty

@@ -20,9 +20,12 @@ Loops
 Sensitivity (ISO 14839-3)
     sensitivity, SensitivityResult, iso_zone
 Margins
-    margins, MarginsResult, disk_gain_phase, mu_lower_bound, loop_metrics, LoopMetrics
+    margins, MarginsResult, disk_gain_phase, mu_lower_bound, loop_metrics, LoopMetrics,
+    multiloop_at, MultiloopAtSpeed
+The worst over speed (grid and a local refinement)
+    worst_over_speed, OverSpeed, SpeedWorst
 Worst case over the uncertainty box
-    worst_case, WorstCaseResult, evaluate_point
+    worst_case, WorstCaseResult, BoxWorst, evaluate_point
 Everything for report and gates
     analyze, AnalysisResult
 
@@ -37,6 +40,7 @@ True
 'A'
 """
 
+from .extremes import OverSpeed, SpeedWorst, worst_over_speed
 from .loopmetrics import LoopMetrics, disk_gain_phase, loop_metrics
 from .loops import (
     LoopResponse,
@@ -48,21 +52,25 @@ from .loops import (
 )
 from .modes import CampbellResult, campbell, eigen_sweep, first_unstable_speed, max_growth
 from .overview import AnalysisResult, analyze
-from .robustness import MarginsResult, margins, mu_lower_bound
+from .robustness import MarginsResult, MultiloopAtSpeed, margins, mu_lower_bound, multiloop_at
 from .stability import NutationMode, SpeedStability, nutation_mode, speed_stability
-from .uncertainty import WorstCaseResult, evaluate_point, worst_case
+from .uncertainty import BoxWorst, WorstCaseResult, evaluate_point, worst_case
 from .zones import SensitivityResult, iso_zone, sensitivity
 
 __all__ = [
     "AnalysisResult",
+    "BoxWorst",
     "CampbellResult",
     "LoopMetrics",
     "LoopResponse",
     "MarginsResult",
+    "MultiloopAtSpeed",
     "NutationMode",
     "NyquistResult",
+    "OverSpeed",
     "SensitivityResult",
     "SpeedStability",
+    "SpeedWorst",
     "WorstCaseResult",
     "analyze",
     "campbell",
@@ -78,9 +86,11 @@ __all__ = [
     "margins",
     "max_growth",
     "mu_lower_bound",
+    "multiloop_at",
     "nutation_mode",
     "nyquist_stability",
     "sensitivity",
     "speed_stability",
     "worst_case",
+    "worst_over_speed",
 ]

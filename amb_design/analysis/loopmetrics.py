@@ -161,6 +161,7 @@ def loop_metrics(
     *,
     margins: bool = True,
     disk: bool = True,
+    exact: bool = True,
 ) -> LoopMetrics:
     """Peak |S| and the loop margins of every channel at every speed (see the module).
 
@@ -176,6 +177,9 @@ def loop_metrics(
         Also the gain, phase and delay margins.
     disk : bool
         Also the disk margins (a second H-infinity norm unless ``skew`` is 1); 0 when False.
+    exact : bool
+        False: the peaks from the search grid and its refinement alone (a lower bound, used to
+        rank the points of a search, never as a verdict); needs ``margins=False``.
 
     Returns
     -------
@@ -190,6 +194,8 @@ def loop_metrics(
     (1.53, True)
     """
     ins, outs = check_loop(loop)
+    if not exact and margins:
+        raise InputError("exact", "the grid-only peaks (exact=False) need margins=False")
     speeds = np.atleast_1d(np.asarray(speeds, float))
     S, J = speeds.size, len(CHANNELS)
     A = fam.A_stack(speeds)
@@ -231,15 +237,20 @@ def loop_metrics(
         stack = (A, Bb, Cb, Db)
         images = fam.channel_images
         reps = np.array(sorted(set(images)))
-        _search(fam.design, fam.to_s(e.lam[ks]), res, ks, reps, skew, margins, disk, out, stack)
+        _search(
+            fam.design, fam.to_s(e.lam[ks]), res, ks, reps, skew, margins, disk, out, stack, exact
+        )
         for j, i in enumerate(images):  # channels equal by the rotation symmetry
             if i != j:
                 for arr in out.values():
                     arr[:, j] = arr[:, i]
-    return LoopMetrics(speeds, loop, float(skew), stable, growth, **out)
+    method = METHOD if exact else "search: grid maximum refined by two zooms (a lower bound)"
+    return LoopMetrics(speeds, loop, float(skew), stable, growth, **out, method=method)
 
 
-def _search(design: Design, s, res, ks, reps, skew, want_margins, want_disk, out, stack) -> None:
+def _search(
+    design: Design, s, res, ks, reps, skew, want_margins, want_disk, out, stack, exact=True
+) -> None:
     """Fill ``out`` at the stable speed indices ``ks`` for the channels ``reps``: the grid
     seeds, the exact methods of :class:`amb_design.model.exact.loops.SisoStack` decide."""
     W = search_grid(design, s)  # (K, F)
@@ -258,14 +269,16 @@ def _search(design: Design, s, res, ks, reps, skew, want_margins, want_disk, out
     with np.errstate(divide="ignore", invalid="ignore"):
         Sg = res.diagonal(ks, W)[:, :, reps].transpose(0, 2, 1).reshape(K * J, F)  # (Q, F)
         pk, wpk = peak_search(lambda w: np.abs(Sq(w)), Wp, np.abs(Sg))
-        pk, wpk, _ = stk.peaks(0.0, wpk, pk)
+        if exact:
+            pk, wpk, _ = stk.peaks(0.0, wpk, pk)
         c = 0.5 * (skew - 1.0)
         dpk = None
         if want_disk:
             dpk = pk
             if skew != 1.0:
                 dpk, wd = peak_search(lambda w: np.abs(Sq(w) + c), Wp, np.abs(Sg + c))
-                dpk, _, _ = stk.peaks(c, wd, dpk)
+                if exact:
+                    dpk, _, _ = stk.peaks(c, wd, dpk)
     r, col = kk, jj
     out["peak"][r, col] = pk
     out["peak_omega"][r, col] = wpk

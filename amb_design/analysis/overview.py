@@ -6,15 +6,18 @@ import time
 from dataclasses import dataclass
 
 import control as ct
+import numpy as np
 
 from ..design import Design
 from ..model import check_omega, check_speeds, closed_loop_family, frequency_grid, speed_grid
 from ..model.blas import blas1
 from ..model.engine import family_responses
+from .extremes import OverSpeed, worst_over_speed
 from .loopmetrics import AMP_IN, AMP_OUT, SENSOR_IN, SENSOR_OUT, loop_metrics
 from .loops import LoopResponse, loops_from
 from .modes import CampbellResult, campbell
 from .robustness import MarginsResult, margins_result
+from .stability import SpeedStability, speed_stability
 from .uncertainty import WorstCaseResult, worst_case
 from .zones import SensitivityResult, sensitivity_result
 
@@ -42,6 +45,12 @@ class AnalysisResult:
         Over ``design.uncertainty`` when it is not empty (and ``worst_case`` was not False).
     elapsed_s : float
         Wall time of the analysis (s).
+    stability : SpeedStability or None
+        Stability over the whole continuous speed range of the design (certificate, or the
+        labelled search of a sampled loop).
+    over_speed : OverSpeed or None
+        The worst of |S| and of every margin of the sensor loops over the speeds, refined
+        between the grid neighbours of each worst speed.
     """
 
     design_name: str
@@ -52,10 +61,15 @@ class AnalysisResult:
     input_margins: MarginsResult | None
     worst_case: WorstCaseResult | None
     elapsed_s: float
+    stability: SpeedStability | None = None
+    over_speed: OverSpeed | None = None
 
     @property
     def stable(self) -> bool:
-        """Closed loop stable at every analysed speed."""
+        """Closed loop stable over the design's whole speed range (the certificate; the
+        sampled search for a sampled design), else at every analysed speed."""
+        if self.stability is not None:
+            return self.stability.stable and self.campbell.stable
         return self.campbell.stable
 
     def to_dict(self) -> dict:
@@ -121,7 +135,9 @@ def analyze(
     controller: ct.LTI | None = None,
     input_loops: bool = True,
     worst_case_check: bool | None = None,
-    n_check: int = 32,
+    n_check: int = 8,
+    refine: bool = True,
+    exact_multiloop: bool = True,
 ) -> AnalysisResult:
     """Campbell, loops, ISO 14839-3 sensitivity, margins (and worst case) in one call.
 
@@ -139,11 +155,15 @@ def analyze(
     input_loops : bool
         Also compute margins with the loops broken at the amplifier inputs.
     worst_case_check : bool, optional
-        Run a quick :func:`worst_case` over ``design.uncertainty`` (every vertex evaluated,
-        local search from the nominal and the worst vertex, 5 speeds);
-        default: when the box is not empty.
+        Run :func:`worst_case` over ``design.uncertainty`` (every vertex, a local ascent from
+        the worst one, ``n_check`` random points; the worst |S| point evaluated exactly over
+        ``speeds``); default: when the box is not empty.
     n_check : int
-        Random check points of the worst case.
+        Random points of the worst case.
+    refine : bool
+        Refine the worst speed of |S| and of each margin between grid speeds (``over_speed``).
+    exact_multiloop : bool
+        The exact multiloop disk-margin bounds at the speed of the smallest grid estimate.
 
     Returns
     -------
@@ -167,19 +187,27 @@ def analyze(
     lr, So, Sa = loops_from(res, speeds, omega, blocks=True)
     lm = loop_metrics(fam, speeds, "sensor", 0.0)
     sens = sensitivity_result(design, lm, lr)
-    mg = margins_result(lm, So, 20)
-    mi = margins_result(loop_metrics(fam, speeds, "input", 0.0), Sa, 20) if input_loops else None
+    ml_fam = fam if exact_multiloop else None
+    mg = margins_result(lm, So, 20, family=ml_fam)
+    mi = None
+    if input_loops:
+        mi = margins_result(loop_metrics(fam, speeds, "input", 0.0), Sa, 20, family=ml_fam)
+    st = speed_stability(design, controller, family=fam)
+    ov = worst_over_speed(fam, lm, refine=refine)
     run_wc = bool(design.uncertainty) if worst_case_check is None else worst_case_check
     wc = None
     if run_wc:
-        # quick variant for gates: every vertex evaluated, local search from the nominal and
-        # the worst vertex, 5 speeds; call worst_case() for a full search
+        # searched on the speeds of the nominal worst numbers and the top speed
+        box_speeds = np.unique(np.r_[design.speed.max, [w.speed for w in ov.items.values()]])
         wc = worst_case(
             design,
-            speeds=speed_grid(design, 5),
+            speeds=box_speeds,
+            analysis_speeds=speeds,
             n_check=n_check,
-            max_vertices=1,
-            maxiter=3,
+            n_ascent=1,
+            maxiter=2,
+            n_exact=1,
+            nominal=ov,
         )
     return AnalysisResult(
         design_name=design.name,
@@ -190,4 +218,6 @@ def analyze(
         input_margins=mi,
         worst_case=wc,
         elapsed_s=time.perf_counter() - t0,
+        stability=st,
+        over_speed=ov,
     )

@@ -3,16 +3,18 @@
 Loop at a time, for the loop ``L_c = 1/S_c - 1`` of channel c broken at its sensor (or at its
 amplifier input) with the other loops closed:
 
-* **gain margins**: at each phase crossover (``L`` real negative, found on the search grid and
-  refined by the package's Illinois root finder, :func:`amb_design.model.illinois`) the loop gain
-  factor ``k = -1/L`` that puts the Nyquist curve through -1. AMB loops are open-loop
-  unstable, so there are factors below 1 (how much the gain may *drop*) and above 1 (how much
-  it may *rise*). ``gain_margin_db`` is the smaller of
-  ``20 log10(upper)`` and ``-20 log10(lower)``, i.e. the distance in dB to the nearest one (this
-  is python-control's ``stability_margins`` choice, nearest to 0 dB, expressed as a positive
-  distance).
+Exact over frequency at each speed (:func:`~amb_design.analysis.loopmetrics.loop_metrics`):
+
+* **gain margins on both sides**: the loop-gain factors at which a closed-loop pole reaches
+  the stability boundary (an eigenvalue problem in the gain: ``1 + k L(jw) = 0`` at the
+  phase crossovers, the imaginary zeros of ``L(s) - L(-s)``, the unstable count checked
+  between them). AMB loops are open-loop unstable, so there is a factor below 1 (how much the
+  gain may *drop*, ``gain_margin_down_db``) and one above 1 (how much it may *rise*,
+  ``gain_margin_up_db``); ``gain_margin_db`` is the smaller (python-control's nearest-to-0-dB
+  choice).
 * **phase margin**: ``angle(L) + 180 deg`` wrapped to (-180, 180] at each gain crossover
-  (``|L| = 1``), the one of smallest magnitude.
+  (``|L| = 1``, the imaginary eigenvalues of the Hamiltonian of L), the one of smallest
+  magnitude.
 * **delay margin**: the smallest extra loop delay ``tau = mod(angle(L) + pi, 2 pi) / w_c`` over
   the gain crossovers.
 * **disk margin** (skew ``sigma``, python-control's convention): ``alpha = 1/max_w |S + (sigma
@@ -23,14 +25,18 @@ amplifier input) with the other loops closed:
 The loop-at-a-time numbers are :func:`~amb_design.analysis.loopmetrics.loop_metrics`'s (the same
 in every view of the package); they depend on the design and the speed, not on ``freqs``.
 
-Multiloop (simultaneous, independent disk perturbations in all four sensor loops) goes beyond
-python-control, whose MIMO ``disk_margins`` needs slycot's ``ab13md``: here ``alpha >= 1/mu``
-with ``mu`` bounded above by ``min_D sigma_max(D M D^-1)``, ``M = S + (sigma - 1)/2 I``, D
-diagonal positive. D comes from Osborne balancing at every grid frequency (vectorized), then is
-polished by BFGS on ``log D`` (``log sigma_max(e^X M e^-X)`` is convex in X) where the bound is
-largest, until the largest bound is a polished one. ``disk_margin_unstructured =
-1/max sigma_max(M)`` (no scaling) is also given. Both are lower bounds of the true multiloop
-disk margin on the frequency grid ``freqs`` (grid values, not refined).
+Multiloop (simultaneous, independent disk perturbations in all four loops) goes beyond
+python-control, whose MIMO ``disk_margins`` needs slycot's ``ab13md``. Two kinds of numbers:
+
+* per speed, a GRID ESTIMATE for the plot: ``1/min_D sigma_max(D M D^-1)`` on the plotting
+  grid ``freqs``, ``M = S + (sigma - 1)/2 I``, D diagonal from Osborne balancing polished by
+  BFGS. A grid can miss the peak, so this is not a bound (on the seed at 4000 rpm it is above
+  the true margin);
+* at the speed of the smallest grid estimate, the exact bounds of
+  :func:`amb_design.model.exact.multiloop_disk_margin` (``multiloop``): a PROVED lower bound
+  (a constant-D scaled H-infinity norm over all frequencies) and an upper bound from a
+  destabilizing perturbation (a counterexample). Over speed it is a search (that speed is the
+  worst of the grid estimates).
 
 At a speed where the closed loop is unstable every margin is reported as 0 (no margin).
 """
@@ -57,7 +63,15 @@ from ..model.blas import blas1
 from .loopmetrics import LoopMetrics, check_loop, disk_gain_phase, loop_metrics
 from .modes import _axes
 
-__all__ = ["MarginsResult", "disk_gain_phase", "margins", "margins_result", "mu_lower_bound"]
+__all__ = [
+    "MarginsResult",
+    "MultiloopAtSpeed",
+    "disk_gain_phase",
+    "margins",
+    "margins_result",
+    "mu_lower_bound",
+    "multiloop_at",
+]
 
 
 def _osborne(M: np.ndarray, iters: int = 20) -> np.ndarray:
@@ -181,6 +195,84 @@ def multiloop_bound(Mg: np.ndarray, max_polish: int = 20):
 
 
 @dataclass(frozen=True)
+class MultiloopAtSpeed:
+    """Exact bounds on the multiloop disk margin at one speed (see :func:`multiloop_at`).
+
+    Attributes
+    ----------
+    speed : float
+        rad/s.
+    loop : str
+    skew : float
+    alpha_lower : float
+        PROVED at this speed, over all frequencies: every simultaneous, independent disk
+        perturbation of the loops smaller than this keeps the loop stable.
+    alpha_upper : float
+        From a counterexample (``perturbation``, at ``frequency_upper``): the margin is at most
+        this.
+    frequency_upper : float
+        rad/s.
+    perturbation, loop_multipliers : ndarray (complex)
+        The destabilizing perturbation and the same as loop gain/phase factors.
+    gain_margin_db, phase_margin_deg : float
+        The disk-based gain and phase margins of ``alpha_lower``.
+    n_speeds : int
+        Grid speeds this one was chosen from (the smallest grid estimate): over speed a search.
+    raw : MultiloopDiskMargin
+    """
+
+    speed: float
+    loop: str
+    skew: float
+    alpha_lower: float
+    alpha_upper: float
+    frequency_upper: float
+    perturbation: np.ndarray
+    loop_multipliers: np.ndarray
+    gain_margin_db: float
+    phase_margin_deg: float
+    n_speeds: int
+    raw: object
+
+    @property
+    def bound(self) -> str:
+        """What is proved and what is searched."""
+        return (
+            f"proved >= {self.alpha_lower:.6g} at {self.speed / RPM:.6g} rpm over all "
+            f"frequencies (constant-D scaled H-infinity norm); a destabilizing perturbation "
+            f"gives <= {self.alpha_upper:.6g}; over speed searched (the smallest grid estimate "
+            f"of {self.n_speeds} speeds)"
+        )
+
+
+def multiloop_at(
+    fam, speed: float, loop: str = "sensor", skew: float = 0.0, n_speeds: int = 1
+) -> MultiloopAtSpeed:
+    """Exact multiloop disk-margin bounds of the loops broken at ``loop`` at ``speed`` (rad/s):
+    :func:`amb_design.model.exact.multiloop_disk_margin` on the family's balanced 4 x 4
+    sensitivity. The closed loop must be stable there (InputError otherwise)."""
+    from ..model.exact import multiloop_disk_margin
+
+    A, B, C, D = fam.select(float(speed), *check_loop(loop))
+    r = multiloop_disk_margin(A, B, C, D, fam.dt, skew=skew)
+    gm, pm = disk_gain_phase(r.alpha_lower, skew)
+    return MultiloopAtSpeed(
+        speed=float(speed),
+        loop=loop,
+        skew=float(skew),
+        alpha_lower=float(r.alpha_lower),
+        alpha_upper=float(r.alpha_upper),
+        frequency_upper=float(r.frequency_upper),
+        perturbation=r.perturbation,
+        loop_multipliers=r.loop_multipliers,
+        gain_margin_db=gm,
+        phase_margin_deg=pm,
+        n_speeds=int(n_speeds),
+        raw=r,
+    )
+
+
+@dataclass(frozen=True)
 class MarginsResult:
     """Margins over speed (see :func:`margins`).
 
@@ -198,14 +290,19 @@ class MarginsResult:
         Destabilizing gain factors above / below 1.
     disk_gain_margin_db, disk_phase_margin_deg : ndarray (S, 4)
     multiloop_disk_margin : ndarray (S,)
-        Lower bound of the simultaneous disk margin of all four loops (D-scaled mu bound).
+        GRID ESTIMATE (plot) of the simultaneous disk margin of all four loops (D-scaled mu
+        bound on the plotting grid; not a bound: the grid can miss the peak).
     multiloop_disk_margin_unstructured : ndarray (S,)
-        1 / max sigma_max(S + (skew - 1)/2 I) (more conservative).
+        1 / max sigma_max(S + (skew - 1)/2 I) on the same grid (more conservative).
     stable : ndarray (S,) bool
     multiloop_disk_margin_upper : float
-        An upper bound of the true multiloop disk margin, 1/mu_lower at the worst speed and
-        frequency (:func:`mu_lower_bound`); with ``multiloop_disk_margin.min()`` it brackets
-        the true value (on the grid).
+        Upper bound of the multiloop disk margin (a counterexample): ``multiloop.alpha_upper``
+        when computed, else 1/mu_lower on the grid at the worst grid estimate.
+    multiloop : MultiloopAtSpeed or None
+        The exact bounds at the speed of the smallest grid estimate (None when not computed or
+        the loop is unstable somewhere on the grid).
+    lm : LoopMetrics or None
+        The per-speed numbers these come from.
     """
 
     speeds: np.ndarray
@@ -224,6 +321,10 @@ class MarginsResult:
     stable: np.ndarray
     channels: tuple[str, ...] = CHANNELS
     multiloop_disk_margin_upper: float = np.inf
+    multiloop: MultiloopAtSpeed | None = None
+    gain_margin_down_db: np.ndarray | None = None
+    gain_margin_up_db: np.ndarray | None = None
+    lm: LoopMetrics | None = None
 
     def channel_summary(self, channel: str) -> dict:
         """Worst over speeds of one channel: {gain_margin_db, phase_margin_deg, delay_margin_s,
@@ -233,7 +334,19 @@ class MarginsResult:
         kg = int(np.argmin(self.gain_margin_db[:, j]))
         kp = int(np.argmin(np.abs(self.phase_margin_deg[:, j])))
         kd = int(np.argmin(self.disk_margin[:, j]))
+        kd_, ku_ = kg, kg
+        out_2 = {}
+        if self.gain_margin_down_db is not None:
+            kd_ = int(np.argmin(self.gain_margin_down_db[:, j]))
+            ku_ = int(np.argmin(self.gain_margin_up_db[:, j]))
+            out_2 = {
+                "gain_margin_down_db": _f(self.gain_margin_down_db[kd_, j]),
+                "gain_margin_down_speed_rpm": float(self.speeds[kd_] / RPM),
+                "gain_margin_up_db": _f(self.gain_margin_up_db[ku_, j]),
+                "gain_margin_up_speed_rpm": float(self.speeds[ku_] / RPM),
+            }
         return {
+            **out_2,
             "gain_margin_db": _f(self.gain_margin_db[kg, j]),
             "gain_margin_speed_rpm": float(self.speeds[kg] / RPM),
             "gain_upper": _f(np.min(self.gain_upper[:, j])),
@@ -249,13 +362,25 @@ class MarginsResult:
 
     @property
     def worst(self) -> dict:
-        """Worst over channels and speeds of each margin (and the multiloop bounds)."""
+        """Worst over channels and speeds of each margin (and the multiloop bounds: the proved
+        lower bound at the worst speed when computed, else the grid estimate)."""
+        ml = self.multiloop
         return {
+            **(
+                {
+                    "gain_margin_down_db": _f(np.min(self.gain_margin_down_db)),
+                    "gain_margin_up_db": _f(np.min(self.gain_margin_up_db)),
+                }
+                if self.gain_margin_down_db is not None
+                else {}
+            ),
             "gain_margin_db": _f(np.min(self.gain_margin_db)),
             "phase_margin_deg": _f(np.min(np.abs(self.phase_margin_deg))),
             "delay_margin_s": _f(np.min(self.delay_margin_s)),
             "disk_margin": _f(np.min(self.disk_margin)),
-            "multiloop_disk_margin": _f(np.min(self.multiloop_disk_margin)),
+            "multiloop_disk_margin": _f(
+                ml.alpha_lower if ml is not None else np.min(self.multiloop_disk_margin)
+            ),
             "multiloop_disk_margin_unstructured": _f(
                 np.min(self.multiloop_disk_margin_unstructured)
             ),
@@ -268,6 +393,8 @@ class MarginsResult:
         disk_phase_margin_deg}, ``multiloop_disk_margin`` per speed, ``stable``.
         Infinite margins are None."""
         k = int(np.argmin(self.multiloop_disk_margin))
+        ml = self.multiloop
+        alpha = ml.alpha_lower if ml is not None else self.multiloop_disk_margin[k]
         return {
             "loop": self.loop,
             "skew": float(self.skew),
@@ -275,16 +402,14 @@ class MarginsResult:
             "channels": {c: self.channel_summary(c) for c in self.channels},
             "worst": self.worst,
             "multiloop": {
-                "disk_margin": _f(self.multiloop_disk_margin[k]),
+                "disk_margin": _f(alpha),
+                "proved": ml is not None,
+                "disk_margin_grid_estimate": _f(self.multiloop_disk_margin[k]),
                 "disk_margin_unstructured": _f(self.multiloop_disk_margin_unstructured.min()),
                 "disk_margin_upper": _f(self.multiloop_disk_margin_upper),
-                "speed_rpm": float(self.speeds[k] / RPM),
-                "disk_gain_margin_db": _f(
-                    disk_gain_phase(self.multiloop_disk_margin[k], self.skew)[0]
-                ),
-                "disk_phase_margin_deg": _f(
-                    disk_gain_phase(self.multiloop_disk_margin[k], self.skew)[1]
-                ),
+                "speed_rpm": float((ml.speed if ml is not None else self.speeds[k]) / RPM),
+                "disk_gain_margin_db": _f(disk_gain_phase(alpha, self.skew)[0]),
+                "disk_phase_margin_deg": _f(disk_gain_phase(alpha, self.skew)[1]),
             },
             "multiloop_disk_margin": [_f(x) for x in self.multiloop_disk_margin],
             "stable": bool(np.all(self.stable)),
@@ -340,6 +465,7 @@ def margins(
     skew: float = 0.0,
     controller: ct.LTI | None = None,
     max_polish: int = 20,
+    exact_multiloop: bool = True,
 ) -> MarginsResult:
     """Loop-at-a-time and multiloop margins of every channel over speed.
 
@@ -358,7 +484,10 @@ def margins(
         Disk-margin skew (0 balanced, 1 = 1/max|S|).
     controller : control.LTI, optional
     max_polish : int
-        BFGS polishes of the multiloop D-scaling.
+        BFGS polishes of the multiloop D-scaling of the grid estimates.
+    exact_multiloop : bool
+        Also the exact multiloop bounds (proved lower bound, counterexample) at the speed of
+        the smallest grid estimate (:func:`multiloop_at`; about 0.3 s).
 
     Returns
     -------
@@ -384,21 +513,32 @@ def margins(
     lm = loop_metrics(fam, speeds, loop, skew)
     res = family_responses(fam, speeds, *check_loop(loop))
     return margins_result(
-        lm, np.stack([res.block(k, omega) for k in range(speeds.size)]), max_polish
+        lm,
+        np.stack([res.block(k, omega) for k in range(speeds.size)]),
+        max_polish,
+        family=fam if exact_multiloop else None,
     )
 
 
-def margins_result(lm: LoopMetrics, H: np.ndarray, max_polish: int = 20) -> MarginsResult:
+def margins_result(
+    lm: LoopMetrics, H: np.ndarray, max_polish: int = 20, family=None
+) -> MarginsResult:
     """The :class:`MarginsResult` view of loop metrics ``lm`` and the 4x4 sensitivities ``H``
-    (S, F, 4, 4) on the plotting grid (the multiloop bounds are taken on that grid)."""
+    (S, F, 4, 4) on the plotting grid (the multiloop grid estimates are taken on that grid);
+    with ``family`` also the exact multiloop bounds at the speed of the smallest estimate."""
     skew = lm.skew
     M = H + 0.5 * (skew - 1.0) * np.eye(4)
     ub, un, fidx = multiloop_bound(M, max_polish)
     g = lm.growth
     upper = np.inf
+    ml = None
     if np.all(g <= 0):
         k = int(np.argmax(ub))
-        upper = 1.0 / mu_lower_bound(M[k, fidx[k]])
+        if family is not None:
+            ml = multiloop_at(family, lm.speeds[k], lm.loop, skew, n_speeds=lm.speeds.size)
+            upper = ml.alpha_upper
+        else:
+            upper = 1.0 / mu_lower_bound(M[k, fidx[k]])
     return MarginsResult(
         speeds=lm.speeds,
         loop=lm.loop,
@@ -415,4 +555,8 @@ def margins_result(lm: LoopMetrics, H: np.ndarray, max_polish: int = 20) -> Marg
         multiloop_disk_margin_unstructured=np.where(g > 0, 0.0, 1.0 / un),
         multiloop_disk_margin_upper=float(upper) if np.all(g <= 0) else 0.0,
         stable=g <= 0,
+        multiloop=ml,
+        gain_margin_down_db=lm.gain_margin_down_db,
+        gain_margin_up_db=lm.gain_margin_up_db,
+        lm=lm,
     )

@@ -1,57 +1,78 @@
-"""Worst case over an uncertain-parameter box: sensitivity peak and stability.
+"""Worst case over an uncertain-parameter box: sensitivity, margins, multiloop, stability.
 
-The objective is the largest ISO 14839-3 sensitivity peak over channels, speeds and
-frequencies, ``J(p) = max_{c, Omega, w} |S_c(j w; p)|`` (the peaks of
-:func:`~amb_design.analysis.loopmetrics.loop_metrics`, as every view of the package has them), for
-parameters ``p`` in the box ``design.uncertainty`` (names in
-:data:`amb_design.design.UNCERTAIN_PARAMETERS`, applied by ``design.with_params``). An unstable
-point scores ``1e6 * (1 + growth rate)``, so the search is driven towards instability when it
-exists and the result says so.
+For parameters ``p`` in the box ``design.uncertainty`` (names in
+:data:`amb_design.design.UNCERTAIN_PARAMETERS`, applied by ``design.with_params``) the search
+looks for the worst of each number the gates check. It is a SEARCH: every value it reports is
+attained at a named parameter vector and speed (computed there by the exact per-speed methods
+of :func:`~amb_design.analysis.loopmetrics.loop_metrics`), so it is a lower bound on the worst
+peak and an upper bound on the smallest margin over the box: a limit it violates is violated
+for certain, a limit it meets is not proved over the box. No monotonicity or mu argument is
+used (none holds for this parameter set in general: the delay, the amplifier lag and the
+stiffnesses act on the loop in opposite directions at different frequencies).
 
-Search: bounded local maximization (L-BFGS-B on normalized coordinates, finite-difference
-gradients) started from the nominal point and from every vertex of the box (up to
-``max_vertices``; beyond that the vertices are evaluated and the best ``max_vertices`` start).
-Check: ``n_check`` points drawn uniformly in the box with ``np.random.default_rng(seed)``; the
-report states the worst found, the worst of the sample, and whether every sampled point and
-every search point was stable.
+The search, in order:
+
+1. the nominal point and every vertex of the box (``2^m`` for ``m`` parameters, at most
+   ``max_vertices``; beyond, a seeded sample of them);
+2. a local ascent (L-BFGS-B on normalized coordinates, finite differences, ``maxiter``
+   iterations) from the ``n_ascent`` worst vertices, on the largest |S|;
+3. ``n_check`` seeded random points (``np.random.default_rng(seed)``).
+
+The points are ranked on the search speeds (``speeds``) by the grid peaks of |S| and of the
+disk margin (a search grid refined by two zooms: a ranking, never a verdict). Then exactly:
+the worst |S| point over the search speeds with its worst speed refined
+(:func:`~amb_design.analysis.worst_over_speed`); every margin at the ``n_exact`` points of
+largest |S| and smallest disk margin; the multiloop disk margin (exact bounds,
+:func:`~amb_design.analysis.multiloop_at`) at the point and speed of the smallest disk margin.
+Stability: the speed certificate (:func:`~amb_design.analysis.speed_stability`, over the whole
+continuous speed range) at the nominal point, every vertex and every random point; an
+unstable point found is a counterexample.
 """
 
 from __future__ import annotations
 
 import itertools
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from scipy.optimize import minimize
 
-from ..design import CHANNELS, RPM, UNCERTAIN_PARAMETERS, Design
+from ..design import RPM, UNCERTAIN_PARAMETERS, Design
 from ..errors import DesignError, InputError
 from ..model import check_speeds, closed_loop_family, speed_grid
 from ..model.blas import blas1
+from .extremes import QUANTITIES, worst_over_speed
 from .loopmetrics import loop_metrics
 from .modes import _axes
 from .zones import iso_zone
 
-__all__ = ["WorstCaseResult", "evaluate_point", "worst_case"]
+__all__ = ["BoxWorst", "WorstCaseResult", "evaluate_point", "worst_case"]
 
 UNSTABLE_SCORE = 1e6
+#: Vertices evaluated at most (a seeded sample beyond).
+MAX_VERTICES = 256
 
 
 @blas1
 def evaluate_point(design: Design, params: Mapping[str, float], speeds) -> dict:
-    """Peak sensitivity and stability of ``design.with_params(params)`` at ``speeds`` (rad/s).
+    """Peak sensitivity and stability of ``design.with_params(params)`` at ``speeds`` (rad/s),
+    exact over frequency.
 
     Returns
     -------
     dict
         {peak, channel, speed, omega, stable, growth}: peak |S| (inf if unstable), its channel
-        index, speed (rad/s) and frequency (rad/s); stability over ``speeds``; largest real
+        index, speed (rad/s) and frequency (rad/s); stability at ``speeds``; largest real
         part of the closed-loop eigenvalues (1/s).
     """
     d = design.with_params(params)
     speeds = np.asarray(speeds, float)
     lm = loop_metrics(closed_loop_family(d), speeds, "sensor", margins=False, disk=False)
+    return _summary(lm, speeds)
+
+
+def _summary(lm, speeds) -> dict:
     growth = float(lm.growth.max())
     if growth > 0:
         return {
@@ -61,6 +82,7 @@ def evaluate_point(design: Design, params: Mapping[str, float], speeds) -> dict:
             "omega": np.nan,
             "stable": False,
             "growth": growth,
+            "disk": 0.0,
         }
     k, j = np.unravel_index(int(np.argmax(lm.peak)), lm.peak.shape)
     return {
@@ -70,41 +92,112 @@ def evaluate_point(design: Design, params: Mapping[str, float], speeds) -> dict:
         "omega": float(lm.peak_omega[k, j]),
         "stable": True,
         "growth": growth,
+        "disk": float(np.min(lm.disk_margin)),
     }
 
 
 @dataclass(frozen=True)
+class BoxWorst:
+    """The worst found of one number over the box (see :func:`worst_case`).
+
+    Attributes
+    ----------
+    quantity, label, unit : str
+        The number (a key of :data:`amb_design.analysis.extremes.QUANTITIES`, or
+        ``"multiloop_disk_margin"``), its label and unit.
+    worst : str
+        ``"max"`` (a peak) or ``"min"`` (a margin).
+    value : float
+        The worst found (exact at ``params`` and ``speed``).
+    nominal : float
+        The same number at the nominal parameters (over the same speeds).
+    params : dict of str to float
+        Where.
+    speed : float
+        rad/s.
+    channel : str
+    frequency : float
+        rad/s (nan when not defined).
+    n_points : int
+        Parameter vectors it was computed at exactly.
+    upper : float
+        For the multiloop disk margin: the counterexample bound at that point (the margin is
+        at most this); nan otherwise.
+    """
+
+    quantity: str
+    label: str
+    unit: str
+    worst: str
+    value: float
+    nominal: float
+    params: dict
+    speed: float
+    channel: str
+    frequency: float
+    n_points: int
+    upper: float = np.nan
+
+    @property
+    def where(self) -> str:
+        """Parameter vector, speed and channel."""
+        p = ", ".join(f"{k}={v:.4g}" for k, v in self.params.items())
+        s = f"{p}; {self.speed / RPM:.6g} rpm"
+        if self.channel:
+            s += f", channel {self.channel}"
+        if np.isfinite(self.frequency):
+            s += f", {self.frequency / (2 * np.pi):.4g} Hz"
+        return s
+
+
+@dataclass(frozen=True)
 class WorstCaseResult:
-    """Worst case of the sensitivity peak over a parameter box (see :func:`worst_case`).
+    """Worst case over a parameter box (see :func:`worst_case`).
 
     Attributes
     ----------
     box : dict of str to (low, high)
     nominal_peak : float
+        Exact peak |S| at the nominal parameters (over ``analysis_speeds``, refined).
     worst_params : dict of str to float
-        Parameter values of the worst found point.
+        Parameter values of the worst |S| found.
     worst_peak : float
-        Peak |S| there (inf if that point is unstable).
+        Exact peak |S| there (inf if that point is unstable), worst over the analysis speeds
+        with the worst speed refined.
     worst_channel : str
     worst_speed, worst_omega : float
         rad/s.
     n_starts, n_evaluations : int
-        Search size.
+        Ascent starts; parameter vectors evaluated in all.
     n_check : int
-        Size of the random check sample.
+        Size of the random sample.
     check_worst_peak : float
-        Worst peak in the check sample.
+        Largest grid peak in the random sample (a ranking value).
     check_worst_params : dict
     check_peaks : ndarray (n_check,)
+        Grid peaks of the random sample (a ranking value; inf where unstable).
     stable_fraction : float
-        Fraction of the check sample (and search points) that is stable at every speed.
+        Fraction of the evaluated points stable at the search speeds.
     all_stable : bool
-        Every evaluated point (search and sample) stable.
+        Every evaluated point stable (certificate where it ran, search speeds elsewhere).
     max_growth : float
         Largest eigenvalue real part met (1/s).
     limits : tuple
         ISO zone limits.
     seed : int
+    speeds : ndarray
+        Search speeds (rad/s).
+    items : dict of str to BoxWorst
+        The worst found of |S| (``"peak"``), every margin and the multiloop disk margin.
+    unstable_params : dict or None
+        A parameter vector found unstable (a counterexample), the worst growth.
+    unstable_speed, unstable_growth : float
+        Where and how fast (rad/s, 1/s); nan when none.
+    unstable_proved : bool
+        The counterexample comes from the speed certificate (exact over speed).
+    n_vertices, n_certified : int
+        Vertices evaluated; points whose stability was certified over the continuous range.
+    method : str
     """
 
     box: dict
@@ -125,22 +218,42 @@ class WorstCaseResult:
     max_growth: float
     limits: tuple
     seed: int
+    speeds: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    items: dict = field(default_factory=dict)
+    unstable_params: dict | None = None
+    unstable_speed: float = np.nan
+    unstable_growth: float = np.nan
+    unstable_proved: bool = False
+    n_vertices: int = 0
+    n_certified: int = 0
+    method: str = ""
 
     @property
     def zone(self) -> str:
         """ISO zone of the worst peak found."""
-        return iso_zone(max(self.worst_peak, self.check_worst_peak), self.limits)
+        return iso_zone(self.worst_peak, self.limits)
 
     @property
     def search_beats_sample(self) -> bool:
-        """True if the search found a peak at least as large as every sampled point."""
+        """True if the reported worst is at least the largest grid peak of the sample."""
         return bool(self.worst_peak >= self.check_worst_peak * (1 - 1e-9))
+
+    @property
+    def bound(self) -> str:
+        """What the numbers are."""
+        return (
+            "searched: each value is exact at its parameter vector and speed, so it is a "
+            "lower bound on the worst peak (an upper bound on the smallest margin) over the "
+            "box; a limit it violates is violated for certain, one it meets is not proved"
+        )
 
     def to_dict(self) -> dict:
         """Plain dict: {box, nominal_peak, worst_found: {params, peak, peak_db, zone, channel,
         speed_rpm, freq_hz}, checked_on, check_worst_peak, check_worst_params,
-        search_beats_sample, stability: {all_stable, stable_fraction, max_growth}, n_starts,
-        n_evaluations, seed, statement}. Infinite peaks are None."""
+        search_beats_sample, stability: {all_stable, stable_fraction, max_growth,
+        unstable_params, unstable_speed_rpm, proved}, items: {quantity: {value, nominal,
+        params, speed_rpm, channel}}, n_starts, n_evaluations, n_vertices, n_certified, seed,
+        method, bound, statement}. Infinite values are None."""
 
         def f(x):
             return float(x) if np.isfinite(x) else None
@@ -166,38 +279,58 @@ class WorstCaseResult:
                 "all_stable": bool(self.all_stable),
                 "stable_fraction": float(self.stable_fraction),
                 "max_growth": float(self.max_growth),
+                "unstable_params": self.unstable_params,
+                "unstable_speed_rpm": f(self.unstable_speed / RPM),
+                "proved": bool(self.unstable_proved),
+            },
+            "items": {
+                k: {
+                    "value": f(v.value),
+                    "nominal": f(v.nominal),
+                    "params": {a: float(b) for a, b in v.params.items()},
+                    "speed_rpm": float(v.speed / RPM),
+                    "channel": v.channel,
+                }
+                for k, v in self.items.items()
             },
             "n_starts": int(self.n_starts),
             "n_evaluations": int(self.n_evaluations),
+            "n_vertices": int(self.n_vertices),
+            "n_certified": int(self.n_certified),
             "seed": int(self.seed),
+            "method": self.method,
+            "bound": self.bound,
             "statement": self.statement,
         }
 
     @property
     def statement(self) -> str:
         """One sentence for a report."""
-        if not np.isfinite(self.worst_peak):
+        if not np.isfinite(self.worst_peak) or self.unstable_params is not None:
+            p = self.unstable_params or self.worst_params
             return (
-                f"unstable inside the box (worst found at {self.worst_params}); "
-                f"{self.stable_fraction:.1%} of {self.n_check} sampled points stable"
+                f"unstable inside the box (at {_fmt_params(p)}); "
+                f"{self.stable_fraction:.1%} of {self.n_evaluations} evaluated points stable"
             )
         zone = iso_zone(self.worst_peak, self.limits)
         return (
-            f"worst found |S| = {self.worst_peak:.3f} (zone {zone})"
-            f" at {self.worst_params}; checked on {self.n_check} random points "
-            f"(worst {self.check_worst_peak:.3f}); all stable: {self.all_stable}"
+            f"worst found |S| = {self.worst_peak:.3f} (zone {zone}) at "
+            f"{_fmt_params(self.worst_params)}, {self.worst_speed / RPM:.0f} rpm; searched "
+            f"{self.n_evaluations} points ({self.n_vertices} vertices, checked on "
+            f"{self.n_check} random points); all stable: {self.all_stable}"
         )
 
     def _repr_html_(self) -> str:
         return f"<b>Worst case</b> {self.statement}"
 
     def plot(self, ax=None):
-        """Histogram of the sampled peaks with the nominal and worst-found peaks marked."""
+        """Histogram of the sampled grid peaks with the nominal and worst-found peaks marked."""
         fig, ax = _axes(ax)
         p = self.check_peaks[np.isfinite(self.check_peaks)]
         if p.size:
             ax.hist(p, bins=30, color="0.7")
-        ax.axvline(self.nominal_peak, color="C0", label="nominal")
+        if np.isfinite(self.nominal_peak):
+            ax.axvline(self.nominal_peak, color="C0", label="nominal")
         if np.isfinite(self.worst_peak):
             ax.axvline(self.worst_peak, color="C3", label="worst found")
         for lim in self.limits:
@@ -208,50 +341,11 @@ class WorstCaseResult:
         return fig
 
 
-@blas1
-def worst_case(
-    design: Design,
-    box: Mapping[str, tuple[float, float]] | None = None,
-    *,
-    speeds=None,
-    n_check: int = 200,
-    seed: int = 0,
-    max_vertices: int = 16,
-    maxiter: int = 20,
-) -> WorstCaseResult:
-    """Worst sensitivity peak and stability over a parameter box.
+def _fmt_params(p: Mapping) -> str:
+    return ", ".join(f"{k}={v:.4g}" for k, v in p.items())
 
-    Parameters
-    ----------
-    design : Design
-    box : mapping, optional
-        ``{name: (low, high)}``, names in ``UNCERTAIN_PARAMETERS`` (factors; ``delay`` in s);
-        default ``design.uncertainty``.
-    speeds : array_like, optional
-        Speeds (rad/s); default 9 over ``design.speed``. The frequencies are the design's
-        search grid (:func:`amb_design.model.search_grid`), as in every other view.
-    n_check : int
-        Random check points.
-    seed : int
-        Seed of ``np.random.default_rng``.
-    max_vertices : int
-        Most local searches started from vertices (all vertices are evaluated).
-    maxiter : int
-        L-BFGS-B iterations per start.
 
-    Returns
-    -------
-    WorstCaseResult
-
-    Examples
-    --------
-    >>> import amb_design as amb
-    >>> from amb_design.analysis import worst_case
-    >>> r = worst_case(amb.load_design(), {"Ki": (0.9, 1.1)}, speeds=[0.0, 314.16],
-    ...                n_check=5, maxiter=3)
-    >>> r.n_check, r.all_stable, bool(r.worst_peak >= r.nominal_peak)
-    (5, True, True)
-    """
+def _check_box(design: Design, box) -> dict:
     box = dict(design.uncertainty if box is None else box)
     if not box:
         raise InputError("box", "empty parameter box; give box= or set [uncertainty] in the design")
@@ -263,84 +357,270 @@ def worst_case(
             )
         if not (isinstance(v, tuple | list) and len(v) == 2 and v[0] <= v[1]):
             raise InputError(f"box.{k}", f"expected (low, high) with low <= high; got {v!r}")
+    return box
+
+
+@blas1
+def worst_case(
+    design: Design,
+    box: Mapping[str, tuple[float, float]] | None = None,
+    *,
+    speeds=None,
+    analysis_speeds=None,
+    n_check: int = 16,
+    seed: int = 0,
+    max_vertices: int = MAX_VERTICES,
+    n_ascent: int = 2,
+    maxiter: int = 3,
+    n_exact: int = 2,
+    margins: bool = True,
+    multiloop: bool = True,
+    n_certify: int = 6,
+    nominal=None,
+) -> WorstCaseResult:
+    """Worst |S|, margins, multiloop disk margin and stability over a parameter box (a search;
+    see the module).
+
+    Parameters
+    ----------
+    design : Design
+    box : mapping, optional
+        ``{name: (low, high)}``, names in ``UNCERTAIN_PARAMETERS`` (factors; ``delay`` in s);
+        default ``design.uncertainty``.
+    speeds : array_like, optional
+        Search speeds (rad/s); default 5 over ``design.speed``.
+    analysis_speeds : array_like, optional
+        Speeds (rad/s) of the exact evaluation of the nominal point when ``nominal`` is not
+        given; default ``speeds``. (The worst point is evaluated exactly on ``speeds``, its
+        worst speed then refined between their neighbours.)
+    n_check : int
+        Random points.
+    seed : int
+        Seed of ``np.random.default_rng``.
+    max_vertices : int
+        Most vertices evaluated (a seeded sample beyond).
+    n_ascent : int
+        Local ascents, from the worst vertices.
+    maxiter : int
+        L-BFGS-B iterations per ascent.
+    n_exact : int
+        Points of largest |S| and of smallest disk margin whose margins are computed exactly.
+    margins, multiloop : bool
+        Also the margins over the box / the multiloop disk margin.
+    n_certify : int
+        Points whose stability is certified over the whole continuous speed range
+        (:func:`~amb_design.analysis.speed_stability`): the ones closest to instability at the
+        search speeds (largest growth rate), besides the nominal point and the worst |S| one.
+    nominal : OverSpeed, optional
+        The nominal point's worst numbers over ``analysis_speeds``, if already computed
+        (:func:`~amb_design.analysis.worst_over_speed`; saves computing them again).
+
+    Returns
+    -------
+    WorstCaseResult
+
+    Examples
+    --------
+    >>> import amb_design as amb
+    >>> from amb_design.analysis import worst_case
+    >>> r = worst_case(amb.load_design(), {"Ki": (0.9, 1.1)}, speeds=[0.0, 314.16],
+    ...                n_check=3, maxiter=2, margins=False, multiloop=False)
+    >>> r.n_check, r.all_stable, bool(r.worst_peak >= r.nominal_peak)
+    (3, True, True)
+    """
+    from .robustness import multiloop_at
+    from .stability import speed_stability
+
+    box = _check_box(design, box)
     if not (isinstance(n_check, int) and n_check >= 0):
         raise InputError("n_check", f"expected an integer >= 0; got {n_check!r}")
-    speeds = speed_grid(design, 9) if speeds is None else check_speeds(speeds)
+    speeds = speed_grid(design, 5) if speeds is None else check_speeds(speeds)
+    aspeeds = (
+        speeds if analysis_speeds is None else check_speeds(analysis_speeds, "analysis_speeds")
+    )
     names = list(box)
     lo = np.array([float(box[k][0]) for k in names])
     hi = np.array([float(box[k][1]) for k in names])
     span = np.where(hi > lo, hi - lo, 1.0)
-    nominal = np.array([0.0 if k == "delay" else 1.0 for k in names])
-    nominal = np.clip(nominal, lo, hi)
+    nominal_p = np.clip(np.array([0.0 if k == "delay" else 1.0 for k in names]), lo, hi)
+    rng = np.random.default_rng(seed)
     cache: dict = {}
-    records: list = []
+    order: list = []
+    certs: dict = {}
+
+    def key(p):
+        return tuple(np.round(np.asarray(p, float), 14))
 
     def ev(p):
-        key = tuple(np.round(p, 14))
-        if key not in cache:
-            r = evaluate_point(design, dict(zip(names, p, strict=True)), speeds)
-            cache[key] = r
-            records.append((np.array(p), r))
-        return cache[key]
+        k = key(p)
+        if k not in cache:
+            d = design.with_params(dict(zip(names, p, strict=True)))
+            fam = closed_loop_family(d)
+            lm = loop_metrics(fam, speeds, "sensor", margins=False, exact=False)
+            cache[k] = (np.array(p, float), d, fam, lm, _summary(lm, speeds))
+            order.append(k)
+        return cache[k]
+
+    def certify_at(p):
+        k = key(p)
+        if k not in certs:
+            _, d, fam, _, _ = ev(p)
+            certs[k] = speed_stability(d, family=fam)
+        return certs[k]
 
     def score(r):
         return r["peak"] if r["stable"] else UNSTABLE_SCORE * (1 + r["growth"])
 
-    def obj(u):
-        return -score(ev(lo + np.clip(u, 0, 1) * span))
-
-    nom = ev(nominal)
-    verts = [np.array(v) for v in itertools.product(*[(a, b) for a, b in zip(lo, hi, strict=True)])]
-    vscores = [score(ev(v)) for v in verts]
-    order = np.argsort(vscores)[::-1][:max_vertices]
-    starts = [nominal] + [verts[i] for i in order]
+    # 1. nominal and vertices
+    ev(nominal_p)
+    corners = list(itertools.product(*[(a, b) for a, b in zip(lo, hi, strict=True)]))
+    if len(corners) > max_vertices:
+        idx = np.sort(rng.choice(len(corners), max_vertices, replace=False))
+        corners = [corners[i] for i in idx]
+    verts = [np.array(v) for v in corners]
+    for v in verts:
+        ev(v)
+    # 2. local ascent from the worst vertices
+    vs = np.array([score(ev(v)[4]) for v in verts]) if verts else np.zeros(0)
+    starts = [verts[i] for i in np.argsort(-vs, kind="stable")[:n_ascent]]
     for p0 in starts:
-        u0 = (p0 - lo) / span
-        if not (np.isfinite(score(ev(p0))) and score(ev(p0)) < UNSTABLE_SCORE):
+        if not score(ev(p0)[4]) < UNSTABLE_SCORE:
             continue
         minimize(
-            obj,
-            u0,
+            lambda u: -score(ev(lo + np.clip(u, 0, 1) * span)[4]),
+            (p0 - lo) / span,
             method="L-BFGS-B",
             bounds=[(0.0, 1.0)] * len(names),
-            options={"maxiter": maxiter, "eps": 1e-4},
+            options={"maxiter": maxiter, "eps": 1e-3},
         )
-    n_search = len(records)
-    # random check
-    rng = np.random.default_rng(seed)
+    # 3. random points
     U = rng.random((n_check, len(names)))
-    check = [
-        evaluate_point(design, dict(zip(names, lo + u * span, strict=True)), speeds) for u in U
-    ]
+    check = []
+    for u in U:
+        check.append(ev(lo + u * span)[4])
     cpk = np.array([c["peak"] for c in check])
-    cstable = np.array([c["stable"] for c in check], bool)
-    # worst found over the search
-    best_p, best_r = max(records, key=lambda pr: score(pr[1]))
+    recs = [cache[k] for k in order]
+    summ = [r[4] for r in recs]
+    # the certificate: nominal, worst |S|, and the points closest to instability
+    best = max(recs, key=lambda r: score(r[4]))
+    for r in [cache[key(nominal_p)], best, *sorted(recs, key=lambda r: -r[4]["growth"])]:
+        if len(certs) >= n_certify + 2:
+            break
+        certify_at(r[0])
+    # stability: the certificate where it ran, the search speeds elsewhere
+    unstable = None
+    growth = max(s["growth"] for s in summ)
+    for k, c in certs.items():
+        if not c.stable and (unstable is None or c.max_growth > unstable[2]):
+            unstable = (cache[k][0], c.worst_speed, c.max_growth, c.proved)
+    if unstable is None:
+        bad = [(r[0], s) for r, s in zip(recs, summ, strict=True) if not s["stable"]]
+        if bad:
+            p, s = max(bad, key=lambda ps: ps[1]["growth"])
+            unstable = (p, s["speed"], s["growth"], False)
+    stable_pts = [
+        (certs[k].stable if k in certs else s["stable"]) for k, s in zip(order, summ, strict=True)
+    ]
+    all_stable = bool(all(stable_pts))
+
+    def params(p):
+        return dict(zip(names, [float(x) for x in p], strict=True))
+
+    # exact: the worst |S| point over the analysis speeds, worst speed refined
+    nom = cache[key(nominal_p)]
+    items: dict = {}
+
+    def exact_peak(rec, sp):
+        lm = loop_metrics(rec[2], sp, "sensor", margins=False, disk=False)
+        return worst_over_speed(rec[2], lm, ["peak"])["peak"]
+
+    wpk = exact_peak(best, speeds)
+    npk = nominal["peak"] if nominal is not None and "peak" in nominal else exact_peak(nom, aspeeds)
+    items["peak"] = BoxWorst(
+        "peak", "peak |S|", "", "max", wpk.value, npk.value, params(best[0]), wpk.speed,
+        wpk.channel, wpk.frequency, 1,
+    )  # fmt: skip
+    if margins:
+        # every margin exactly at the points of largest |S| and smallest disk margin
+        by_peak = sorted(recs, key=lambda r: -score(r[4]))[:n_exact]
+        by_disk = sorted(recs, key=lambda r: r[4]["disk"])[:n_exact]
+        cand = {key(r[0]): r for r in [*by_peak, *by_disk]}
+        if nominal is None:
+            cand[key(nominal_p)] = nom
+        exact = {}
+        qs = [q for q in QUANTITIES if q != "peak"]
+        for k, r in cand.items():  # on the search speeds (they hold the nominal worst speeds)
+            lm = loop_metrics(r[2], speeds, "sensor", 0.0)
+            exact[k] = (r, lm, worst_over_speed(r[2], lm, qs, refine=False))
+        for q in QUANTITIES:
+            if q == "peak":
+                continue
+            label, worst, unit, _ = QUANTITIES[q]
+            ws = [(v[0], v[2][q]) for v in exact.values() if q in v[2]]
+            if not ws:
+                continue
+            r, w = min(
+                ws, key=lambda rw: abs(rw[1].value) if q == "phase_margin_deg" else rw[1].value
+            )
+            if nominal is not None and q in nominal:
+                nv = nominal[q].value
+            else:
+                nv = exact[key(nominal_p)][2][q].value if key(nominal_p) in exact else np.nan
+            items[q] = BoxWorst(
+                q, label, unit, worst, w.value, nv, params(r[0]), w.speed, w.channel,
+                w.frequency, len(exact),
+            )  # fmt: skip
+        if multiloop:
+            # at the point and speed of the smallest disk margin (the nominal's own multiloop
+            # margin is the nominal gate's)
+            r, lm, ow = min(exact.values(), key=lambda v: v[2]["disk_margin"].value)
+            dm = ow["disk_margin"]
+            if not dm.unstable and bool(np.all(lm.stable)):
+                ml = multiloop_at(r[2], dm.speed, "sensor", 0.0)
+                nv = ml.alpha_lower if key(r[0]) == key(nominal_p) else np.nan
+                items["multiloop_disk_margin"] = BoxWorst(
+                    "multiloop_disk_margin", "multiloop disk margin", "", "min",
+                    ml.alpha_lower, nv, params(r[0]), ml.speed, "", ml.frequency_upper, 1,
+                    upper=ml.alpha_upper,
+                )  # fmt: skip
     if n_check:
         ci = int(np.argmax(cpk))
-        cw, cwp = float(cpk[ci]), dict(zip(names, (lo + U[ci] * span).tolist(), strict=True))
+        cw, cwp = float(cpk[ci]), params(lo + U[ci] * span)
     else:
         cw, cwp = -np.inf, {}
-    s_stable = [r["stable"] for _, r in records]
-    allst = bool(all(s_stable) and cstable.all())
-    growth = max([r["growth"] for _, r in records] + [c["growth"] for c in check])
     return WorstCaseResult(
         box={k: (float(a), float(b)) for k, a, b in zip(names, lo, hi, strict=True)},
-        nominal_peak=float(nom["peak"]),
-        worst_params=dict(zip(names, best_p.tolist(), strict=True)),
-        worst_peak=float(best_r["peak"]),
-        worst_channel=CHANNELS[best_r["channel"]] if best_r["channel"] >= 0 else "",
-        worst_speed=float(best_r["speed"]),
-        worst_omega=float(best_r["omega"]),
+        nominal_peak=float(npk.value),
+        worst_params=params(best[0]),
+        worst_peak=float(wpk.value),
+        worst_channel=wpk.channel if np.isfinite(wpk.value) else "",
+        worst_speed=float(wpk.speed),
+        worst_omega=float(wpk.frequency),
         n_starts=len(starts),
-        n_evaluations=n_search,
+        n_evaluations=len(recs),
         n_check=n_check,
         check_worst_peak=cw,
         check_worst_params=cwp,
         check_peaks=cpk,
-        stable_fraction=float((cstable.sum() + sum(s_stable)) / max(n_check + n_search, 1)),
-        all_stable=allst,
-        max_growth=float(growth),
+        stable_fraction=float(np.mean(stable_pts)),
+        all_stable=all_stable,
+        max_growth=float(max([growth, *(c.max_growth for c in certs.values())])),
         limits=tuple(design.limits.sensitivity_zones),
         seed=int(seed),
+        speeds=np.asarray(speeds, float),
+        items=items,
+        unstable_params=None if unstable is None else params(unstable[0]),
+        unstable_speed=np.nan if unstable is None else float(unstable[1]),
+        unstable_growth=np.nan if unstable is None else float(unstable[2]),
+        unstable_proved=bool(unstable is not None and unstable[3]),
+        n_vertices=len(verts),
+        n_certified=len(certs),
+        method=(
+            f"search: nominal, {len(verts)} vertices, {len(starts)} local ascents "
+            f"(L-BFGS-B, {maxiter} iterations), {n_check} seeded random points (seed {seed}); "
+            f"ranked on {len(speeds)} speeds by the grid peaks; exact at the reported points; "
+            f"stability certified over the continuous speed range at {len(certs)} points (the "
+            "nominal, the worst |S| and those closest to instability), checked at the search "
+            "speeds at the others"
+        ),
     )

@@ -16,9 +16,16 @@ from pathlib import Path
 
 EPILOG = """\
 limits come from the design file's [gates] table (each optional; see amb_design.design.Gates):
-  stable, max_zone, min_gain_margin_db, min_phase_margin_deg, min_disk_margin,
-  min_damping_ratio, max_displacement_fraction, max_current_fraction, maneuvers,
-  max_ff_worst_tilt_deg   (set a numeric limit to false to disable that gate)
+  stable, max_zone, min_gain_margin_down_db, min_gain_margin_up_db (min_gain_margin_db sets
+  both), min_phase_margin_deg, min_disk_margin, min_multiloop_disk_margin, min_damping_ratio,
+  max_displacement_fraction, max_current_fraction, maneuvers, max_ff_worst_tilt_deg, and
+  [gates.box] for the uncertainty box (stable, max_zone and the margins)
+  (set a numeric limit to false to disable that gate)
+
+each line says what it rests on: stability over the speed range is PROVED by the speed
+certificate (continuous designs); peaks and margins are exact over frequency and searched
+over speed and over the box (a FAIL is a counterexample, a PASS is not proved between the
+points evaluated)
 
 exit status: 0 all gates pass, 1 a gate fails, 2 cannot evaluate (one line on stderr says why;
 --junit gets one error test case), 130/143 interrupted.
@@ -98,7 +105,7 @@ def main(argv: list[str] | None = None) -> int:
         if rep.passed
         else f"{len(rep.failed)} of {len(rep.gates)} gates FAIL"
     )
-    print(f"summary: {verdict} ({rep.seconds:.1f} s)")
+    print(f"summary: {verdict} ({rep.seconds:.1f} s wall, {rep.cpu_seconds:.1f} s CPU computing)")
     if args.json:
         try:
             write_atomic(args.json, json.dumps(rep.to_dict(), indent=2, default=str) + "\n")

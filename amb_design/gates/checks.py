@@ -1,8 +1,24 @@
-"""The gate groups: stability, sensitivity zone, margins, damping, maneuvers, feedforward."""
+"""The gate groups: stability, sensitivity zone, margins, damping, the uncertainty box,
+maneuvers, feedforward.
+
+Every number is read from the typed results of :func:`amb_design.analysis.analyze` (the same
+objects ``amb.sensitivity``, ``amb.margins``, the tuning view and the report read), never from a
+``to_dict()``. Each line says what it rests on (its ``basis``):
+
+* stability over the speed range: PROVED over the continuous range by the speed certificate
+  (a continuous design), or searched (a sampled design);
+* peaks and margins at a speed: exact over all frequencies (Hamiltonian and pencil methods);
+  over speed: the grid of :data:`GATE_SPEEDS` speeds with the worst refined between its
+  neighbours - a search, so the worst it finds is a counterexample (a FAIL is certain, a PASS
+  is not proved between the speeds it evaluated);
+* the multiloop disk margin: the proved lower bound at the worst speed found, with the
+  counterexample's upper bound;
+* over the uncertainty box: a search (vertices, a local ascent, seeded random points), every
+  value exact at its parameter vector and speed: a counterexample when it fails.
+"""
 
 from __future__ import annotations
 
-import itertools
 import math
 
 import numpy as np
@@ -10,198 +26,397 @@ import numpy as np
 from ..design import RPM, Design
 from .results import ZONES, GateResult, gate
 
-__all__ = ["GROUPS"]
+__all__ = ["GATE_PLOT_FREQS", "GATE_SPEEDS", "GROUPS", "gate_analysis"]
 
 
 #: Speeds of the gate analysis: the library's speed grid over the design's range (both ends
-#: exact). The frequencies are the library's: every peak and crossing is searched on the
-#: design's search grid (amb_design.model.search_grid) and refined, as in the report and the
-#: analysis; the plotting grid below only carries the multiloop bounds, which no gate reads.
+#: exact); the worst of each number is then refined between grid neighbours. The frequencies
+#: are all frequencies (exact methods); the plotting grid below only carries the responses and
+#: the multiloop grid estimates that choose the speed of the exact multiloop bounds.
 GATE_SPEEDS = 21
 GATE_PLOT_FREQS = 200
-BOX_SAMPLES = 16
-
-
-def _analysis(design: Design):
-    from ..analysis import analyze
-    from ..model import frequency_grid, speed_grid
-
-    return analyze(
-        design,
-        speeds=speed_grid(design, GATE_SPEEDS),
-        freqs=frequency_grid(design, GATE_PLOT_FREQS),
-        input_loops=False,
-        worst_case_check=False,
-    )
-
 
 _CACHE: dict = {}
 
 
-def _cached_analysis(design: Design) -> dict:
-    key = (design.name, design.sha256, id(design))
-    if key not in _CACHE:
-        _CACHE.clear()
-        r = _analysis(design)
-        _CACHE[key] = (r, r.to_dict())
-    return _CACHE[key][1]
+def gate_analysis(design: Design):
+    """The :class:`~amb_design.analysis.AnalysisResult` the gates read (memoized for the
+    design object): :data:`GATE_SPEEDS` speeds, the worst case over the box when there is one."""
+    key = (design.sha256, id(design))
+    hit = _CACHE.get("key")
+    if hit is not None and hit[0] == key and hit[1] is design:
+        return hit[2]
+    from ..analysis import analyze
+    from ..model import frequency_grid, speed_grid
 
-
-def _box_points(box: dict, n: int, seed: int = 0) -> list[dict]:
-    """Nominal, every vertex (up to 2^8) and ``n`` seeded random points of the box."""
-    names = sorted(box)
-    lo = np.array([box[k][0] for k in names])
-    hi = np.array([box[k][1] for k in names])
-    pts = [dict(zip(names, (lo + hi) / 2, strict=True))]
-    if len(names) <= 8:
-        for corner in itertools.product(*[(0, 1)] * len(names)):
-            pts.append(
-                {
-                    k: (hi[i] if c else lo[i])
-                    for i, (k, c) in enumerate(zip(names, corner, strict=True))
-                }
-            )
-    rng = np.random.default_rng(seed)
-    for u in rng.random((n, len(names))):
-        pts.append(dict(zip(names, lo + u * (hi - lo), strict=True)))
-    return pts
-
-
-def stability_gates(design: Design) -> tuple[list[GateResult], list[str]]:
-    g = design.gates
-    out, notes = [], []
-    if not g.stable:
-        return out, ["gate 'stable' disabled in [gates]"]
-    a = _cached_analysis(design)
-    st = a["stability"]
-    fu = st.get("first_unstable_speed_rpm")
-    out.append(
-        gate(
-            "stable_over_speed_range",
-            "stable" if st["stable"] else "unstable",
-            "==",
-            "stable",
-            where=(
-                f"first unstable at {fu:.0f} rpm"
-                if fu is not None
-                else f"{design.speed.min_rpm:.0f}-{design.speed.max_rpm:.0f} rpm"
-            ),
-            detail=f"max real part {st['max_real_part']:.3g} 1/s",
-        )
+    r = analyze(
+        design,
+        speeds=speed_grid(design, GATE_SPEEDS),
+        freqs=frequency_grid(design, GATE_PLOT_FREQS),
+        input_loops=False,
+        worst_case_check=bool(design.uncertainty),
     )
-    if design.uncertainty:
-        from ..analysis import max_growth
-        from ..model import closed_loop_family, speed_grid
-
-        speeds = speed_grid(design, GATE_SPEEDS)
-        worst, worst_p = -np.inf, None
-        pts = _box_points(dict(design.uncertainty), BOX_SAMPLES)
-        for p in pts:
-            gr = float(np.max(max_growth(closed_loop_family(design.with_params(p)), speeds)))
-            if gr > worst:
-                worst, worst_p = gr, p
-        out.append(
-            gate(
-                "stable_over_uncertainty_box",
-                "stable" if worst < 0 else "unstable",
-                "==",
-                "stable",
-                where="worst at " + ", ".join(f"{k}={v:.4g}" for k, v in worst_p.items()),
-                detail=f"max real part {worst:.3g} 1/s over {len(pts)} points x "
-                f"{len(speeds)} speeds",
-            )
-        )
-    return out, notes
+    _CACHE["key"] = (key, design, r)
+    return r
 
 
 def _unstable(design: Design) -> bool:
-    return not _cached_analysis(design)["stability"]["stable"]
+    return not gate_analysis(design).stable
 
 
-def _unstable_fail(name: str, limit, op: str, unit: str = "") -> GateResult:
-    return GateResult(name, False, "unstable", limit, op, unit, detail="closed loop unstable")
+def _unstable_fail(
+    name: str, limit, op: str, unit: str = "", group="nominal", where=""
+) -> GateResult:
+    return GateResult(
+        name,
+        False,
+        "unstable",
+        limit,
+        op,
+        unit,
+        where=where,
+        detail="closed loop unstable: not defined",
+        group=group,
+    )
 
 
-def _num(x, spec: str = ".0f") -> str:
-    return "?" if x is None else format(x, spec)
+def _rpm(w: float) -> str:
+    return f"{w / RPM:.6g} rpm"
+
+
+def _over_speed_basis(n: int) -> str:
+    return f"exact over frequency; searched over speed: {n} speeds + refinement"
+
+
+# --------------------------------------------------------------------------------------------
+def stability_gates(design: Design) -> tuple[list[GateResult], list[str]]:
+    g = design.gates
+    if not g.stable:
+        return [], ["gate 'stable' disabled in [gates]"]
+    a = gate_analysis(design)
+    st = a.stability
+    notes = []
+    if st.stable:
+        where = f"{st.speed_min / RPM:.0f}-{st.speed_max / RPM:.0f} rpm"
+        n = st.crossing_speeds.size
+        detail = f"largest real part {st.max_growth:.3g} 1/s" + (
+            f"; {n} touch(es) of the axis" if n else ""
+        )
+    else:
+        iv = st.unstable_intervals
+        where = (
+            "unstable " + ", ".join(f"{lo / RPM:.6g}-{hi / RPM:.6g} rpm" for lo, hi, _ in iv)
+            if iv
+            else f"first unstable at {_rpm(st.first_unstable_speed)}"
+        )
+        detail = (
+            f"growth {st.max_growth:.3g} 1/s at {_rpm(st.worst_speed)}, "
+            f"{st.worst_frequency / (2 * np.pi):.4g} Hz"
+        )
+    if st.n_rigid:
+        detail += f"; {st.n_rigid} rigid-body mode(s) at zero set aside (free base)"
+    if st.nutation is not None:
+        notes.append(st.nutation.statement)
+        if not st.stable and st.nutation.unstable:
+            detail += "; the whole-spacecraft nutation grows"
+    basis = (
+        "PROVED over the continuous speed range (speed certificate)"
+        if st.proved
+        else "searched: sampled loop, dense speed grid + refinement"
+    )
+    out = [
+        gate(
+            "stable_over_speed_range",
+            "stable" if st.stable else "unstable",
+            "==",
+            "stable",
+            where=where,
+            detail=detail,
+            basis=basis,
+        )
+    ]
+    if not a.campbell.stable and st.stable:  # cannot happen for a certificate; a search can
+        notes.append("a grid speed of the Campbell sweep is unstable although the search is not")
+    return out, notes
 
 
 def sensitivity_gates(design: Design) -> tuple[list[GateResult], list[str]]:
     limit = design.gates.max_zone
+    a = gate_analysis(design)
     if _unstable(design):
         return [_unstable_fail("sensitivity_zone", limit, "<=")], []
-    w = _cached_analysis(design)["sensitivity"]["worst"]
-    res = GateResult(
+    w = a.over_speed.peak
+    zone = _zone(design, w.value)
+    res = gate(
         "sensitivity_zone",
-        ZONES.index(w["zone"]) <= ZONES.index(limit),
-        w["zone"],
-        limit,
+        zone,
         "<=",
-        where=(
-            f"channel {w.get('channel', '?')}, {_num(w['freq_hz'])} Hz, {_num(w['speed_rpm'])} rpm"
-        ),
-        detail=f"|S| = {w['peak']:.3f} ({w['peak_db']:.2f} dB)",
+        limit,
+        where=w.where,
+        detail=f"|S| = {w.value:.4f} ({20 * math.log10(w.value):.2f} dB)",
+        basis=_over_speed_basis(w.n_speeds),
     )
-    return [res], []
+    return [_zone_pass(res, zone, limit)], []
+
+
+def _zone(design: Design, peak: float) -> str:
+    from ..analysis import iso_zone
+
+    return iso_zone(peak, design.limits.sensitivity_zones)
+
+
+def _zone_pass(res: GateResult, zone: str, limit: str) -> GateResult:
+    ok = ZONES.index(zone) <= ZONES.index(limit)
+    return GateResult(
+        res.name, ok, zone, limit, "<=", "", res.where, res.detail, res.basis, res.group
+    )
+
+
+#: (gate name, analysis quantity, unit) of the loop-at-a-time margin gates.
+MARGINS = (
+    ("min_gain_margin_down_db", "gain_margin_down_db", "dB"),
+    ("min_gain_margin_up_db", "gain_margin_up_db", "dB"),
+    ("min_phase_margin_deg", "phase_margin_deg", "deg"),
+    ("min_disk_margin", "disk_margin", ""),
+)
 
 
 def margin_gates(design: Design) -> tuple[list[GateResult], list[str]]:
     g = design.gates
-    a = _cached_analysis(design)
-    mg = a["margins"]["channels"]
+    a = gate_analysis(design)
     out = []
-    if _unstable(design):
-        for key, lim, unit in (
-            ("gain_margin_db", g.min_gain_margin_db, "dB"),
-            ("phase_margin_deg", g.min_phase_margin_deg, "deg"),
-            ("disk_margin", g.min_disk_margin, ""),
-            ("damping_ratio", g.min_damping_ratio, ""),
-        ):
-            if lim is not None:
-                out.append(_unstable_fail(f"min_{key}", lim, ">=", unit))
-        return out, []
-    for key, lim, unit in (
-        ("gain_margin_db", g.min_gain_margin_db, "dB"),
-        ("phase_margin_deg", g.min_phase_margin_deg, "deg"),
-        ("disk_margin", g.min_disk_margin, ""),
-    ):
+    unstable = _unstable(design)
+    for name, q, unit in MARGINS:
+        lim = getattr(g, name)
         if lim is None:
             continue
-        vals = {ch: (v[key] if v.get(key) is not None else math.inf) for ch, v in mg.items()}
-        ch = min(vals, key=vals.get)
-        where = f"channel {ch} (loop broken at the sensor)"
-        spd = mg[ch].get(key.rsplit("_", 1)[0] + "_speed_rpm") or mg[ch].get(
-            key.replace("_db", "").replace("_deg", "") + "_speed_rpm"
-        )
-        if spd is not None:
-            where += f", {spd:.0f} rpm"
-        out.append(gate(f"min_{key}", float(vals[ch]), ">=", float(lim), unit, where))
-    if g.min_damping_ratio is not None:
-        st = a["stability"]
-        where = ""
-        modes = a.get("modes", [])
-        if modes:
-            m = min(modes, key=lambda r: r["damping_ratio"])
-            where = f"{m['label']} mode {m['freq_hz']:.1f} Hz, {m['speed_rpm']:.0f} rpm"
+        if unstable:
+            out.append(_unstable_fail(name, lim, ">=", unit))
+            continue
+        w = a.over_speed[q]
+        val = abs(w.value) if q == "phase_margin_deg" else w.value
+        detail = ""
+        if q.startswith("gain_margin"):
+            k = 10 ** (-val / 20) if q.endswith("down_db") else 10 ** (val / 20)
+            detail = f"loop gain x{k:.4g} puts a closed-loop pole on the axis"
         out.append(
             gate(
-                "min_damping_ratio",
-                float(st["min_damping_ratio"]),
+                name,
+                float(val),
                 ">=",
-                float(g.min_damping_ratio),
-                where=where,
+                float(lim),
+                unit,
+                w.where + " (loop broken at the sensor)",
+                detail,
+                _over_speed_basis(w.n_speeds),
             )
         )
+    lim = g.min_multiloop_disk_margin
+    if lim is not None:
+        ml = a.margins.multiloop
+        if unstable or ml is None:
+            out.append(_unstable_fail("min_multiloop_disk_margin", lim, ">="))
+        else:
+            out.append(
+                _multiloop_gate(
+                    "min_multiloop_disk_margin",
+                    ml.alpha_lower,
+                    ml.alpha_upper,
+                    ml.speed,
+                    ml.frequency_upper,
+                    lim,
+                    ml.n_speeds,
+                    "nominal",
+                )
+            )
+    if g.min_damping_ratio is not None:
+        if unstable:
+            out.append(_unstable_fail("min_damping_ratio", g.min_damping_ratio, ">="))
+        else:
+            c = a.campbell
+            k = int(np.argmin(c.min_damping))
+            zeta = float(c.min_damping[k])
+            where = f"{c.speeds[k] / RPM:.0f} rpm"
+            if c.labels:
+                j = int(np.argmin(c.damping_ratio[k]))
+                if abs(c.damping_ratio[k, j] - zeta) <= 1e-12 * max(abs(zeta), 1.0):
+                    where = f"{c.labels[j]} mode {c.freq_hz[k, j]:.1f} Hz, " + where
+            out.append(
+                gate(
+                    "min_damping_ratio",
+                    zeta,
+                    ">=",
+                    float(g.min_damping_ratio),
+                    where=where,
+                    basis=f"eigenvalues at {c.speeds.size} grid speeds (searched over speed)",
+                )
+            )
     return out, []
 
 
+def _multiloop_gate(name, lower, upper, speed, freq, lim, n_speeds, group, params=None):
+    """Pass only when the PROVED lower bound meets the limit; a counterexample below it fails
+    for certain; bounds straddling the limit fail as not proved."""
+    if lower >= lim:
+        detail = f"proved >= {lower:.5g} at that speed; counterexample <= {upper:.5g}"
+    elif upper < lim:
+        detail = f"a destabilizing perturbation of size {upper:.5g} < limit: fails for certain"
+    else:
+        detail = f"bounds [{lower:.5g}, {upper:.5g}] straddle the limit: not proved"
+    where = (
+        f"{params}; " if params else ""
+    ) + f"{speed / RPM:.6g} rpm, {freq / (2 * np.pi):.4g} Hz"
+    basis = f"proved at that speed over frequency; searched over speed ({n_speeds} speeds)"
+    if group == "box":
+        basis += " and over the box"
+    return GateResult(
+        name, bool(lower >= lim), float(lower), float(lim), ">=", "", where, detail, basis, group
+    )
+
+
+# --------------------------------------------------------------------------------------------
+def box_gates(design: Design) -> tuple[list[GateResult], list[str]]:
+    if not design.uncertainty:
+        return [], []
+    gb = design.gates.box
+    a = gate_analysis(design)
+    wc = a.worst_case
+    out = []
+    basis = (
+        f"searched over the box: {wc.n_evaluations} points ({wc.n_vertices} vertices, an "
+        f"ascent, {wc.n_check} random), exact at the point found"
+    )
+    if gb.stable:
+        if wc.unstable_params is not None:
+            p = ", ".join(f"{k}={v:.4g}" for k, v in wc.unstable_params.items())
+            out.append(
+                gate(
+                    "stable_over_uncertainty_box",
+                    "unstable",
+                    "==",
+                    "stable",
+                    where=f"{p}; {_rpm(wc.unstable_speed)}",
+                    detail=f"growth {wc.unstable_growth:.3g} 1/s"
+                    + ("; by the speed certificate" if wc.unstable_proved else ""),
+                    basis=basis,
+                    group="box",
+                )
+            )
+        else:
+            out.append(
+                gate(
+                    "stable_over_uncertainty_box",
+                    "stable",
+                    "==",
+                    "stable",
+                    where=f"{wc.n_evaluations} points",
+                    detail=f"largest real part {wc.max_growth:.3g} 1/s; certified over the "
+                    f"continuous speed range at {wc.n_certified} points, at the search speeds "
+                    "elsewhere",
+                    basis=basis,
+                    group="box",
+                )
+            )
+    items = wc.items
+    unstable = wc.unstable_params is not None or not math.isfinite(wc.worst_peak)
+    if "peak" in items:
+        w = items["peak"]
+        if unstable:
+            out.append(_unstable_fail("sensitivity_zone_box", gb.max_zone, "<=", group="box"))
+        else:
+            zone = _zone(design, w.value)
+            res = gate(
+                "sensitivity_zone_box",
+                zone,
+                "<=",
+                gb.max_zone,
+                where=w.where,
+                detail=f"|S| = {w.value:.4f} (nominal {w.nominal:.4f})",
+                basis=basis,
+                group="box",
+            )
+            out.append(_zone_pass(res, zone, gb.max_zone))
+    for name, q, unit in MARGINS:
+        lim = getattr(gb, name)
+        if lim is None or q not in items:
+            continue
+        bname = name + "_box"
+        if unstable:
+            out.append(_unstable_fail(bname, lim, ">=", unit, group="box"))
+            continue
+        w = items[q]
+        val = abs(w.value) if q == "phase_margin_deg" else w.value
+        nom = abs(w.nominal) if q == "phase_margin_deg" else w.nominal
+        out.append(
+            gate(
+                bname,
+                float(val),
+                ">=",
+                float(lim),
+                unit,
+                w.where,
+                f"nominal {nom:.4g}{' ' + unit if unit else ''}; exact at {w.n_points} point(s)",
+                basis,
+                group="box",
+            )
+        )
+    lim = gb.min_multiloop_disk_margin
+    if lim is not None and "multiloop_disk_margin" in items:
+        w = items["multiloop_disk_margin"]
+        p = ", ".join(f"{k}={v:.4g}" for k, v in w.params.items())
+        out.append(
+            _multiloop_gate(
+                "min_multiloop_disk_margin_box",
+                w.value,
+                w.upper,
+                w.speed,
+                w.frequency,
+                lim,
+                len(wc.speeds),
+                "box",
+                p,
+            )
+        )
+    elif lim is not None and unstable:
+        out.append(_unstable_fail("min_multiloop_disk_margin_box", lim, ">=", group="box"))
+    return out, []
+
+
+# --------------------------------------------------------------------------------------------
 def _axes(design: Design) -> tuple[str, ...]:
     """One axis suffices for an x/y-symmetric design (the model's rotation symmetry)."""
-    ki, kh, ch = design.bearings.Ki, design.bearings.Kh, design.controller.channels
-    sym = ki[0] == ki[2] and ki[1] == ki[3] and kh[0] == kh[2] and kh[1] == kh[3]
-    sym = sym and ch[0] == ch[2] and ch[1] == ch[3]
-    sym = sym and design.base.pivot_offset == (0.0, 0.0, 0.0)
-    return ("x",) if sym else ("x", "y")
+    from ..model import closed_loop_family
+
+    return ("x",) if closed_loop_family(design).channel_images == (0, 1, 0, 1) else ("x", "y")
+
+
+#: Most output samples a maneuver gate run asks for (the run itself refuses more than
+#: ``amb_design.maneuver.response.MAX_SAMPLES``); a finer default step is coarsened to fit.
+MANEUVER_SAMPLES = 2_000_000
+
+
+def _maneuver_dt(design: Design, name: str, speeds) -> tuple[float | None, str]:
+    """The output step of a gate's maneuver run and a note when it is coarser than the default
+    (the runs are exact at every step; a coarser step samples the peaks more sparsely, so a
+    sampled peak is a lower bound on the true one)."""
+    from ..maneuver import default_dt, maneuver_A, maneuver_B
+
+    if design.controller.sampled:
+        return None, ""
+    prof = (maneuver_A if name == "A" else maneuver_B)("x")
+    dt = min(default_dt(design, s, prof) for s in speeds)
+    t_end = float(prof.duration) + 4.0  # the run of maneuver.simulate (profile + 4 s)
+    if t_end / dt <= MANEUVER_SAMPLES:
+        return None, ""
+    coarse = 1e-3
+    for h in (1e-3, 5e-4, 2e-4, 1e-4, 5e-5, 2e-5, 1e-5):
+        if t_end / h <= MANEUVER_SAMPLES and np.allclose(prof.times / h, np.round(prof.times / h)):
+            coarse = h
+    return coarse, (
+        f"output step {coarse:g} s (the default {dt:g} s, 40 samples per period of the fastest "
+        f"lightly damped mode, would need {t_end / dt:.3g} samples): peaks sampled more "
+        "sparsely, a lower bound"
+    )
 
 
 def maneuver_gates(design: Design) -> tuple[list[GateResult], list[str]]:
@@ -217,18 +432,29 @@ def maneuver_gates(design: Design) -> tuple[list[GateResult], list[str]]:
             if g.max_displacement_fraction is not None:
                 out.append(
                     _unstable_fail(
-                        f"maneuver_{name}_displacement", g.max_displacement_fraction, "<="
+                        f"maneuver_{name}_displacement",
+                        g.max_displacement_fraction,
+                        "<=",
+                        group="maneuver",
                     )
                 )
             if g.max_current_fraction is not None:
-                out.append(_unstable_fail(f"maneuver_{name}_current", g.max_current_fraction, "<="))
+                out.append(
+                    _unstable_fail(
+                        f"maneuver_{name}_current", g.max_current_fraction, "<=", group="maneuver"
+                    )
+                )
         return out, ["maneuvers not simulated: the closed loop is unstable"]
+    basis = "simulated at the nominal and the top speed"
     for name in g.maneuvers:
         # gyroscopic torque grows with speed: the nominal and the top speed govern
         speeds = sorted({design.speed.nominal, design.speed.max})
         # the default step (maneuver.default_dt): Ts for a sampled design, else 40 samples per
         # period of the fastest lightly damped mode, so sampled peaks are within 0.3 %
-        peaks = maneuver_peaks(design, name, speeds=speeds, axes=_axes(design))
+        dt, note = _maneuver_dt(design, name, speeds)
+        if note:
+            notes.append(f"maneuver {name}: {note}")
+        peaks = maneuver_peaks(design, name, speeds=speeds, axes=_axes(design), dt=dt)
         if g.max_displacement_fraction is not None:
             frac = peaks["peak_bearing_displacement"] / design.bearings.clearance
             out.append(
@@ -244,6 +470,8 @@ def maneuver_gates(design: Design) -> tuple[list[GateResult], list[str]]:
                     ),
                     detail=f"{peaks['peak_bearing_displacement'] * 1e6:.1f} um of "
                     f"{design.bearings.clearance * 1e6:.0f} um",
+                    basis=basis,
+                    group="maneuver",
                 )
             )
         if g.max_current_fraction is not None:
@@ -266,6 +494,8 @@ def maneuver_gates(design: Design) -> tuple[list[GateResult], list[str]]:
                     f"coils {design.bearings.bias_current - ctrl:.3f} to "
                     f"{design.bearings.bias_current + ctrl:.3f} A in [0, "
                     f"{design.bearings.max_current:.3f}] A",
+                    basis=basis,
+                    group="maneuver",
                 )
             )
     return out, notes
@@ -279,19 +509,24 @@ def feedforward_gates(design: Design) -> tuple[list[GateResult], list[str]]:
     from ..maneuver import maneuver_A
 
     if _unstable(design):
-        return [_unstable_fail("feedforward_worst_case_tilt", lim, "<=", "deg")], []
+        return [
+            _unstable_fail("feedforward_worst_case_tilt", lim, "<=", "deg", group="feedforward")
+        ], []
     n = design.feedforward.n_certify
-    r = robust_lambda(design, maneuver_A("x"), certify_n=n).to_dict()
-    cert = r["certification"]
+    r = robust_lambda(design, maneuver_A("x"), certify_n=n)
+    cert = r.certification
+    lam = "the robust compensator" if r.lam is None else f"robust lambda = {r.lam:.4f}"
     return [
         gate(
             "feedforward_worst_case_tilt",
-            float(cert["worst_peak_tilt_deg"]),
+            math.degrees(cert.worst_peak_tilt),
             "<=",
             float(lim),
             "deg",
-            where=f"robust lambda = {r['lambda']:.4f}, maneuver A about x, nominal speed",
-            detail=f"certified on {cert['n']} fresh scenarios; optimized over {r['n_scenarios']}",
+            where=f"{lam}, maneuver A about x, nominal speed",
+            detail=f"certified on {cert.n} fresh scenarios; optimized over {r.n_scenarios}",
+            basis="sampled scenarios (a lower bound on the worst case)",
+            group="feedforward",
         )
     ], []
 
@@ -300,6 +535,7 @@ GROUPS = [
     ("stability", stability_gates),
     ("sensitivity", sensitivity_gates),
     ("margins", margin_gates),
+    ("uncertainty box", box_gates),
     ("maneuvers", maneuver_gates),
     ("feedforward", feedforward_gates),
 ]

@@ -6,6 +6,7 @@ frequency). :func:`evaluate_gates` computes everything once and returns a :class
 
 from __future__ import annotations
 
+import math
 import re
 import time
 import xml.etree.ElementTree as ET
@@ -60,12 +61,29 @@ def junit_error_xml(design: str, message: str, seconds: float = 0.0) -> str:
 
 @dataclass(frozen=True)
 class GateReport:
-    """All gates of one design."""
+    """All gates of one design.
+
+    Attributes
+    ----------
+    design : str
+        The design's name.
+    gates : tuple of GateResult
+    seconds : float
+        Wall time of the evaluation (s).
+    notes : tuple of str
+    analysis : AnalysisResult or None
+        The typed results the gates read (speed stability, the worst over speed, the multiloop
+        bounds, the worst case over the box): the report shows the same objects.
+    cpu_seconds : float
+        Process CPU time of the evaluation (s).
+    """
 
     design: str
     gates: tuple[GateResult, ...]
     seconds: float = 0.0
     notes: tuple[str, ...] = field(default_factory=tuple)
+    analysis: object = field(default=None, repr=False, compare=False)
+    cpu_seconds: float = 0.0
 
     @property
     def passed(self) -> bool:
@@ -78,11 +96,20 @@ class GateReport:
         return tuple(g for g in self.gates if not g.passed)
 
     def to_dict(self) -> dict:
+        """Plain dict (for ``--json``): {design, passed, seconds, cpu_seconds, gates: [...],
+        notes}; non-finite numbers as strings ("inf")."""
+
+        def plain(x):
+            if isinstance(x, float) and not math.isfinite(x):
+                return "inf" if x > 0 else ("-inf" if x < 0 else "nan")
+            return x
+
         return {
             "design": self.design,
             "passed": self.passed,
             "seconds": self.seconds,
-            "gates": [asdict(g) for g in self.gates],
+            "cpu_seconds": self.cpu_seconds,
+            "gates": [{k: plain(v) for k, v in asdict(g).items()} for g in self.gates],
             "notes": list(self.notes),
         }
 
@@ -129,6 +156,7 @@ def evaluate_gates(design: Design, progress=None) -> GateReport:
         When a computation the gates need cannot be completed (the CLI exits 2).
     """
     t0 = time.perf_counter()
+    c0 = time.process_time()
     results: list[GateResult] = []
     notes: list[str] = []
     for group, fn in checks.GROUPS:
@@ -137,4 +165,11 @@ def evaluate_gates(design: Design, progress=None) -> GateReport:
         res, nts = fn(design)
         results.extend(res)
         notes.extend(nts)
-    return GateReport(design.name, tuple(results), time.perf_counter() - t0, tuple(notes))
+    return GateReport(
+        design.name,
+        tuple(results),
+        time.perf_counter() - t0,
+        tuple(notes),
+        checks.gate_analysis(design),
+        time.process_time() - c0,
+    )

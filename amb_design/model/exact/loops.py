@@ -163,7 +163,7 @@ class SisoStack:
         return out
 
     # ---- peaks -------------------------------------------------------------------------------
-    def _golden(self, delta, w, v, lo, hi, iters: int = 40):
+    def _golden(self, delta, w, v, lo, hi, iters: int = 30):
         """Golden-section ascent of ``|S_q + delta_q|`` on ``log w`` inside ``[lo, hi]`` (one
         bracket per system, vectorized); returns the better of the start and the end point."""
         rows = np.arange(w.size)
