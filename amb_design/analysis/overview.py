@@ -156,8 +156,9 @@ def analyze(
         Also compute margins with the loops broken at the amplifier inputs.
     worst_case_check : bool, optional
         Run :func:`worst_case` over ``design.uncertainty`` (every vertex, a local ascent from
-        the worst one, ``n_check`` random points; the worst |S| point evaluated exactly over
-        ``speeds``); default: when the box is not empty.
+        the worst one, ``n_check`` random points, on the speeds of the nominal worst numbers and
+        the top speed); default: when the box is not empty. Never for a nominal closed loop that
+        is unstable (``worst_case`` is then None).
     n_check : int
         Random points of the worst case.
     refine : bool
@@ -196,7 +197,7 @@ def analyze(
     ov = worst_over_speed(fam, lm, refine=refine)
     run_wc = bool(design.uncertainty) if worst_case_check is None else worst_case_check
     wc = None
-    if run_wc:
+    if run_wc and st.stable and cb.stable:  # the box of an unstable design is not searched
         # searched on the speeds of the nominal worst numbers and the top speed
         box_speeds = np.unique(np.r_[design.speed.max, [w.speed for w in ov.items.values()]])
         wc = worst_case(

@@ -31,7 +31,7 @@ import control as ct
 import numpy as np
 
 from ..design import RPM, Design
-from ..errors import InputError
+from ..errors import InputError, SolverFailure
 from ..model import ClosedLoopFamily, closed_loop_family, participation
 from ..model.blas import blas1
 from ..model.exact import sampled_speed_search, speed_certificate
@@ -228,6 +228,12 @@ class SpeedStability:
 
     def plot(self, ax=None):
         """The underlying certificate's or search's plot (speed in rpm). Returns the axes."""
+        if self.raw is None:
+            from .modes import _axes
+
+            _, ax = _axes(ax)
+            ax.set_title(self.statement)
+            return ax
         return self.raw.plot(ax)
 
 
@@ -295,7 +301,10 @@ def speed_stability(
         )  # fmt: skip
     if fam.sampled:
         return _sampled(design, fam, lo, hi, n_grid, t0)
-    cert = speed_certificate(fam.A0, fam.A1, lo, hi)
+    try:
+        cert = speed_certificate(fam.A0, fam.A1, lo, hi)
+    except SolverFailure as exc:
+        return _continuous_search(design, fam, lo, hi, n_grid, t0, str(exc))
     cs, cf = cert.crossing_speeds, cert.crossing_frequencies
     counts = cert.interval_unstable
     if fam.free_base:
@@ -339,6 +348,57 @@ def speed_stability(
         bound="exact",
         nutation=nutation_mode(design, worst or hi or None, family=fam) if hi or worst else None,
         raw=cert,
+        elapsed_s=time.perf_counter() - t0,
+    )
+
+
+def _continuous_search(design, fam, lo, hi, n_grid, t0, why: str) -> SpeedStability:
+    """The labelled search where the certificate cannot decide (an eigenvalue pair within
+    rounding of summing to zero over the whole range, e.g. a free base's nutation at almost
+    standstill): the largest real part on ``n_grid`` speeds, each sign change refined."""
+    from ..model import illinois
+
+    W = np.linspace(lo, hi, int(n_grid))
+    g, f = _growth_at(fam, W)
+    cs = []
+    for i in np.flatnonzero(np.signbit(g[:-1]) != np.signbit(g[1:])):
+        r = illinois(lambda w: _growth_at(fam, w)[0], W[i : i + 1], W[i + 1 : i + 2],
+                     g[i : i + 1], g[i + 1 : i + 2], xtol=1e-9)  # fmt: skip
+        cs.append(float(r[0]))
+    cs = np.asarray(cs, float)
+    bad = g > 0
+    stable = not np.any(bad)
+    ivals = []
+    if not stable:
+        edges = np.r_[lo, cs, hi]
+        for a, b in itertools.pairwise(edges):
+            gm, _ = _growth_at(fam, [0.5 * (a + b)])
+            if gm[0] > 0:
+                ivals.append((float(a), float(b), 1))
+    k = int(np.argmax(g))
+    first = None if stable else float(W[int(np.flatnonzero(bad)[0])])
+    if not stable and cs.size and cs[0] <= first:
+        first = float(cs[0])
+    return SpeedStability(
+        speed_min=lo,
+        speed_max=hi,
+        stable=stable,
+        proved=False,
+        first_unstable_speed=first,
+        unstable_intervals=tuple(ivals),
+        crossing_speeds=cs,
+        crossing_frequencies=np.full(cs.size, np.nan),
+        worst_speed=float(W[k]),
+        max_growth=float(g[k]),
+        worst_frequency=float(f[k]),
+        n_rigid=0,
+        method=(
+            f"search ({n_grid} speeds, sign changes refined by Illinois): the certificate "
+            f"could not decide ({why})"
+        ),
+        bound="lower bound",
+        nutation=nutation_mode(design, W[k] or hi or None, family=fam) if hi or W[k] else None,
+        raw=None,
         elapsed_s=time.perf_counter() - t0,
     )
 

@@ -80,6 +80,29 @@ def _unstable_fail(
     )
 
 
+def _defaults(design: Design) -> dict:
+    """The default limits (what zone A implies; ``Gates`` documents them)."""
+    from ..design import zone_margins
+
+    return zone_margins(design.limits.sensitivity_zones[0])
+
+
+def _looser(res: GateResult, default) -> GateResult:
+    """Note on a passing gate whose limit the design file loosened below the default, when
+    the default is not met."""
+    if default is None or not res.passed or isinstance(res.measured, str):
+        return res
+    met = res.measured >= default if res.op == ">=" else res.measured <= default
+    if met:
+        return res
+    note = f"the design file's limit; the default {default:.4g} is not met"
+    detail = f"{res.detail}; {note}" if res.detail else note
+    return GateResult(
+        res.name, res.passed, res.measured, res.limit, res.op, res.unit, res.where, detail,
+        res.basis, res.group,
+    )  # fmt: skip
+
+
 def _rpm(w: float) -> str:
     return f"{w / RPM:.6g} rpm"
 
@@ -105,7 +128,7 @@ def stability_gates(design: Design) -> tuple[list[GateResult], list[str]]:
     else:
         iv = st.unstable_intervals
         where = (
-            "unstable " + ", ".join(f"{lo / RPM:.6g}-{hi / RPM:.6g} rpm" for lo, hi, _ in iv)
+            ", ".join(f"{lo / RPM:.6g}-{hi / RPM:.6g} rpm" for lo, hi, _ in iv)
             if iv
             else f"first unstable at {_rpm(st.first_unstable_speed)}"
         )
@@ -199,36 +222,34 @@ def margin_gates(design: Design) -> tuple[list[GateResult], list[str]]:
         if q.startswith("gain_margin"):
             k = 10 ** (-val / 20) if q.endswith("down_db") else 10 ** (val / 20)
             detail = f"loop gain x{k:.4g} puts a closed-loop pole on the axis"
-        out.append(
-            gate(
-                name,
-                float(val),
-                ">=",
-                float(lim),
-                unit,
-                w.where + " (loop broken at the sensor)",
-                detail,
-                _over_speed_basis(w.n_speeds),
-            )
+        res = gate(
+            name,
+            float(val),
+            ">=",
+            float(lim),
+            unit,
+            w.where + " (loop broken at the sensor)",
+            detail,
+            _over_speed_basis(w.n_speeds),
         )
+        out.append(_looser(res, _defaults(design).get(name)))
     lim = g.min_multiloop_disk_margin
     if lim is not None:
         ml = a.margins.multiloop
         if unstable or ml is None:
             out.append(_unstable_fail("min_multiloop_disk_margin", lim, ">="))
         else:
-            out.append(
-                _multiloop_gate(
-                    "min_multiloop_disk_margin",
-                    ml.alpha_lower,
-                    ml.alpha_upper,
-                    ml.speed,
-                    ml.frequency_upper,
-                    lim,
-                    ml.n_speeds,
-                    "nominal",
-                )
+            res = _multiloop_gate(
+                "min_multiloop_disk_margin",
+                ml.alpha_lower,
+                ml.alpha_upper,
+                ml.speed,
+                ml.frequency_upper,
+                lim,
+                ml.n_speeds,
+                "nominal",
             )
+            out.append(_looser(res, _defaults(design)["min_multiloop_disk_margin"]))
     if g.min_damping_ratio is not None:
         if unstable:
             out.append(_unstable_fail("min_damping_ratio", g.min_damping_ratio, ">="))
@@ -282,6 +303,19 @@ def box_gates(design: Design) -> tuple[list[GateResult], list[str]]:
     a = gate_analysis(design)
     wc = a.worst_case
     out = []
+    if wc is None:  # the nominal loop is unstable: the box is not searched
+        names = [("stable_over_uncertainty_box", "stable", "==", "")] * bool(gb.stable)
+        names += [("sensitivity_zone_box", gb.max_zone, "<=", "")]
+        names += [(n + "_box", getattr(gb, n), ">=", u) for n, _, u in MARGINS]
+        names += [("min_multiloop_disk_margin_box", gb.min_multiloop_disk_margin, ">=", "")]
+        for n, lim, op, u in names:
+            if lim is not None:
+                r = _unstable_fail(n, lim, op, u, group="box")
+                out.append(
+                    GateResult(r.name, False, "unstable", lim, op, u, "",
+                               "nominal closed loop unstable: box not searched", "", "box")
+                )  # fmt: skip
+        return out, []
     basis = (
         f"searched over the box: {wc.n_evaluations} points ({wc.n_vertices} vertices, an "
         f"ascent, {wc.n_check} random), exact at the point found"
@@ -335,7 +369,15 @@ def box_gates(design: Design) -> tuple[list[GateResult], list[str]]:
                 basis=basis,
                 group="box",
             )
-            out.append(_zone_pass(res, zone, gb.max_zone))
+            res = _zone_pass(res, zone, gb.max_zone)
+            if res.passed and zone > "A" and gb.max_zone != design.gates.max_zone:
+                res = GateResult(
+                    res.name, True, zone, gb.max_zone, "<=", "", res.where,
+                    res.detail + f"; the design file's [gates.box] limit; zone "
+                    f"{design.gates.max_zone} (the nominal limit) is not met",
+                    res.basis, "box",
+                )  # fmt: skip
+            out.append(res)
     for name, q, unit in MARGINS:
         lim = getattr(gb, name)
         if lim is None or q not in items:
@@ -347,36 +389,34 @@ def box_gates(design: Design) -> tuple[list[GateResult], list[str]]:
         w = items[q]
         val = abs(w.value) if q == "phase_margin_deg" else w.value
         nom = abs(w.nominal) if q == "phase_margin_deg" else w.nominal
-        out.append(
-            gate(
-                bname,
-                float(val),
-                ">=",
-                float(lim),
-                unit,
-                w.where,
-                f"nominal {nom:.4g}{' ' + unit if unit else ''}; exact at {w.n_points} point(s)",
-                basis,
-                group="box",
-            )
+        res = gate(
+            bname,
+            float(val),
+            ">=",
+            float(lim),
+            unit,
+            w.where,
+            f"nominal {nom:.4g}{' ' + unit if unit else ''}; exact at {w.n_points} point(s)",
+            basis,
+            group="box",
         )
+        out.append(_looser(res, _defaults(design).get(name)))
     lim = gb.min_multiloop_disk_margin
     if lim is not None and "multiloop_disk_margin" in items:
         w = items["multiloop_disk_margin"]
         p = ", ".join(f"{k}={v:.4g}" for k, v in w.params.items())
-        out.append(
-            _multiloop_gate(
-                "min_multiloop_disk_margin_box",
-                w.value,
-                w.upper,
-                w.speed,
-                w.frequency,
-                lim,
-                len(wc.speeds),
-                "box",
-                p,
-            )
+        res = _multiloop_gate(
+            "min_multiloop_disk_margin_box",
+            w.value,
+            w.upper,
+            w.speed,
+            w.frequency,
+            lim,
+            len(wc.speeds),
+            "box",
+            p,
         )
+        out.append(_looser(res, _defaults(design)["min_multiloop_disk_margin"]))
     elif lim is not None and unstable:
         out.append(_unstable_fail("min_multiloop_disk_margin_box", lim, ">=", group="box"))
     return out, []

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import json
-import math
 import sys
 import time
 from collections.abc import Callable, Sequence
@@ -22,9 +21,10 @@ from .._output import (
     report_dir,
     safe_name,
 )
-from ..design import RPM, Design, load_design
+from ..design import RPM, Design, list_presets, load_design
 from .page import QUICK_FIGURES, Context, ReportOptions, Section, esc, fmt, table
 from .sections import SECTIONS as ANALYSIS_SECTIONS
+from .verdict import preset_of, section_verdict
 
 __all__ = ["SCHEMA_VERSION", "Report", "ReportOptions", "load_schema", "make_report"]
 
@@ -210,9 +210,35 @@ def section_assumptions(ctx: Context) -> Section:
 
 
 SECTIONS: list[tuple[str, Callable[[Context], Section]]] = [
+    ("verdict (gates)", section_verdict),
     ("design summary", section_design),
     ("model assumptions", section_assumptions),
 ]
+
+#: Sections that simulate the closed loop in time: not run for an unstable design.
+TIME_SECTIONS = ("maneuvers A/B", "maneuver envelope", "feedforward")
+_TIME_TITLES = {
+    "maneuvers A/B": ("maneuvers", "Maneuvers A and B with limits"),
+    "maneuver envelope": ("envelope", "Maneuver envelope"),
+    "feedforward": ("feedforward", "Feedforward of base motion"),
+}
+
+
+def _run_section(name: str, fn, ctx: Context) -> Section:
+    """Run a section; a time-domain section of an unstable design says so instead."""
+    if name in TIME_SECTIONS:
+        from .sections import _analysis
+
+        a = _analysis(ctx)
+        if not a.stable:
+            sid, title = _TIME_TITLES[name]
+            return Section(
+                sid,
+                title,
+                "<p class='fail'>Not simulated: the closed loop is unstable "
+                f"({esc(a.stability.statement)}); a time response is not defined.</p>",
+            )
+    return fn(ctx)
 
 
 def _register_optional_sections() -> None:
@@ -230,7 +256,7 @@ def _defaults_for_missing(metrics: dict) -> None:
     metrics.setdefault("modes", [])
     metrics.setdefault(
         "stability",
-        {"stable": False, "min_damping_ratio": float("nan"), "first_unstable_speed_rpm": None},
+        {"stable": False, "min_damping_ratio": None, "first_unstable_speed_rpm": None},
     )
     metrics.setdefault("sensitivity", {})
     metrics.setdefault("margins", {})
@@ -294,10 +320,45 @@ def make_report(
     opts = ReportOptions(speeds_rpm=speeds_rpm, quick=quick)
     ctx = Context(d, opts, opts.speed_grid(d))
     stream = stream or sys.stderr
-    out = Path(out) if out is not None else Path("reports") / safe_name(d.name)
+    out = Path(out) if out is not None else default_out(d)
     writer = report_dir(out, design=d.name, version=__version__)
     writer.vet()  # refuse a target that must not be replaced before computing anything
+    _refuse_preset_folder(writer, d)
     return _compute_and_write(ctx, d, quick, progress, stream, writer, t0)
+
+
+def default_out(design: Design) -> Path:
+    """``reports/<name>``, the name made safe; a design that takes a preset's name without
+    being that preset (its content hash differs) gets ``reports/<name>-<first 8 hex of its
+    SHA-256>``: a user's design never writes over a preset's report.
+
+    Examples
+    --------
+    >>> import amb_design as amb
+    >>> str(default_out(amb.load_design("seed_table1")))
+    'reports/seed_table1'
+    >>> d = amb.load_design().updated({"controller.kD": 0.03})
+    >>> str(default_out(d)) == f"reports/seed_table1-{d.sha256[:8]}"
+    True
+    """
+    name = safe_name(design.name)
+    if design.name in list_presets() and preset_of(design) != design.name:
+        name = f"{name}-{design.sha256[:8]}"
+    return Path("reports") / name
+
+
+def _refuse_preset_folder(writer, design: Design) -> None:
+    """A folder holding a preset's report is replaced only by that preset's report."""
+    from ..errors import InputError
+
+    old = (writer.old_marker or {}).get("design")
+    if old in list_presets() and preset_of(design) != old:
+        raise InputError(
+            "out",
+            f"{str(writer.target)!r} holds the report of the preset {old!r}; this design is "
+            "not that preset (its content differs), and a user's design never replaces a "
+            "preset's report; give another --out",
+        )
 
 
 #: Most speeds ``--speeds`` may list (each costs an eigen- and frequency sweep).
@@ -350,7 +411,7 @@ def _compute_and_write(ctx, d, quick, progress, stream, writer, t0) -> Report:
             ts = time.perf_counter()
             if progress:
                 print(f"report: [{k}/{n}] {name} ...", end="", file=stream, flush=True)
-            sections.append(fn(ctx))
+            sections.append(_run_section(name, fn, ctx))
             if progress:
                 print(f" {time.perf_counter() - ts:.1f} s", file=stream, flush=True)
     _defaults_for_missing(ctx.metrics)
@@ -397,8 +458,11 @@ def _compute_and_write(ctx, d, quick, progress, stream, writer, t0) -> Report:
         tpl = env.from_string(
             resources.files("amb_design.report").joinpath("template.html.j2").read_text()
         )
+        preset = preset_of(d)
         page = tpl.render(
             design=d,
+            preset=preset,
+            preset_name_taken=d.name in list_presets() and preset is None,
             version=__version__,
             options_text=json.dumps(ctx.metrics["options"], sort_keys=True),
             summary=summary,
@@ -413,42 +477,120 @@ def _compute_and_write(ctx, d, quick, progress, stream, writer, t0) -> Report:
 
 
 def summary_text(ctx: Context) -> str:
-    """The one-screen summary."""
+    """The one-screen summary: the verdict, stability, the worst |S| and margins, the worst
+    case over the box, the multiloop margin, maneuvers, feedforward; a failing line is
+    marked ``[FAIL]``."""
     m = ctx.metrics
     d = ctx.design
+    und = "unstable: not defined"
     lines = [
         f"design {d.name}  (base model {d.base.model}, {len(m['speeds_rpm'])} speeds "
         f"{m['speeds_rpm'][0]:.0f}-{m['speeds_rpm'][-1]:.0f} rpm)"
     ]
+    rep = ctx.cache.get("gates")
+    failed = set()
+    if rep is not None:
+        failed = {g.name for g in rep.failed}
+        lines.append(
+            f"VERDICT        {'PASS' if rep.passed else 'FAIL'}: "
+            + (
+                f"all {len(rep.gates)} gates pass"
+                if rep.passed
+                else f"{len(rep.failed)} of {len(rep.gates)} gates fail: "
+                + ", ".join(g.name for g in rep.failed)
+            )
+        )
+
+    def mark(*names):
+        return "  [FAIL]" if failed.intersection(names) else ""
+
     st = m.get("stability", {})
     if st:
         fu = st.get("first_unstable_speed_rpm")
+        dz = st.get("min_damping_ratio")
         lines.append(
-            f"stability      {'STABLE' if st.get('stable') else 'UNSTABLE'} over the range; "
-            f"min damping ratio {st.get('min_damping_ratio', float('nan')):.3f}"
-            + (f"; first unstable at {fu:.0f} rpm" if fu is not None else "")
+            f"stability      {'STABLE' if st.get('stable') else 'UNSTABLE'} over the range "
+            f"({'proved' if st.get('proved') else 'searched'}); min damping ratio "
+            + (f"{dz:.3f}" if dz is not None else und)
+            + (f"; first unstable at {fu:.6g} rpm" if fu is not None else "")
+            + mark("stable_over_speed_range")
         )
+    if "nutation" in m:
+        lines.append(f"nutation       {m['nutation']['statement']}")
     sens = m.get("sensitivity", {})
     if "worst" in sens:
         w = sens["worst"]
-        lines.append(
-            f"sensitivity    worst zone {w['zone']}: |S| = {w['peak']:.2f} ({w['peak_db']:.1f} dB) "
-            f"at {w['freq_hz']:.0f} Hz, {w['speed_rpm']:.0f} rpm"
-        )
+        if w["peak"] is None:
+            lines.append(f"sensitivity    worst zone D: {und}" + mark("sensitivity_zone"))
+        else:
+            lines.append(
+                f"sensitivity    worst zone {w['zone']}: |S| = {w['peak']:.3f} "
+                f"({w['peak_db']:.1f} dB) at {w['freq_hz']:.0f} Hz, {w['speed_rpm']:.0f} rpm"
+                + mark("sensitivity_zone")
+            )
     mg = m.get("margins", {})
     if mg:
-        gm = min((v.get("gain_margin_db") or math.inf) for v in mg.values())
-        pm = min((v.get("phase_margin_deg") or math.inf) for v in mg.values())
-        dm = min((v.get("disk_margin") or math.inf) for v in mg.values())
+
+        def worst(key):
+            vals = [v.get(key) for v in mg.values()]
+            if any(x is None for x in vals):
+                return None
+            return min(abs(x) for x in vals)
+
+        parts = []
+        for key, lab, spec, unit in (
+            ("gain_margin_down_db", "GM down", ".1f", " dB"),
+            ("gain_margin_up_db", "GM up", ".1f", " dB"),
+            ("phase_margin_deg", "PM", ".1f", " deg"),
+            ("disk_margin", "disk margin", ".3f", ""),
+        ):
+            v = worst(key)
+            parts.append(f"{lab} {format(v, spec) + unit if v is not None else und}")
         lines.append(
-            f"margins        min GM {gm:.1f} dB, min PM {pm:.1f} deg, min disk margin {dm:.3f}"
+            "margins        min "
+            + ", ".join(parts)
+            + mark(
+                "min_gain_margin_down_db",
+                "min_gain_margin_up_db",
+                "min_phase_margin_deg",
+                "min_disk_margin",
+            )
         )
+    ml = m.get("multiloop")
+    if ml is not None:
+        lines.append(
+            f"multiloop      disk margin {ml['disk_margin_lower']:.4f} (proved at "
+            f"{ml['speed_rpm']:.0f} rpm; a perturbation of {ml['disk_margin_upper']:.4f} "
+            "destabilizes)" + mark("min_multiloop_disk_margin")
+        )
+    elif mg:
+        lines.append(f"multiloop      {und}" + mark("min_multiloop_disk_margin"))
+    wc = m.get("worst_case")
+    if wc:
+        items = wc.get("items", {})
+        pk = wc.get("worst_found_peak")
+        box = (
+            f"worst |S| {pk:.3f} (zone {wc['worst_found_zone']}) at "
+            + ", ".join(f"{k}={v:.4g}" for k, v in wc["worst_found_params"].items())
+            + f", {wc['worst_found_speed_rpm']:.0f} rpm"
+            if pk is not None
+            else "UNSTABLE inside the box"
+        )
+        if "multiloop_disk_margin" in items and items["multiloop_disk_margin"]["value"]:
+            box += f"; multiloop {items['multiloop_disk_margin']['value']:.4f}"
+        lines.append(
+            f"box (search)   {box}"
+            + mark(*(g for g in failed if g.endswith("_box") or g == "stable_over_uncertainty_box"))
+        )
+    elif d.uncertainty:
+        lines.append("box (search)   not searched" + (" (--quick)" if ctx.options.quick else ""))
     for name, man in m.get("maneuvers", {}).items():
         lines.append(
             f"maneuver {name:<5} peak tilt {man['peak_tilt_deg']:.4f} deg at "
             f"{man['time_of_peak_s']:.2f} s, bearing {man['peak_bearing_displacement_um']:.1f} um, "
             f"current {man['peak_current_a']:.3f} A"
             + (f"  [{man['limit_status']}]" if "limit_status" in man else "")
+            + mark(f"maneuver_{name}_displacement", f"maneuver_{name}_current")
         )
     ff = m.get("feedforward", {})
     if ff.get("lambda") is not None:

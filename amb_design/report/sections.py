@@ -29,8 +29,9 @@ REPORT_PLOT_FREQS = (2000, 400)
 
 def report_analysis(design, speeds, quick: bool = False):
     """The :class:`~amb_design.analysis.AnalysisResult` a report of ``design`` shows at
-    ``speeds`` (rad/s): the library's grids (:func:`amb_design.model.frequency_grid`), the worst
-    case over the uncertainty box unless ``quick``."""
+    ``speeds`` (rad/s): the library's grids (:func:`amb_design.model.frequency_grid`). The
+    worst case over the uncertainty box is the gates' (the verdict section's), not searched
+    again."""
     from ..analysis import analyze
     from ..model import frequency_grid
 
@@ -38,59 +39,99 @@ def report_analysis(design, speeds, quick: bool = False):
         design,
         speeds=speeds,
         freqs=frequency_grid(design, REPORT_PLOT_FREQS[1 if quick else 0]),
-        worst_case_check=bool(design.uncertainty) and not quick,
-        n_check=100,
+        worst_case_check=False,
     )
+
+
+UNDEFINED = "unstable: not defined"
+
+
+def _num(x, spec: str, unit: str = "") -> str:
+    """A number for a table cell; an undefined one (None, or inf/0 where the loop is
+    unstable) says so."""
+    if x is None:
+        return UNDEFINED
+    return fmt(x, spec, unit)
+
+
+def _f(x):
+    x = float(x)
+    return x if np.isfinite(x) else None
 
 
 # --------------------------------------------------------------------------------------------
 def section_modes(ctx: Context) -> Section:
     a = _analysis(ctx)
     c = a.campbell
-    cd = c.to_dict()
+    st = a.stability
     ctx.metrics["modes"] = [
-        {k: r[k] for k in ("speed_rpm", "freq_hz", "damping_ratio", "whirl", "label")}
-        for r in cd["modes"]
+        {
+            "speed_rpm": float(c.speeds[k] / RPM),
+            "freq_hz": float(c.freq_hz[k, j]),
+            "damping_ratio": float(c.damping_ratio[k, j]),
+            "whirl": str(c.whirl[k, j]),
+            "label": lab,
+        }
+        for j, lab in enumerate(c.labels)
+        for k in range(c.speeds.size)
     ]
-    st = cd["stability"]
+    fu = st.first_unstable_speed
     ctx.metrics["stability"] = {
-        "stable": bool(st["stable"]),
-        "min_damping_ratio": float(st["min_damping_ratio"]),
-        "first_unstable_speed_rpm": st["first_unstable_speed_rpm"],
-        "max_real_part": float(st["max_real_part"]),
+        "stable": bool(a.stable),
+        "min_damping_ratio": _f(np.min(c.min_damping)),
+        "first_unstable_speed_rpm": None if fu is None else float(fu / RPM),
+        "max_real_part": _f(np.max(c.max_real)),
+        "proved": bool(st.proved),
+        "statement": st.statement,
     }
-    fu = st["first_unstable_speed_rpm"]
-    # table of modes at a few speeds
+    if st.nutation is not None:
+        ctx.metrics["nutation"] = {
+            "speed_rpm": float(st.nutation.speed / RPM),
+            "frequency_rad_s": float(st.nutation.frequency),
+            "growth_1_s": float(st.nutation.growth),
+            "estimate_rad_s": float(st.nutation.estimate),
+            "statement": st.nutation.statement,
+        }
     rows = []
     want = sorted({ctx.speeds[0], ctx.design.speed.nominal, ctx.speeds[-1]})
     for sp in want:
         k = int(np.argmin(np.abs(c.speeds - sp)))
-        rpm = float(c.speeds[k] / RPM)
-        for r in cd["modes"]:
-            if abs(r["speed_rpm"] - rpm) < 1e-6:
-                rows.append(
-                    (
-                        fmt(rpm, ".0f"),
-                        esc(r["label"]),
-                        fmt(r["freq_hz"], ".2f"),
-                        fmt(r["damping_ratio"], ".3f"),
-                        esc(r["whirl"]),
-                    )
+        for j, lab in enumerate(c.labels):
+            rows.append(
+                (
+                    fmt(c.speeds[k] / RPM, ".0f"),
+                    esc(lab),
+                    fmt(c.freq_hz[k, j], ".2f"),
+                    fmt(c.damping_ratio[k, j], ".3f"),
+                    esc(c.whirl[k, j]),
                 )
+            )
     verdict = (
-        '<p class="pass">Stable at every analysed speed</p>'
-        if st["stable"]
-        else f'<p class="fail">Unstable; first unstable speed {fmt(fu, ".0f")} rpm</p>'
+        f'<p class="pass">{esc(st.statement)}</p>'
+        if a.stable
+        else f'<p class="fail">{esc(st.statement)}</p>'
     )
+    if st.stable and not c.stable:
+        verdict += '<p class="fail">An analysed grid speed is unstable.</p>'
+    nut = ""
+    if st.nutation is not None:
+        nut = f"<p>{esc(st.nutation.statement)}.</p>"
     body = (
         verdict
+        + nut
         + "<p>Closed-loop eigenvalues with the full controller, amplifier"
         + (" and sampling" if ctx.design.controller.sampled else "")
         + f" dynamics at {len(c.speeds)} speeds; whirl direction from the eigenvectors, modes "
-        f"tracked across speed. Minimum damping ratio {fmt(st['min_damping_ratio'], '.3f')}; "
-        f"largest real part {fmt(st['max_real_part'], '.3g')} 1/s (the controller's integral "
-        "action sits closest to the axis). First unstable speed up to the range's top: "
-        f"{'none' if fu is None else fmt(fu, '.0f') + ' rpm'}.</p>"
+        f"tracked across speed. Minimum damping ratio {fmt(float(np.min(c.min_damping)), '.3f')}"
+        f"; largest real part {fmt(float(np.max(c.max_real)), '.3g')} 1/s. Stability over the "
+        "whole speed range: "
+        + (
+            "the speed certificate (every speed where an eigenvalue reaches the imaginary axis, "
+            "then one eigenvalue count per interval: a proof over the continuous range)"
+            if st.proved
+            else "a search (a dense speed grid with refinement; not a proof)"
+        )
+        + f"; first unstable speed: {'none' if fu is None else fmt(fu / RPM, '.6g') + ' rpm'}.</p>"
         + table(["speed (rpm)", "mode", "frequency (Hz)", "damping ratio", "whirl"], rows, left=2)
     )
     figs = [
@@ -163,38 +204,61 @@ def section_loops(ctx: Context) -> Section:
 
 
 def section_sensitivity(ctx: Context) -> Section:
+    from ..analysis import iso_zone
+
     a = _analysis(ctx)
     s = a.sensitivity
-    sd = s.to_dict()
+    lim = ctx.design.limits.sensitivity_zones
     m = {}
     rows = []
-    for ch in CHANNELS:
-        r = sd["channels"][ch]
-        m[ch] = {k: r[k] for k in ("peak", "peak_db", "freq_hz", "speed_rpm", "zone")}
+    for j, ch in enumerate(s.channels):
+        k = int(np.argmax(s.peak[:, j]))
+        p = float(s.peak[k, j])
+        fin = bool(np.isfinite(p))
+        zone = iso_zone(p, lim)
+        m[ch] = {
+            "peak": p if fin else None,
+            "peak_db": float(20 * np.log10(p)) if fin else None,
+            "freq_hz": float(s.peak_omega[k, j] / (2 * np.pi)) if fin else None,
+            "speed_rpm": float(s.speeds[k] / RPM),
+            "zone": zone,
+        }
+        r = m[ch]
         rows.append(
             (
                 ch,
-                fmt(r["peak"], ".3f"),
-                fmt(r["peak_db"], ".2f"),
-                fmt(r["freq_hz"], ".1f"),
+                _num(r["peak"], ".3f"),
+                _num(r["peak_db"], ".2f"),
+                _num(r["freq_hz"], ".1f"),
                 fmt(r["speed_rpm"], ".0f"),
-                (r["zone"], ZONE_CLASS[r["zone"]]),
+                (zone, ZONE_CLASS[zone]),
             )
         )
-    w = sd["worst"]
-    m["worst"] = {k: w[k] for k in ("peak", "peak_db", "freq_hz", "speed_rpm", "zone")}
-    m["worst"]["channel"] = w.get("channel")
+    w = a.over_speed.peak
+    fin = bool(np.isfinite(w.value)) and not w.unstable
+    m["worst"] = {
+        "peak": float(w.value) if fin else None,
+        "peak_db": float(20 * np.log10(w.value)) if fin else None,
+        "freq_hz": float(w.frequency / (2 * np.pi)) if fin else None,
+        "speed_rpm": float(w.speed / RPM),
+        "zone": iso_zone(w.value if fin else np.inf, lim),
+        "channel": w.channel,
+        "refined": bool(w.refined),
+    }
     ctx.metrics["sensitivity"] = m
-    lim = ctx.design.limits.sensitivity_zones
+    wz = m["worst"]["zone"]
     body = (
-        f"<p>Peak |S| of each channel over frequency and the speed range; ISO 14839-3 zones "
-        f"A &lt; {lim[0]:g}, B &lt; {lim[1]:g}, C &lt; {lim[2]:g}, else D. Worst: "
+        f"<p>Peak |S| of each channel over ALL frequencies (two-step Hamiltonian method, exact "
+        f"to 2e-9) at each analysed speed; the worst over speed refined between the grid "
+        f"neighbours of the worst speed (a search: a lower bound on the worst over the "
+        f"continuous range). ISO 14839-3 zones A &lt; {lim[0]:g}, B &lt; {lim[1]:g}, C &lt; "
+        f"{lim[2]:g}, else D. Worst: "
         + (
-            f"<b>zone {w['zone']}</b>, |S| = {w['peak']:.3f} ({w['peak_db']:.2f} dB) in channel "
-            f"{esc(w.get('channel'))} at {w['freq_hz']:.1f} Hz, {w['speed_rpm']:.0f} rpm.</p>"
-            if w["peak"] is not None
-            else f"<b>zone D</b>: the closed loop is unstable at {fmt(w['speed_rpm'], '.0f')} rpm, "
-            "so no sensitivity peak exists there.</p>"
+            f"<b>zone {wz}</b>, |S| = {w.value:.4f} ({20 * np.log10(w.value):.2f} dB) in channel "
+            f"{esc(w.channel)} at {w.frequency / (2 * np.pi):.1f} Hz, {w.speed / RPM:.6g} rpm.</p>"
+            if fin
+            else f"<b>zone D</b>: {UNDEFINED} (the closed loop is unstable at "
+            f"{w.speed / RPM:.0f} rpm, so no sensitivity peak exists there).</p>"
         )
         + table(["channel", "peak |S|", "dB", "at (Hz)", "at (rpm)", "zone"], rows)
     )
@@ -216,43 +280,85 @@ def section_sensitivity(ctx: Context) -> Section:
 
 def section_margins(ctx: Context) -> Section:
     a = _analysis(ctx)
-    md = a.margins.to_dict()
+    mg = a.margins
     out = {}
     rows = []
-    for ch in CHANNELS:
-        r = md["channels"][ch]
+    keys = (
+        ("gain_margin_db", ".2f", 1.0),
+        ("gain_margin_down_db", ".2f", 1.0),
+        ("gain_margin_up_db", ".2f", 1.0),
+        ("phase_margin_deg", ".2f", 1.0),
+        ("delay_margin_s", ".0f", 1e6),
+        ("disk_margin", ".3f", 1.0),
+        ("disk_gain_margin_db", ".2f", 1.0),
+        ("disk_phase_margin_deg", ".2f", 1.0),
+    )
+    stable = np.asarray(mg.stable, bool)
+    for j, ch in enumerate(mg.channels):
+        r = {}
+        for key, _, _ in keys:
+            arr = getattr(mg, key)
+            if arr is None:
+                continue
+            col = np.abs(arr[:, j]) if key == "phase_margin_deg" else arr[:, j]
+            k = int(np.argmin(col))
+            r[key] = None if not stable.all() else _f(arr[k, j])
         out[ch] = {
-            "gain_margin_db": r.get("gain_margin_db"),
-            "phase_margin_deg": r.get("phase_margin_deg"),
-            "delay_margin_s": r.get("delay_margin_s"),
-            "disk_margin": r.get("disk_margin"),
+            k: r.get(k)
+            for k in (
+                "gain_margin_db",
+                "gain_margin_down_db",
+                "gain_margin_up_db",
+                "phase_margin_deg",
+                "delay_margin_s",
+                "disk_margin",
+            )
         }
         rows.append(
             (
                 ch,
-                fmt(r.get("gain_margin_db"), ".2f"),
-                fmt(r.get("phase_margin_deg"), ".2f"),
-                fmt(None if r.get("delay_margin_s") is None else r["delay_margin_s"] * 1e6, ".0f"),
-                fmt(r.get("disk_margin"), ".3f"),
-                fmt(r.get("disk_gain_margin_db"), ".2f"),
-                fmt(r.get("disk_phase_margin_deg"), ".2f"),
+                *(
+                    _num(None if r.get(k) is None else r[k] * sc, spec)
+                    for k, spec, sc in keys
+                    if k != "gain_margin_db"
+                ),
             )
         )
     ctx.metrics["margins"] = out
+    ml = mg.multiloop
     extra = ""
-    ml = md.get("multiloop") or md.get("worst", {}).get("multiloop")
-    if isinstance(ml, dict) and ml.get("disk_margin") is not None:
-        extra = (
-            f"<p>Multiloop disk margin (all four channels at once): {ml['disk_margin']:.3f}.</p>"
+    if ml is not None:
+        mult = ", ".join(
+            f"{abs(x):.3f}/{np.degrees(np.angle(x)):.1f} deg" for x in ml.loop_multipliers
         )
+        ctx.metrics["multiloop"] = {
+            "disk_margin_lower": float(ml.alpha_lower),
+            "disk_margin_upper": float(ml.alpha_upper),
+            "speed_rpm": float(ml.speed / RPM),
+            "frequency_hz": float(ml.frequency_upper / (2 * np.pi)),
+            "statement": ml.bound,
+        }
+        extra = (
+            f"<p>Multiloop disk margin (all four loops perturbed at once, independently): "
+            f"<b>{ml.alpha_lower:.4f}</b> at {ml.speed / RPM:.6g} rpm, {esc(ml.bound)}; "
+            f"disk-based gain margin {ml.gain_margin_db:.2f} dB, phase margin "
+            f"{ml.phase_margin_deg:.2f} deg. The destabilizing perturbation (loop multipliers "
+            f"{esc(mult)}) acts at {ml.frequency_upper / (2 * np.pi):.2f} Hz.</p>"
+        )
+    elif not stable.all():
+        extra = f"<p>Multiloop disk margin: {UNDEFINED}.</p>"
     body = (
-        "<p>Loop-at-a-time margins, each the worst over the speed range, loops broken at the "
-        "sensor. Disk margins are balanced (skew 0); python-control's <code>disk_margins</code> "
-        "gives the same SISO number.</p>"
+        "<p>Loop-at-a-time margins, each the worst over the analysed speeds, loops broken at the "
+        "sensor, exact over frequency: gain margins on both sides as the loop gains at which a "
+        "closed-loop pole reaches the axis (AMB loops are open-loop unstable, so the gain may "
+        "neither drop nor rise too far), phase and delay margins at the exact gain crossovers, "
+        "balanced disk margins (skew 0; python-control's <code>disk_margins</code> gives the "
+        "same SISO number).</p>"
         + table(
             [
                 "channel",
-                "GM (dB)",
+                "GM down (dB)",
+                "GM up (dB)",
                 "PM (deg)",
                 "delay margin (&micro;s)",
                 "disk margin",
@@ -264,46 +370,68 @@ def section_margins(ctx: Context) -> Section:
         + extra
     )
     figs = [Figure("margins", "Gain and phase margins vs speed", lambda: a.margins.plot())]
-    wc = a.worst_case
+    rep = ctx.cache.get("gates")
+    wc = rep.analysis.worst_case if rep is not None and rep.analysis is not None else None
     if wc is not None:
-        w = wc.to_dict()
-        wf = w["worst_found"]
-        body += (
-            "<h3>Worst case over the uncertainty box</h3>"
-            f"<p>{esc(w['statement'])}.</p>"
-            + table(
-                ["", "|S| peak", "zone", "parameters"],
-                [
-                    ("nominal", fmt(w["nominal_peak"], ".3f"), "", ""),
-                    (
-                        "worst found (search)",
-                        fmt(wf["peak"], ".3f"),
-                        wf["zone"],
-                        esc(", ".join(f"{k}={v:.4g}" for k, v in wf["params"].items())),
-                    ),
-                    (
-                        f"worst of {w['checked_on']} random points",
-                        fmt(w["check_worst_peak"], ".3f"),
-                        "",
-                        esc(", ".join(f"{k}={v:.4g}" for k, v in w["check_worst_params"].items())),
-                    ),
-                ],
-            )
-        )
+        body += _worst_case_html(ctx, wc)
         figs.append(
             Figure("worst_case", "Sensitivity peaks over the uncertainty box", lambda: wc.plot())
         )
-        ctx.metrics["worst_case"] = {
-            "worst_found_peak": wf["peak"],
-            "worst_found_zone": wf["zone"],
-            "worst_found_params": wf["params"],
-            "checked_on": w["checked_on"],
-            "check_worst_peak": w["check_worst_peak"],
-            "all_stable": w["stability"]["all_stable"],
-        }
+    elif ctx.design.uncertainty and rep is not None:
+        body += (
+            "<p class='note'>Worst case over the uncertainty box: not searched (the nominal "
+            "closed loop is unstable).</p>"
+        )
     elif ctx.design.uncertainty:
         body += "<p class='note'>Worst case over the uncertainty box skipped (--quick).</p>"
     return Section("margins", "Margins (and worst case over the uncertainty box)", body, figs)
+
+
+def _worst_case_html(ctx: Context, wc) -> str:
+    """The box search's table (the gates' numbers) and the metrics it writes."""
+    rows = []
+    for it in wc.items.values():
+        val = abs(it.value) if it.quantity == "phase_margin_deg" else it.value
+        nom = abs(it.nominal) if it.quantity == "phase_margin_deg" else it.nominal
+        sc = 1e6 if it.quantity == "delay_margin_s" else 1.0
+        unit = "&micro;s" if it.quantity == "delay_margin_s" else esc(it.unit)
+        rows.append(
+            (
+                esc(it.label) + (f" ({unit})" if unit else ""),
+                fmt(nom * sc, ".4g") if np.isfinite(nom) else "&ndash;",
+                fmt(val * sc, ".4g"),
+                esc(it.where),
+            )
+        )
+    wp = wc.worst_peak
+    ctx.metrics["worst_case"] = {
+        "worst_found_peak": _f(wp),
+        "worst_found_zone": wc.zone,
+        "worst_found_params": {k: float(v) for k, v in wc.worst_params.items()},
+        "worst_found_speed_rpm": float(wc.worst_speed / RPM),
+        "checked_on": int(wc.n_check),
+        "n_evaluations": int(wc.n_evaluations),
+        "check_worst_peak": _f(wc.check_worst_peak),
+        "all_stable": bool(wc.all_stable),
+        "items": {
+            k: {"value": _f(v.value), "nominal": _f(v.nominal), "where": v.where}
+            for k, v in wc.items.items()
+        },
+        "method": wc.method,
+    }
+    unstable = ""
+    if wc.unstable_params is not None:
+        p = ", ".join(f"{k}={v:.4g}" for k, v in wc.unstable_params.items())
+        unstable = (
+            f"<p class='fail'>Unstable inside the box: at {esc(p)}, {wc.unstable_speed / RPM:.6g}"
+            f" rpm (growth {wc.unstable_growth:.3g} 1/s).</p>"
+        )
+    return (
+        "<h3>Worst case over the uncertainty box</h3>"
+        f"<p>{esc(wc.statement)}.</p>{unstable}"
+        f"<p class='note'>{esc(wc.method)}. {esc(wc.bound)}.</p>"
+        + table(["number", "nominal", "worst found", "where (parameters; speed)"], rows)
+    )
 
 
 # --------------------------------------------------------------------------------------------
@@ -554,12 +682,14 @@ def section_feedforward(ctx: Context) -> Section:
 
 def section_reproduction(ctx: Context) -> Section:
     from ..reproduction import reproduce
+    from .verdict import preset_of
 
-    if ctx.design.name != "seed_table1":
+    if preset_of(ctx.design) != "seed_table1":
         return Section(
             "reproduction",
             "Reproduction of the seed paper",
-            "<p class='note'>Only for the seed design.</p>",
+            "<p class='note'>Only for the seed design itself (the preset's content, by its "
+            "SHA-256): this design is not it.</p>",
         )
     if ctx.options.quick:
         return Section(
