@@ -42,16 +42,12 @@ from ..model import (
 )
 from ..model.blas import blas1
 from ..model.family import MECH_STATES, POS_STATES
+from .rigid import rigid_body
 
 __all__ = ["CampbellResult", "campbell", "eigen_sweep", "first_unstable_speed", "max_growth"]
 
 WHIRL_THRESHOLD = 0.2  # |whirl ratio| below this is tagged "mixed"
 _CLUSTER_RTOL = 1e-7
-#: An eigenvalue of a free base's closed loop is a rigid-body mode (at zero) when
-#: ``|s| <= RIGID_TOL * max|s|``: the structural zeros come out of LAPACK at or near rounding
-#: (``n eps ||A||`` ~ 1e-12 of the largest eigenvalue), while the slowest real mode, the
-#: nutation of the seed at 100 rpm, is at 2.5e-7 of it.
-RIGID_TOL = 1e-10
 
 
 @dataclass(frozen=True)
@@ -193,16 +189,6 @@ def eigen_sweep(fam: ClosedLoopFamily, speeds: np.ndarray) -> EigenSweep:
     sgn = np.where(speeds >= 0, 1.0, -1.0)[:, None]
     mech = P[:, fam.state_idx(MECH_STATES), :].sum(axis=1)
     return EigenSweep(speeds, s, sgn * r, tilt, mech, rigid_body(fam, s))
-
-
-def rigid_body(fam: ClosedLoopFamily, s: np.ndarray) -> np.ndarray:
-    """Which continuous-equivalent eigenvalues ``s`` (S, n) are rigid-body modes: for a free
-    base the ones at zero (``|s| <= RIGID_TOL max|s|`` per speed); none otherwise."""
-    s = np.atleast_2d(s)
-    if not fam.free_base:
-        return np.zeros(s.shape, bool)
-    mag = np.abs(s)
-    return mag <= RIGID_TOL * np.max(mag, axis=1, keepdims=True)
 
 
 def growth_rates(fam: ClosedLoopFamily, lam: np.ndarray, V: np.ndarray | None = None):

@@ -36,7 +36,7 @@ from ..model import ClosedLoopFamily, closed_loop_family, participation
 from ..model.blas import blas1
 from ..model.exact import sampled_speed_search, speed_certificate
 from ..model.family import BASE_STATES
-from .modes import rigid_body
+from .rigid import rigid_body
 
 __all__ = ["NutationMode", "SpeedStability", "nutation_mode", "speed_stability"]
 
@@ -229,10 +229,11 @@ class SpeedStability:
     def plot(self, ax=None):
         """The underlying certificate's or search's plot (speed in rpm). Returns the axes."""
         if self.raw is None:
-            from .modes import _axes
+            import matplotlib.pyplot as plt
 
-            _, ax = _axes(ax)
-            ax.set_title(self.statement)
+            if ax is None:
+                _, ax = plt.subplots()
+            ax.set_title(self.statement, fontsize="small")
             return ax
         return self.raw.plot(ax)
 
