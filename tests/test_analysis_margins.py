@@ -81,10 +81,15 @@ def test_margins_shrink_with_extra_delay_and_multiloop_is_tighter(seed, seed_mar
     assert np.all(slow.delay_margin_s < seed_margins.delay_margin_s)
     m = seed_margins
     assert np.all(m.multiloop_disk_margin <= m.disk_margin.min(axis=1) * (1 + 1e-9))
-    # the bracket [D-scaled lower bound, 1/mu_lower] is valid and, for the seed, tight
-    lo = m.multiloop_disk_margin.min()
-    assert lo <= m.multiloop_disk_margin_upper * (1 + 1e-9)
-    assert m.multiloop_disk_margin_upper == pytest.approx(lo, rel=1e-6)
+    # the exact bracket at the worst speed: [proved lower bound, counterexample], valid and,
+    # for the seed, tight; the grid estimate is close to it but NOT a bound (the plotting grid
+    # misses the peak: on the seed at 4000 rpm it lies above the counterexample)
+    ml = m.multiloop
+    assert ml.alpha_lower <= ml.alpha_upper * (1 + 1e-9)
+    assert ml.alpha_upper == pytest.approx(ml.alpha_lower, rel=1e-6)
+    assert m.worst["multiloop_disk_margin"] == ml.alpha_lower
+    assert m.multiloop_disk_margin_upper == ml.alpha_upper
+    assert m.multiloop_disk_margin.min() == pytest.approx(ml.alpha_lower, rel=1e-2)
     assert np.all(m.multiloop_disk_margin >= m.multiloop_disk_margin_unstructured * (1 - 1e-12))
 
 

@@ -91,7 +91,10 @@ def test_command_line_exit_status(tmp_path, seed):
 
 
 LIMIT_CASES = [
-    pytest.param({"gates.min_gain_margin_db": 40.0}, "min_gain_margin_db", id="gain-margin"),
+    # an older file's one-sided key sets both sides
+    pytest.param({"gates.min_gain_margin_db": 40.0}, "min_gain_margin_down_db", id="gain-margin"),
+    pytest.param({"gates.min_gain_margin_up_db": 32.0}, "min_gain_margin_up_db", id="gain-up"),
+    pytest.param({"gates.min_multiloop_disk_margin": 0.2}, "min_multiloop_disk_margin", id="ml"),
     pytest.param({"gates.min_disk_margin": 0.5}, "min_disk_margin", id="disk-margin"),
     pytest.param({"uncertainty.Kh": [1.0, 40.0]}, "stable_over_uncertainty_box", id="box-unstable"),
     pytest.param({"gates.max_ff_worst_tilt_deg": 1e-4}, "feedforward_worst_case_tilt", id="ff"),
@@ -134,5 +137,5 @@ def test_gates_evaluate_every_kind_of_design(tmp_path, capsys, seed, changes):
     code, out, _ = _run(tmp_path, _write(tmp_path, seed.updated(changes)), capsys)
     assert code in (0, 1), out  # evaluated, whatever the verdict
     assert "summary:" in out
-    for gate in ("sensitivity_zone", "min_gain_margin_db", "min_phase_margin_deg"):
+    for gate in ("sensitivity_zone", "min_gain_margin_down_db", "min_phase_margin_deg"):
         assert gate in out, out

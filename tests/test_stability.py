@@ -1,0 +1,119 @@
+"""Stability over the continuous speed range: the certificate finds what a grid of speeds
+misses; a free base's only rigid-body modes are at zero; the nutation they become is named."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import amb_design as amb
+from amb_design.analysis import campbell, first_unstable_speed, nutation_mode, speed_stability
+from amb_design.model import speed_grid
+
+RPM = amb.RPM
+
+#: A real design unstable only between grid speeds (found by a random search of the seed's
+#: controller, amplifier, delay and axial geometry with the certificate, then a sweep of the
+#: delay to the edge of the window): the nutation (forward tilt) rises through the forward
+#: translation mode at 164 Hz near 3330 rpm; the non-collocated lower sensor (40 mm against the
+#: bearing's 25 mm) couples them, and in the veering the 109.4 us loop delay leaves one of them
+#: negatively damped for 24 rpm.
+WINDOW = {
+    "controller.kP": 21.0,
+    "controller.kD": 0.0075,
+    "controller.N": 24000.0,
+    "amplifier.time_constant": 1.67e-4,
+    "controller.delay": 1.094e-4,
+    "sensors.l_su": 0.026,
+    "sensors.l_sd": 0.040,
+    "bearings.l_mu": 0.026,
+    "bearings.l_md": 0.025,
+    "rotor.Jd": 0.0197,
+}
+
+
+@pytest.fixture(scope="module")
+def window(seed):
+    d = seed.updated(WINDOW)
+    return d, speed_stability(d)
+
+
+def _growth(d, speeds):
+    fam = amb.closed_loop_family(d)
+    return np.max(np.linalg.eigvals(fam.A_stack(np.atleast_1d(speeds))).real, axis=1)
+
+
+def test_certificate_finds_the_window_every_view_grid_misses(window):
+    d, st = window
+    assert not st.stable and st.proved and st.bound == "exact"
+    ((lo, hi, n),) = st.unstable_intervals
+    assert n == 2  # a complex pair
+    assert 3300 < lo / RPM < hi / RPM < 3347  # between the grid speeds of 41 and 50
+    assert (hi - lo) / RPM < 40
+    assert st.first_unstable_speed == pytest.approx(lo, rel=1e-12)
+    # the grids of the gates (21), the report (41) and the library default (50) are stable
+    for n_speeds in (21, 41, 50):
+        assert np.all(_growth(d, speed_grid(d, n_speeds)) < 0), n_speeds
+    # independent check with the eigenvalues: unstable inside, stable just outside (the
+    # crossings are accurate to ~1e-9 relative; 1e-6 is far from both)
+    assert _growth(d, 0.5 * (lo + hi))[0] > 0
+    assert np.all(_growth(d, [lo * (1 - 1e-6), hi * (1 + 1e-6)]) < 0)
+    assert np.all(_growth(d, [lo * (1 + 1e-6), hi * (1 - 1e-6)]) > 0)
+    assert st.crossing_frequencies / (2 * np.pi) == pytest.approx([164.0, 164.6], abs=0.1)
+
+
+def test_first_unstable_speed_is_the_certificate(window, seed):
+    d, st = window
+    assert first_unstable_speed(d) == st.first_unstable_speed
+    assert first_unstable_speed(seed) is None
+    # a grid search would have reported a stable design
+    assert campbell(d, speeds=speed_grid(d, 41)).stable
+
+
+def test_sampled_design_is_searched_and_says_so(seed):
+    st = speed_stability(seed.updated({"controller.Ts": 1e-3, "controller.delay_samples": 1}))
+    assert not st.stable and not st.proved and st.bound == "lower bound"
+    assert "searched" in st.statement
+    assert st.first_unstable_speed == 0.0
+
+
+@pytest.fixture(scope="module")
+def free(seed):
+    return seed.updated({"base.model": "coupled"})
+
+
+def test_free_base_rigid_body_modes_are_only_the_zeros(free):
+    st = speed_stability(free)
+    assert st.n_rigid == 2  # the base attitude: zero at every speed (deflated)
+    assert not st.stable and st.proved
+    ((lo, hi, n),) = st.unstable_intervals
+    assert (lo, hi, n) == (free.speed.min, free.speed.max, 2)
+
+
+def test_nutation_is_named_and_matches_the_rigid_gyrostat(free):
+    """The slow whole-spacecraft nutation of JD = 125 kg m^2: Jp Omega / (JD + Jd) rad/s for the
+    rotor locked to the base; the finite bearing stiffness and the controller's integral action
+    move it by 0.1 % and make it grow."""
+    m = nutation_mode(free, 3000 * RPM)
+    H = free.rotor.Jp * 3000 * RPM
+    assert m.estimate == pytest.approx(H / (free.base.JD + free.rotor.Jd), rel=1e-12)
+    assert m.frequency == pytest.approx(m.estimate, rel=2e-3)
+    assert m.base_participation > 0.99
+    assert m.unstable and 1e-5 < m.growth < 1e-4
+    # the growth is far above what rounding can move the eigenvalue by: first-order
+    # perturbation bound kappa * eps * ||A|| (kappa from the left/right eigenvectors)
+    fam = amb.closed_loop_family(free)
+    import scipy.linalg as sla
+
+    A = fam.balanced(3000 * RPM)[0]
+    lam, vl, vr = sla.eig(A, left=True, right=True)
+    i = int(np.argmin(np.abs(lam - m.eigenvalue)))
+    kappa = 1 / abs(vl[:, i].conj() @ vr[:, i])
+    assert m.growth > 1e3 * kappa * np.finfo(float).eps * np.linalg.norm(A, 2)
+    assert "nutation" in m.statement and "GROWS" in m.statement
+
+
+def test_an_attitude_loop_keeps_the_base_stable(seed):
+    d = seed.updated({"base.model": "coupled", "base.attitude_bandwidth_hz": 0.5})
+    st = speed_stability(d)
+    assert st.stable and st.n_rigid == 0
