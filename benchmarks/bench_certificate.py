@@ -1,18 +1,21 @@
 """Exact speed certificate vs a 2000-speed eigenvalue sweep, on the seed's closed loop.
 
-amb_design: ``amb_design.model.exact.speed_certificate(A0, A1, 0, w_max)`` - every speed in
-the continuous range where an eigenvalue reaches the imaginary axis, from two generalized
-eigenvalue problems affine in speed (the n x n pencil and the bialternate pencil), then one
-eigenvalue count per interval between candidates.
+amb_design: ``amb_design.analysis.speed_stability(design, speed_min=0, speed_max=w_max)``, the
+engine's public path the gates and the report take - the certificate
+(``amb_design.model.exact.speed_certificate``: every speed in the continuous range where an
+eigenvalue reaches the imaginary axis, from two generalized eigenvalue problems affine in speed,
+the n x n pencil and the bialternate pencil, then one eigenvalue count per interval between
+candidates) on the design's closed-loop family, and the statement of where it is unstable.
 
-Peer, side by side on the same family ``A(W) = A0 + W A1``: ``np.linalg.eigvals`` at 2000
-equally spaced speeds over the whole range (what a sweep does), then the first speed with
-an eigenvalue in the right half-plane. The sweep only brackets the first unstable speed (and
-can miss a window between its points); the certificate must lie inside the bracket.
+Peer, side by side on the same family: ``amb_design.analysis.max_growth`` (the engine's batched
+eigenvalues, the largest real part) at 2000 equally spaced speeds over the whole range (what a
+sweep does), then the first speed with an eigenvalue in the right half-plane. The sweep only
+brackets the first unstable speed (and can miss a window between its points); the certificate
+must lie inside the bracket.
 
-Both run with one BLAS thread (the faster setting for 20 x 20 eigenproblems on this 2-core
-machine; the certificate sets it itself). Cold = first call in this process; warm = median of
-``--repeat`` calls.
+Both run with one BLAS thread (``amb_design.model.single_blas_thread``; the faster setting for
+20 x 20 eigenproblems on this 2-core machine). Cold = first call in this process; warm = median
+of ``--repeat`` calls.
 
     python benchmarks/bench_certificate.py [--speeds 2000] [--max-rpm 60000] [--repeat 7]
 """
@@ -24,16 +27,16 @@ import statistics
 import time
 
 import numpy as np
-from threadpoolctl import threadpool_limits
 
 import amb_design as amb
-from amb_design.model.exact import speed_certificate
+from amb_design.analysis import max_growth, speed_stability
+from amb_design.model import single_blas_thread
 
 
-def grid_sweep(A0: np.ndarray, A1: np.ndarray, speeds: np.ndarray):
+def grid_sweep(fam, speeds: np.ndarray):
     """Largest real part at every grid speed (the whole range, as a sweep reports it), and
     the first grid index with an eigenvalue in the right half-plane (None if none)."""
-    growth = np.array([np.max(np.linalg.eigvals(A0 + w * A1).real) for w in speeds])
+    growth = max_growth(fam, speeds)
     hit = np.flatnonzero(growth > 0)
     return int(hit[0]) if hit.size else None
 
@@ -47,34 +50,37 @@ def main() -> None:
 
     d = amb.load_design("seed_table1")
     fam = amb.closed_loop_family(d)
-    A0, A1 = fam.A0, fam.A1
     w_max = args.max_rpm * amb.RPM
     speeds = np.linspace(0.0, w_max, args.speeds)
 
-    with threadpool_limits(limits=1, user_api="blas"):
+    def certify():
+        return speed_stability(d, speed_min=0.0, speed_max=w_max, family=fam)
+
+    with single_blas_thread():
         t0 = time.perf_counter()
-        cert = speed_certificate(A0, A1, 0.0, w_max)
+        st = certify()
         t_cert_cold = time.perf_counter() - t0
         t0 = time.perf_counter()
-        i_grid = grid_sweep(A0, A1, speeds)
+        i_grid = grid_sweep(fam, speeds)
         t_grid_cold = time.perf_counter() - t0
         t_cert, t_grid = [], []
         for _ in range(args.repeat):
             t0 = time.perf_counter()
-            speed_certificate(A0, A1, 0.0, w_max)
+            certify()
             t_cert.append(time.perf_counter() - t0)
             t0 = time.perf_counter()
-            grid_sweep(A0, A1, speeds)
+            grid_sweep(fam, speeds)
             t_grid.append(time.perf_counter() - t0)
     t_cert_w, t_grid_w = statistics.median(t_cert), statistics.median(t_grid)
+    cert = st.raw
 
-    n = A0.shape[0]
+    n = fam.A0.shape[0]
     print(
         f"seed design, {n} states (bialternate {n * (n - 1) // 2}), range 0-{args.max_rpm:.0f} rpm"
     )
-    first = cert.first_unstable_speed
+    first = st.first_unstable_speed
     print(
-        f"certificate: {'stable' if cert.stable else 'UNSTABLE'} over the range; first unstable "
+        f"certificate: {'stable' if st.stable else 'UNSTABLE'} over the range; first unstable "
         f"speed {first / amb.RPM if first is not None else float('nan'):.4f} rpm; crossings "
         f"{np.round(cert.crossing_speeds / amb.RPM, 4).tolist()} rpm at "
         f"{np.round(cert.crossing_frequencies, 3).tolist()} rad/s; {cert.n_candidates} candidates"

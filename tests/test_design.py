@@ -181,3 +181,47 @@ def test_any_valid_change_round_trips_through_toml(tmp_path_factory, kP, kD, l_m
     )
     p = amb.dump_design(d, tmp_path_factory.mktemp("h") / "d.toml")
     assert amb.load_design(p) == d
+
+
+def test_gain_margin_defaults_are_what_zone_a_guarantees_on_each_side(seed):
+    """|S| < 3 means |1 + L| >= 1/3: the loop gain may scale by [3/4, 3/2] before 1 + L can
+    vanish, i.e. 2.50 dB down and 3.52 dB up (not one number for both sides)."""
+    import math
+
+    g = seed.gates
+    assert g.min_gain_margin_down_db == pytest.approx(20 * math.log10(4 / 3), rel=1e-12)
+    assert g.min_gain_margin_up_db == pytest.approx(20 * math.log10(3 / 2), rel=1e-12)
+    assert g.min_phase_margin_deg == pytest.approx(math.degrees(2 * math.asin(1 / 6)))
+    assert g.min_disk_margin == pytest.approx(1 / 3.5)
+    # the seed accepts a smaller multiloop margin and zone B over its box (its comments say why)
+    assert g.min_multiloop_disk_margin == 0.05
+    assert g.box.max_zone == "B"
+    # zone B over the box: the box margin defaults follow |S| < 4
+    assert g.box.min_gain_margin_down_db == pytest.approx(20 * math.log10(5 / 4), rel=1e-12)
+    assert g.box.min_phase_margin_deg == pytest.approx(math.degrees(2 * math.asin(1 / 8)))
+    assert g.box.min_multiloop_disk_margin == 0.05  # set in [gates]: carries to the box
+
+
+def test_an_older_file_one_sided_gain_margin_sets_both_sides(seed):
+    g = seed.updated({"gates.min_gain_margin_db": 6.0}).gates
+    assert g.min_gain_margin_down_db == g.min_gain_margin_up_db == 6.0
+    assert g.box.min_gain_margin_down_db == 6.0
+    off = seed.updated({"gates.min_gain_margin_db": False}).gates
+    assert off.min_gain_margin_down_db is None and off.min_gain_margin_up_db is None
+
+
+@pytest.mark.parametrize(
+    ("changes", "match"),
+    [
+        (
+            {"gates.min_gain_margin_db": 6.0, "gates.min_gain_margin_up_db": 3.0},
+            r"gates.min_gain_margin_db: sets both sides .* min_gain_margin_up_db, not both",
+        ),
+        ({"gates.min_gain_margin_db": -1.0}, r"gates.min_gain_margin_db"),
+        ({"gates.box.max_zone": "E"}, r"gates.box.max_zone"),
+        ({"gates.box.min_damping_ratio": 0.1}, r"gates.box"),
+    ],
+)
+def test_gate_limits_are_validated(seed, changes, match):
+    with pytest.raises(DesignError, match=match):
+        seed.updated(changes)

@@ -11,6 +11,7 @@ from amb_design.report import load_schema
 from amb_design.report.__main__ import main
 
 SECTION_IDS = [
+    "verdict",
     "summary",
     "design",
     "assumptions",
@@ -112,7 +113,8 @@ def test_quick_report_is_png_only_but_complete(quick_report):
     assert {f"fig-{f}" for f in QUICK_FIGURES} <= p.ids
     assert sorted(x.stem for x in quick_report.glob("*.png")) == sorted(QUICK_FIGURES)
     text = (quick_report / "index.html").read_text()
-    assert "skipped (--quick)" in text and "Not rerun with --quick" in text
+    assert "Not rerun with --quick" in text
+    assert "Worst case over the uncertainty box" in text  # the gates' box search, as in full
     assert "Not computed with --quick" in text
     assert not list(quick_report.glob("*.svg"))
 
@@ -183,3 +185,63 @@ def test_design_section_lists_what_the_file_assumes(full_report, tmp_path, seed)
     )
     rows = _assumed_lines(amb.load_design(f))
     assert rows == [("rotor.mass", "7.5", "kg, ASSUMED from CAD to be weighed")]
+
+
+def test_the_report_opens_with_the_verdict_and_shows_the_box(full_report):
+    text = (full_report / "index.html").read_text()
+    first = text.index("<section")
+    assert text[first:].startswith('<section id="verdict">')
+    assert '<p class="verdict pass">PASS: all 19 gates pass</p>' in text
+    assert text.index('id="verdict"') < text.index('id="summary"')
+    m = json.loads((full_report / "metrics.json").read_text())
+    assert m["gates"]["passed"] is True and len(m["gates"]["gates"]) == 19
+    summary = text[text.index('id="summary"') :].split("</pre>")[0]
+    assert "VERDICT        PASS" in summary
+    assert "box (search)   worst |S| 3.081 (zone B)" in summary
+    assert "multiloop      disk margin 0.1014 (proved" in summary
+    assert "Worst case over the uncertainty box" in text
+
+
+def test_an_unstable_design_still_gets_its_report_with_verdict_fail(tmp_path):
+    """1 ms sampling with one sample of delay: unstable. Exit 0, verdict FAIL, the undefined
+    numbers say so (null in metrics.json), no time response simulated."""
+    seed = amb.load_design()
+    d = seed.updated({"controller.Ts": 1e-3, "controller.delay_samples": 1})
+    path = amb.dump_design(d, tmp_path / "unstable.toml")
+    out = tmp_path / "out"
+    assert main(["--quick", "--design", str(path), "--out", str(out), "--no-progress"]) == 0
+    text = (out / "index.html").read_text()
+    assert '<p class="verdict fail">FAIL:' in text
+    assert "unstable: not defined" in text
+    assert "Not simulated: the closed loop is unstable" in text
+    assert 'class="failcell"' in text
+    m = json.loads((out / "metrics.json").read_text())
+    jsonschema.validate(m, load_schema())
+    assert m["gates"]["passed"] is False
+    assert m["sensitivity"]["worst"]["peak"] is None
+    assert m["margins"]["xu"]["gain_margin_down_db"] is None
+
+
+def test_a_copy_named_like_the_seed_is_not_the_seed(tmp_path, seed):
+    from amb_design import InputError
+    from amb_design._output import report_dir
+    from amb_design.report.build import default_out, make_report
+    from amb_design.report.verdict import preset_of
+
+    copy = seed.updated({"controller.kD": 0.021})
+    assert copy.name == "seed_table1" and preset_of(copy) is None
+    assert preset_of(seed) == "seed_table1"
+    assert default_out(seed).as_posix() == "reports/seed_table1"
+    assert default_out(copy).as_posix() == f"reports/seed_table1-{copy.sha256[:8]}"
+    # a folder holding the preset's report is not replaced by the copy's (refused up front)
+    folder = tmp_path / "seed_report"
+    with report_dir(folder, design="seed_table1", version="0") as tmp:
+        (tmp / "index.html").write_text("the seed's")
+    with pytest.raises(InputError, match="holds the report of the preset"):
+        make_report(copy, out=folder, quick=True)
+    assert (folder / "index.html").read_text() == "the seed's"
+    # its own report: not titled the preset, no paper reproduction
+    rep = make_report(copy, out=tmp_path / "copy", quick=True)
+    text = (rep.out_dir / "index.html").read_text()
+    assert 'Not the preset "seed_table1"' in text
+    assert "Only for the seed design itself" in text

@@ -35,7 +35,7 @@ def views(seed, top, tmp_path_factory):
     rep = make_report(seed, out=out, speeds_rpm=[seed.speed.max_rpm], quick=True)
     return {
         "sensitivity": sensitivity(seed, speeds=sp),
-        "margins": margins(seed, speeds=sp, max_polish=0),
+        "margins": margins(seed, speeds=sp, max_polish=0, exact_multiloop=False),
         "tuning": evaluate(seed, speeds=sp, maneuver=None),
         "report": rep.metrics,
     }
@@ -71,17 +71,25 @@ def test_margins_identical(views):
 
 
 def test_gates_read_the_same_numbers(seed):
-    """The gates' margins are the minimum over their speed grid of the analysis's numbers."""
+    """The gates' margins are the worst over their speed grid of the analysis's numbers, the
+    worst speed refined by the analysis's own refinement (``worst_over_speed``)."""
+    from amb_design.analysis import worst_over_speed
+
     sp = speed_grid(seed, checks.GATE_SPEEDS)
-    m = margins(seed, speeds=sp, max_polish=0)
-    s = sensitivity(seed, speeds=sp)
+    m = margins(seed, speeds=sp, max_polish=0, exact_multiloop=False)
+    ov = worst_over_speed(amb.closed_loop_family(seed), m.lm)
     got = {g.name: g for g in checks.margin_gates(seed)[0]}
-    assert got["min_gain_margin_db"].measured == float(m.gain_margin_db.min())
-    assert got["min_phase_margin_deg"].measured == float(np.abs(m.phase_margin_deg).min())
+    assert got["min_gain_margin_down_db"].measured == ov["gain_margin_down_db"].value
+    assert got["min_gain_margin_up_db"].measured == ov["gain_margin_up_db"].value
+    assert got["min_phase_margin_deg"].measured == abs(ov["phase_margin_deg"].value)
+    assert got["min_disk_margin"].measured == ov["disk_margin"].value
+    # the seed's worst numbers are all at its top speed, a grid speed: the grid's own minimum
+    assert got["min_gain_margin_down_db"].measured == float(m.gain_margin_down_db.min())
     assert got["min_disk_margin"].measured == float(m.disk_margin.min())
     zone = checks.sensitivity_gates(seed)[0][0]
+    s = sensitivity(seed, speeds=sp)
     assert zone.measured == s.worst["zone"]
-    assert f"|S| = {s.worst['peak']:.3f}" in zone.detail
+    assert f"|S| = {s.worst['peak']:.4f}" in zone.detail
 
 
 def test_one_speed_alone_or_in_a_sweep_gives_the_same_bits(seed, top):
@@ -102,12 +110,12 @@ def test_plot_grid_does_not_change_the_numbers(seed, top):
 
 @pytest.mark.parametrize(("kP", "kI", "gm_db"), [(3.0, 0.01, 17.92), (0.6, 0.002, 3.80)])
 def test_gates_see_the_low_frequency_gain_margin(seed, kP, kI, gm_db):
-    """The lower gain margin's phase crossover lies below 1 rad/s here: the grid policy reaches
-    0.01 Hz in every view (the gates used to start at 1 rad/s and print 32.6 dB)."""
-    d = seed.updated({"controller.kP": kP, "controller.kI": kI})
-    g = {r.name: r for r in checks.margin_gates(d)[0]}["min_gain_margin_db"]
-    m = margins(d, speeds=speed_grid(d, checks.GATE_SPEEDS), max_polish=0)
-    assert g.measured == float(m.gain_margin_db.min())
+    """The lower gain margin's phase crossover lies below 1 rad/s here: the exact methods see
+    every frequency in every view (the gates used to start at 1 rad/s and print 32.6 dB)."""
+    d = seed.updated({"controller.kP": kP, "controller.kI": kI, "uncertainty": {}})
+    g = {r.name: r for r in checks.margin_gates(d)[0]}["min_gain_margin_down_db"]
+    m = margins(d, speeds=speed_grid(d, checks.GATE_SPEEDS), max_polish=0, exact_multiloop=False)
+    assert g.measured == float(m.gain_margin_down_db.min())
     assert g.measured == pytest.approx(gm_db, abs=0.005)  # the printed two decimals
 
 

@@ -56,8 +56,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument(
         "--quick",
         action="store_true",
-        help="a fast look (< 5 s): coarser grids, fewer mismatch scenarios, no worst case, "
-        "envelope or paper reproduction, key figures only, PNG",
+        help="a fast look: coarser grids, fewer mismatch scenarios, no envelope or paper "
+        "reproduction, key figures only, PNG (the gates, box included, still run)",
     )
     ap.add_argument("--no-progress", action="store_true", help="do not print progress")
     ap.add_argument("--debug", action="store_true", help="print the traceback of an error")

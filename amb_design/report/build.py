@@ -295,9 +295,9 @@ def make_report(
     speeds_rpm : sequence of float, optional
         Speeds of the sweeps (rpm); default a grid over the design's speed range.
     quick : bool
-        A fast look: coarser grids, smaller scenario sets, no worst case over the uncertainty
-        box, no maneuver envelope and no rerun of the seed paper's cases, and only the key
-        figures (``QUICK_FIGURES``), as PNG.
+        A fast look: coarser grids, smaller scenario sets, no maneuver envelope and no rerun
+        of the seed paper's cases, and only the key figures (``QUICK_FIGURES``), as PNG. The
+        gates (the verdict, the worst case over the box) run as in a full report.
     progress : bool
         Print which section is running to ``stream`` (default stderr).
 

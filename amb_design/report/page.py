@@ -35,7 +35,7 @@ class ReportOptions:
     speeds_rpm : tuple of float or None
         Speeds of the speed sweeps (rpm); None for the default grid over the design's range.
     quick : bool
-        Coarser grids and fewer scenarios, for a fast look (< 5 s).
+        Coarser grids and fewer scenarios, for a fast look (the gates still run).
     """
 
     speeds_rpm: tuple[float, ...] | None = None
