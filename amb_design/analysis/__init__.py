@@ -11,17 +11,21 @@ Modules: ``modes`` (Campbell), ``loops``, ``loopmetrics`` (the per-speed peak an
 view reads), ``zones`` (ISO 14839-3 sensitivity), ``robustness`` (margins, multiloop bounds),
 ``uncertainty`` (worst case over the box), ``overview`` (analyze).
 
-Modes
-    campbell, CampbellResult, first_unstable_speed, eigen_sweep, max_growth
+Modes and stability over the continuous speed range
+    campbell, CampbellResult, first_unstable_speed, eigen_sweep, max_growth, speed_stability,
+    SpeedStability, nutation_mode, NutationMode
 Loops
     loop_responses, LoopResponse, loop_system, frequency_responses, nyquist_stability,
     NyquistResult
 Sensitivity (ISO 14839-3)
     sensitivity, SensitivityResult, iso_zone
 Margins
-    margins, MarginsResult, disk_gain_phase, mu_lower_bound, loop_metrics, LoopMetrics
+    margins, MarginsResult, disk_gain_phase, mu_lower_bound, loop_metrics, LoopMetrics,
+    multiloop_at, MultiloopAtSpeed
+The worst over speed (grid and a local refinement)
+    worst_over_speed, OverSpeed, SpeedWorst
 Worst case over the uncertainty box
-    worst_case, WorstCaseResult, evaluate_point
+    worst_case, WorstCaseResult, BoxWorst, evaluate_point
 Everything for report and gates
     analyze, AnalysisResult
 
@@ -36,6 +40,7 @@ True
 'A'
 """
 
+from .extremes import OverSpeed, SpeedWorst, worst_over_speed
 from .loopmetrics import LoopMetrics, disk_gain_phase, loop_metrics
 from .loops import (
     LoopResponse,
@@ -47,18 +52,25 @@ from .loops import (
 )
 from .modes import CampbellResult, campbell, eigen_sweep, first_unstable_speed, max_growth
 from .overview import AnalysisResult, analyze
-from .robustness import MarginsResult, margins, mu_lower_bound
-from .uncertainty import WorstCaseResult, evaluate_point, worst_case
+from .robustness import MarginsResult, MultiloopAtSpeed, margins, mu_lower_bound, multiloop_at
+from .stability import NutationMode, SpeedStability, nutation_mode, speed_stability
+from .uncertainty import BoxWorst, WorstCaseResult, evaluate_point, worst_case
 from .zones import SensitivityResult, iso_zone, sensitivity
 
 __all__ = [
     "AnalysisResult",
+    "BoxWorst",
     "CampbellResult",
     "LoopMetrics",
     "LoopResponse",
     "MarginsResult",
+    "MultiloopAtSpeed",
+    "NutationMode",
     "NyquistResult",
+    "OverSpeed",
     "SensitivityResult",
+    "SpeedStability",
+    "SpeedWorst",
     "WorstCaseResult",
     "analyze",
     "campbell",
@@ -74,7 +86,11 @@ __all__ = [
     "margins",
     "max_growth",
     "mu_lower_bound",
+    "multiloop_at",
+    "nutation_mode",
     "nyquist_stability",
     "sensitivity",
+    "speed_stability",
     "worst_case",
+    "worst_over_speed",
 ]
