@@ -205,7 +205,9 @@ def _watch(path: Path, stop: threading.Event, seen: list):
 @pytest.mark.parametrize("exchange", [True, False], ids=["renameat2", "two-renames"])
 def test_replacing_a_report_is_atomic(tiny, tmp_path, seed, monkeypatch, exchange):
     out = tmp_path / "rep"
-    build.make_report(seed, out=out, quick=True)
+    # a user's design replaces a user's report (a preset's report is never replaced by
+    # another design: test_report.py)
+    build.make_report(seed.updated({"name": "first"}), out=out, quick=True)
     first = (out / "metrics.json").read_text()
     if not exchange:
         monkeypatch.setattr(_output, "_renameat2", lambda *a: False)
