@@ -522,6 +522,10 @@ class report_dir:  # lower case: a context manager used like a function
         Design name, recorded in the marker.
     version : str
         Tool version, recorded in the marker.
+    guard : callable, optional
+        ``guard(old_marker)`` raises (``InputError``) when the earlier report in the target
+        must not be replaced by this one; called when the target is vetted and again just
+        before the swap (another run may have written the folder meanwhile).
 
     Examples
     --------
@@ -540,8 +544,9 @@ class report_dir:  # lower case: a context manager used like a function
     out | is a file, not a folder; a report never replaces a file
     """
 
-    def __init__(self, target: str | os.PathLike, design: str = "", version: str = ""):
+    def __init__(self, target: str | os.PathLike, design: str = "", version: str = "", guard=None):
         self.requested = Path(target)
+        self.guard = guard
         self.design = str(design)
         self.version = str(version)
         self.tmp: Path | None = None
@@ -553,6 +558,8 @@ class report_dir:  # lower case: a context manager used like a function
         """Check the target now (raises ``InputError("out")``); returns the absolute target.
         Entering the block checks it again."""
         self.target, self.old_marker = _vet_target(self.requested)
+        if self.guard is not None and self.old_marker is not None:
+            self.guard(self.old_marker)
         return self.target
 
     def __enter__(self) -> Path:
@@ -654,6 +661,8 @@ class report_dir:  # lower case: a context manager used like a function
                 return
             # replace an earlier report: vet it again (it may have changed meanwhile)
             _, old_marker = _vet_target(self.target)
+            if self.guard is not None and old_marker is not None:
+                self.guard(old_marker)
             if _renameat2(tmp, self.target, _RENAME_EXCHANGE):
                 old = tmp  # the hidden name now holds the earlier report
             else:

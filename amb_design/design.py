@@ -744,9 +744,14 @@ def _check_keys(tbl: Mapping, allowed: set[str], path: str) -> None:
     if unknown:
         k = unknown[0]
         name = k if len(k) <= 40 and k.isprintable() else _show(k, 40)
+        import difflib
+
+        low = {a.lower(): a for a in allowed}
+        near = [low[k.lower()]] if k.lower() in low else difflib.get_close_matches(k, allowed, 1)
+        hint = f" (did you mean {near[0]!r}?)" if near else ""
         raise DesignError(
             f"{path}.{name}" if path else name,
-            f"unknown key {_show(k, 40)}; expected one of {sorted(allowed)}",
+            f"unknown key {_show(k, 40)}{hint}; expected one of {sorted(allowed)}",
         )
 
 
@@ -761,7 +766,7 @@ def _as_float(v: Any, fld: str, unit: str, positive: bool = False) -> float:
     """A finite float of at most MAX_MAGNITUDE (and, when ``positive``, at least
     MIN_MAGNITUDE), from a TOML number (not a boolean)."""
     if isinstance(v, bool) or not isinstance(v, int | float):
-        raise DesignError(fld, f"expected a number ({unit}); got {_kind(v)} {_show(v)}")
+        raise DesignError(fld, f"expected a number ({unit.strip('()')}); got {_kind(v)} {_show(v)}")
     try:
         x = float(v)
     except OverflowError:
@@ -794,7 +799,7 @@ def _number(
     fld = f"{path}.{key}"
     if key not in tbl:
         if default is None:
-            raise DesignError(fld, f"missing; expected a number ({unit})")
+            raise DesignError(fld, f"missing; expected a number ({unit.strip('()')})")
         return float(default)
     v = _as_float(tbl[key], fld, unit, positive=positive)
     if positive and not v > 0:
@@ -846,21 +851,27 @@ def _text(tbl: Mapping, key: str, default: str, limit: int, free: bool) -> str:
         raise DesignError(key, f"at most {limit} characters; got {len(v)}")
     for i, ch in enumerate(v):
         cat = unicodedata.category(ch)
-        if cat == "Cs" or (not free and (cat == "Cc" or ord(ch) in _BIDI)):
-            raise DesignError(key, f"must not hold control characters; got {ch!a} at position {i}")
+        # Zl, Zp: U+2028/U+2029 split a line for str.splitlines and log viewers
+        if cat == "Cs" or (not free and (cat in ("Cc", "Zl", "Zp") or ord(ch) in _BIDI)):
+            raise DesignError(
+                key,
+                f"must not hold control or line-separator characters; got {ch!a} at position {i}",
+            )
     return v
 
 
 def _per_channel(tbl: Mapping, key: str, path: str, unit: str) -> tuple[float, ...]:
     fld = f"{path}.{key}"
     if key not in tbl:
-        raise DesignError(fld, f"missing; expected a number ({unit}) or a table xu/xd/yu/yd")
+        u = unit.strip("()")
+        raise DesignError(fld, f"missing; expected a number ({u}) or a table xu/xd/yu/yd")
     v = tbl[key]
     if isinstance(v, Mapping):
         _check_keys(v, set(CHANNELS), fld)
         missing = [c for c in CHANNELS if c not in v]
         if missing:
-            raise DesignError(f"{fld}.{missing[0]}", f"missing; expected a number ({unit})")
+            u = unit.strip("()")
+            raise DesignError(f"{fld}.{missing[0]}", f"missing; expected a number ({u})")
         return tuple(_number(v, c, fld, unit=unit, positive=True) for c in CHANNELS)
     x = _number(tbl, key, path, unit=unit, positive=True)
     return (x, x, x, x)
@@ -1221,14 +1232,28 @@ def design_from_dict(raw: Mapping[str, Any], source: str = "", sha256: str = "")
     t = _table(raw, "limits", "", required=False)
     _check_keys(t, {"displacement_zones", "sensitivity_zones"}, "limits")
     zones = {}
-    for key, default in (("displacement_zones", (0.3, 0.4, 0.5)), ("sensitivity_zones", (3, 4, 5))):
-        v = t.get(key, list(default))
+    # the standards' boundaries (ISO 14839-2 on displacement, 14839-3 on |S|): a design file
+    # may tighten them, never loosen them (the zone letters and the margin defaults the gates
+    # derive from them would otherwise pass a design the standard puts in a worse zone)
+    for key, std, floor in (
+        ("displacement_zones", (0.3, 0.4, 0.5), 0.0),
+        ("sensitivity_zones", (3.0, 4.0, 5.0), 1.0),
+    ):
+        v = t.get(key, list(std))
         fld = f"limits.{key}"
         if not isinstance(v, list | tuple) or len(v) != 3:
             raise DesignError(fld, f"expected three increasing numbers; got {_show(v)}")
         v = tuple(_as_float(x, fld, "(-)") for x in v)
-        if not (all(math.isfinite(x) and x > 0 for x in v) and v[0] < v[1] < v[2]):
-            raise DesignError(fld, f"expected three increasing positive numbers; got {list(v)}")
+        if not (all(math.isfinite(x) and x > floor for x in v) and v[0] < v[1] < v[2]):
+            raise DesignError(
+                fld, f"expected three increasing numbers above {floor:g}; got {list(v)}"
+            )
+        if any(x > b for x, b in zip(v, std, strict=True)):
+            raise DesignError(
+                fld,
+                f"the standard's boundaries are {list(std)}; a design file may tighten them, "
+                f"not loosen them; got {list(v)}",
+            )
         zones[key] = v
     limits = Limits(**zones)
 

@@ -255,7 +255,7 @@ def test_toml_strings_are_escaped():
         ({"rotor.Jd": "0.02"}, r"rotor.Jd: expected a number \(kg m\^2\); got string '0.02'"),
         ({"uncertainty.delay": [0, 1.0]}, r"uncertainty.delay: expects seconds"),
         ({"gates.maneuvers": ["A", "C"]}, r"gates.maneuvers: expected names from"),
-        ({"name": "x\ny"}, r"name: must not hold control characters"),
+        ({"name": "x\ny"}, r"name: must not hold control"),
         ({"description": "x" * 20000}, r"description: a string of at most 10000"),
     ],
 )

@@ -116,3 +116,34 @@ def test_the_gates_read_the_analysis_numbers(seed):
     assert ml.measured == a.margins.multiloop.alpha_lower
     # proved and counterexample bounds of the seed at 4000 rpm agree to 1e-6
     assert a.margins.multiloop.alpha_upper == pytest.approx(ml.measured, rel=1e-6)
+
+
+def test_slowly_growing_static_mode_is_not_set_aside(seed):
+    """kP just under the negative-stiffness limit and no integral action: a real mode grows at
+    ~2e-5 1/s on a prescribed base (numpy's eigenvalues say so at every speed). It is not a
+    structural zero: the speed certificate's deflation tolerance (1e-13 relative) sits far
+    below its singular value (~1e-10) and far above rounding (~1e-17) (hostile-tester case)."""
+    from amb_design.analysis import speed_stability
+
+    d = seed.updated({"controller.kP": 0.41239929199218756, "controller.kI": 0.0, **FAST})
+    ev = np.linalg.eigvals(amb.closed_loop(d, speed=1000 * amb.RPM).A)
+    assert ev.real.max() > 1e-5  # the independent check: it grows
+    st = speed_stability(d)
+    assert not st.stable and st.n_rigid == 0
+    assert st.max_growth == pytest.approx(ev.real.max(), rel=1e-3)  # eigenvalues at ~1e-5
+
+
+@pytest.mark.parametrize(
+    "zones, msg",
+    [
+        ([100.0, 200.0, 300.0], "may tighten them, not loosen them"),
+        ([3.0, 4.0, 5.5], "may tighten them, not loosen them"),
+        ([1.0, 2.0, 3.0], "above 1"),
+    ],
+)
+def test_iso_zones_can_be_tightened_not_loosened(seed, zones, msg):
+    """A file that moved zone A to |S| < 100 passed |S| = 25 with every margin default derived
+    from it: the standard's boundaries are a ceiling, and |S| <= 1 is no boundary at all."""
+    with pytest.raises(amb.DesignError, match=msg) as exc:
+        seed.updated({"limits.sensitivity_zones": zones})
+    assert exc.value.field == "limits.sensitivity_zones"

@@ -327,3 +327,29 @@ def test_sigkill_leftover_is_cleared_by_the_next_run(tiny, tmp_path, seed):
     build.make_report(seed, out=out, quick=True)
     assert not left.exists() and _hidden(tmp_path) == []
     assert (out / "index.html").is_file()
+
+
+def test_a_preset_report_written_meanwhile_is_not_replaced(tiny, tmp_path, seed, monkeypatch):
+    """The preset rule is checked again just before the swap: a preset's report that another
+    run put in the folder while this user's report was built stays (hostile-tester race)."""
+    out = tmp_path / "rep"
+    user = seed.updated({"name": "userd"})
+    build.make_report(user, out=out, quick=True)
+    real = build.figure_bytes
+
+    def meanwhile(fig, fmt, dpi=110):  # another run finishes the seed's report into `out`
+        m = out / ".amb_design-report"
+        mk = json.loads(m.read_text())
+        if mk["design"] != "seed_table1":
+            m.write_text(json.dumps({**mk, "design": "seed_table1"}))
+        return real(fig, fmt, dpi=dpi)
+
+    monkeypatch.setattr(build, "figure_bytes", meanwhile)
+    before = _snapshot(out)
+    with pytest.raises(InputError, match="holds the report of the preset 'seed_table1'"):
+        build.make_report(user, out=out, quick=True)
+    after = _snapshot(out)  # the "other run's" marker, and its files untouched
+    assert json.loads(after.pop(".amb_design-report"))["design"] == "seed_table1"
+    before.pop(".amb_design-report")
+    assert after == before
+    assert _hidden(tmp_path) == []

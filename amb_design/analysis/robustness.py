@@ -535,7 +535,18 @@ def margins_result(
     if np.all(g <= 0):
         k = int(np.argmax(ub))
         if family is not None:
-            ml = multiloop_at(family, lm.speeds[k], lm.loop, skew, n_speeds=lm.speeds.size)
+            # the grid estimates rank the speeds only roughly (the plotting grid can miss the
+            # frequency that decides): the exact bounds at the smallest estimate, the smallest
+            # SISO disk margin and the ends of the range; the smallest proved bound is reported
+            dm = np.where(np.isfinite(lm.disk_margin), lm.disk_margin, np.inf).min(axis=1)
+            ks = sorted({k, int(np.argmin(dm)), 0, lm.speeds.size - 1})
+            ml = min(
+                (
+                    multiloop_at(family, lm.speeds[j], lm.loop, skew, n_speeds=lm.speeds.size)
+                    for j in ks
+                ),
+                key=lambda m: m.alpha_lower,
+            )
             upper = ml.alpha_upper
         else:
             upper = 1.0 / mu_lower_bound(M[k, fidx[k]])

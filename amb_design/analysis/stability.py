@@ -332,6 +332,15 @@ def speed_stability(
     first = cert.first_unstable_speed
     if first is None and cs.size:
         first = float(cs[0])  # on the axis at a crossing (marginal there)
+    method = cert.method
+    if stable and gmax > 0:
+        # a counterexample outranks the certificate: a growing eigenvalue at a speed of the
+        # range (a mode within the certificate's structural-zero tolerance of the axis)
+        stable, first = False, float(pts[int(np.flatnonzero(g > 0)[0])])
+        method += (
+            f"; but an eigenvalue at {worst:.6g} rad/s grows ({gmax:.3g} 1/s): unstable "
+            "(an exact counterexample)"
+        )
     return SpeedStability(
         speed_min=lo,
         speed_max=hi,
@@ -345,7 +354,7 @@ def speed_stability(
         max_growth=gmax,
         worst_frequency=fmax,
         n_rigid=int(cert.n_deflated),
-        method=cert.method,
+        method=method,
         bound="exact",
         nutation=nutation_mode(design, worst or hi or None, family=fam) if hi or worst else None,
         raw=cert,

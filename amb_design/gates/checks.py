@@ -137,7 +137,9 @@ def stability_gates(design: Design) -> tuple[list[GateResult], list[str]]:
             f"{st.worst_frequency / (2 * np.pi):.4g} Hz"
         )
     if st.n_rigid:
-        detail += f"; {st.n_rigid} rigid-body mode(s) at zero set aside (free base)"
+        free = design.base.model == "coupled" and design.base.attitude_bandwidth == 0.0
+        what = "rigid-body mode(s) of the free base" if free else "mode(s)"
+        detail += f"; {st.n_rigid} {what} at zero at every speed set aside"
     if st.nutation is not None:
         notes.append(st.nutation.statement)
         if not st.stable and st.nutation.unstable:
@@ -145,7 +147,7 @@ def stability_gates(design: Design) -> tuple[list[GateResult], list[str]]:
     basis = (
         "PROVED over the continuous speed range (speed certificate)"
         if st.proved
-        else "searched: sampled loop, dense speed grid + refinement"
+        else "searched: dense speed grid + refinement (a lower bound on the instability)"
     )
     out = [
         gate(
@@ -287,9 +289,11 @@ def _multiloop_gate(name, lower, upper, speed, freq, lim, n_speeds, group, param
     where = (
         f"{params}; " if params else ""
     ) + f"{speed / RPM:.6g} rpm, {freq / (2 * np.pi):.4g} Hz"
-    basis = f"proved at that speed over frequency; searched over speed ({n_speeds} speeds)"
-    if group == "box":
-        basis += " and over the box"
+    basis = "proved at that speed over frequency; " + (
+        "searched over the box at the speed of its smallest disk margin"
+        if group == "box"
+        else f"searched over speed ({n_speeds} speeds)"
+    )
     return GateResult(
         name, bool(lower >= lim), float(lower), float(lim), ">=", "", where, detail, basis, group
     )

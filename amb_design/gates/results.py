@@ -59,7 +59,8 @@ class GateResult:
         f = self.fmt
         u = f" {self.unit}" if self.unit else ""
         status = "PASS" if self.passed else "FAIL"
-        s = f"{status}  {self.name:<32} {f(self.measured)}{u} (limit {self.op} {f(self.limit)}{u})"
+        mu = "" if isinstance(self.measured, str) else u  # "unstable", not "unstable dB"
+        s = f"{status}  {self.name:<32} {f(self.measured)}{mu} (limit {self.op} {f(self.limit)}{u})"
         if self.where:
             s += f"  at {self.where}"
         if self.detail:

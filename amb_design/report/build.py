@@ -321,9 +321,10 @@ def make_report(
     ctx = Context(d, opts, opts.speed_grid(d))
     stream = stream or sys.stderr
     out = Path(out) if out is not None else default_out(d)
-    writer = report_dir(out, design=d.name, version=__version__)
+    writer = report_dir(
+        out, design=d.name, version=__version__, guard=lambda m: _refuse_preset_folder(m, out, d)
+    )
     writer.vet()  # refuse a target that must not be replaced before computing anything
-    _refuse_preset_folder(writer, d)
     return _compute_and_write(ctx, d, quick, progress, stream, writer, t0)
 
 
@@ -342,20 +343,24 @@ def default_out(design: Design) -> Path:
     True
     """
     name = safe_name(design.name)
-    if design.name in list_presets() and preset_of(design) != design.name:
+    # a name that only LOOKS like a preset's once made safe ("seed_table1.", "seed_table1 ")
+    # takes that preset's folder name too: the same rule
+    twin = {safe_name(p): p for p in list_presets()}.get(name)
+    if twin is not None and preset_of(design) != twin:
         name = f"{name}-{design.sha256[:8]}"
     return Path("reports") / name
 
 
-def _refuse_preset_folder(writer, design: Design) -> None:
-    """A folder holding a preset's report is replaced only by that preset's report."""
+def _refuse_preset_folder(marker: dict, target, design: Design) -> None:
+    """A folder holding a preset's report is replaced only by that preset's report (checked
+    when the target is vetted and again just before the swap)."""
     from ..errors import InputError
 
-    old = (writer.old_marker or {}).get("design")
+    old = (marker or {}).get("design")
     if old in list_presets() and preset_of(design) != old:
         raise InputError(
             "out",
-            f"{str(writer.target)!r} holds the report of the preset {old!r}; this design is "
+            f"{str(target)!r} holds the report of the preset {old!r}; this design is "
             "not that preset (its content differs), and a user's design never replaces a "
             "preset's report; give another --out",
         )

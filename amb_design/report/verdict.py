@@ -71,6 +71,7 @@ def section_verdict(ctx: Context) -> Section:
                 (_cell(g), "" if g.passed else "failcell"),
                 lim + (f" {esc(g.unit)}" if g.unit else ""),
                 esc(g.where),
+                esc(g.detail),
                 esc(g.basis),
             )
         )
@@ -85,6 +86,7 @@ def section_verdict(ctx: Context) -> Section:
                 "limit": _plain(g.limit),
                 "unit": g.unit,
                 "where": g.where,
+                "detail": g.detail,
                 "basis": g.basis,
                 "group": g.group,
             }
@@ -106,7 +108,7 @@ def section_verdict(ctx: Context) -> Section:
         "certificate (continuous designs); peaks and margins are exact over all frequencies "
         "and searched over speed and over the uncertainty box: a FAIL there is a "
         "counterexample, a PASS is not proved between the points evaluated.</p>"
-        + table(["gate", "verdict", "measured", "limit", "where", "basis"], rows)
+        + table(["gate", "verdict", "measured", "limit", "where", "detail", "basis"], rows)
         + (f"<ul class='note'>{notes}</ul>" if notes else "")
     )
     return Section("verdict", "Verdict: the gates", body)

@@ -117,7 +117,7 @@ def speed_certificate(
     w_lo: float,
     w_hi: float,
     *,
-    zero_tol: float = 1e-10,
+    zero_tol: float = 1e-13,
     method: str = "auto",
 ) -> SpeedCertificate:
     """Certify the stability of ``A(W) = A0 + W A1`` over the continuous range [w_lo, w_hi].
