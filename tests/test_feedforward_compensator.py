@@ -10,6 +10,8 @@ from amb_design.feedforward import (
     amplifier_inverse,
     feedforward_closed_loop,
     feedforward_compensator,
+    mismatch_set,
+    scenario_responses,
     sensor_model,
     torque_distribution,
 )
@@ -161,6 +163,11 @@ def test_bad_input(design, kw, match):
         feedforward_compensator(design, **kw)
 
 
-def test_coupled_base_rejected(design):
-    with pytest.raises(InputError, match="coupled"):
-        feedforward_compensator(design.updated({"base.model": "coupled"}))
+def test_coupled_base_refused_by_the_affine_design(design):
+    """The coupled base has a compensator (its gyro reads the base the compensator moves), but
+    the scenario responses need the tilt affine in the gains: a typed refusal names the field."""
+    d = design.updated({"base.model": "coupled"})
+    assert "attitude_torque_x" in feedforward_compensator(d).input_labels
+    with pytest.raises(InputError, match="affine") as exc:
+        scenario_responses(d, maneuver_A(), mismatch_set(d, n=1, seed=0, vertices=False))
+    assert exc.value.field == "base.model"

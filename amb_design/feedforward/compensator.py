@@ -34,6 +34,7 @@ Torque distribution (derived from ``M_beta = l_mu*F_xu - l_md*F_xd``,
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
@@ -66,7 +67,7 @@ BASIS = {
     "accel_lead": ("accel", 1),
 }
 
-ACCEL_SOURCES = ("filtered", "ideal")
+ACCEL_SOURCES = ("filtered", "ideal", "torque")
 
 _MIN_DELAY = 1e-6  # s; a Padé delay below this is taken as this (error < 1 us of rate)
 
@@ -157,7 +158,9 @@ class SensorModel:
     pade_order : int
     accel_source : str
         ``"filtered"``: acceleration = filtered derivative of the *measured* rate,
-        wa*s/(s + wa); ``"ideal"``: the true thetaddot.
+        wa*s/(s + wa); ``"ideal"``: the true thetaddot; ``"torque"`` (coupled base): the
+        acceleration the attitude torque T the attitude controller commands gives the base
+        carrying a centred rotor, T/(JD + Jd) (no differentiation; see the module docstring).
     accel_bandwidth : float
         ``wa`` (rad/s).
     jerk_bandwidth : float
@@ -196,13 +199,15 @@ class SensorModel:
             )
 
 
-def sensor_model(design: Design, accel_source: str = "filtered", **changes) -> SensorModel:
+def sensor_model(design: Design, accel_source: str | None = None, **changes) -> SensorModel:
     """The design's measurement model (``[feedforward]`` gyro_* / accel_* / speed_error).
 
     Parameters
     ----------
     design : Design
-    accel_source : {"filtered", "ideal"}
+    accel_source : {"filtered", "ideal", "torque"}, optional
+        Default ``"torque"`` for the coupled base (the attitude controller's torque),
+        ``"filtered"`` otherwise.
     **changes
         Fields of :class:`SensorModel` to override.
 
@@ -213,6 +218,13 @@ def sensor_model(design: Design, accel_source: str = "filtered", **changes) -> S
     1.0
     """
     f = design.feedforward
+    if accel_source is None:
+        accel_source = "torque" if design.base.model == "coupled" else "filtered"
+    if accel_source == "torque" and design.base.model != "coupled":
+        raise InputError(
+            "accel_source",
+            f"'torque' needs the coupled base (base.model = 'coupled'); got {design.base.model!r}",
+        )
     kw = dict(
         gyro_scale=1.0 + f.gyro_scale_error,
         gyro_bias=f.gyro_bias,
@@ -293,21 +305,9 @@ def _first_order(name, w, inp, out, *, deriv=False):
     )
 
 
-def _build_chain(
-    design: Design,
-    sensors: SensorModel,
-    basis: Sequence[str],
-    *,
-    inversion_bandwidth: float,
-    tau_believed: float,
-    lead_time: float,
-    delay_param: float | None,
-) -> tuple[Block, bool]:
-    """Assemble one axis' chain for a given delay (``delay_param``; None -> sensors' value)."""
-    Kw = design.amplifier.gain
-    blocks: list[Block] = []
-    wiring: dict[str, dict[str, float]] = {}
-    sig = "thetadot"
+def _gyro_blocks(sensors: SensorModel, delay_param, blocks, wiring, sig):
+    """Append the gyro's lag and Padé delay blocks after signal ``sig``; return the output
+    signal and whether a delay block was added."""
     if math.isfinite(sensors.gyro_bandwidth):
         blocks.append(_first_order("gyro_lag", sensors.gyro_bandwidth, "lag_in", "lag_out"))
         wiring["lag_in"] = {sig: 1.0}
@@ -333,6 +333,45 @@ def _build_chain(
         )
         wiring["pade_in"] = {sig: 1.0}
         sig = "pade_out"
+    return sig, has_delay
+
+
+def gyro_model(sensors: SensorModel, delay: float | None = None):
+    """The gyro of one axis without its scale factor: ``(A, B, C, D)`` of the lag times the
+    Padé delay, from the true rate to the gyro output (rad/s per rad/s); ``delay`` (s)
+    overrides the sensor model's. Empty ``A`` for an ideal gyro."""
+    blocks: list[Block] = []
+    wiring: dict[str, dict[str, float]] = {}
+    d = sensors.gyro_delay if delay is None else float(delay)
+    sig, _ = _gyro_blocks(sensors, d if d > 0 else None, blocks, wiring, "rate")
+    if not blocks:
+        return np.zeros((0, 0)), np.zeros((0, 1)), np.zeros((1, 0)), np.ones((1, 1))
+    con = connect(blocks, wiring, ["rate"], [sig])
+    return con.A, con.B, con.C, con.D
+
+
+def _build_chain(
+    design: Design,
+    sensors: SensorModel,
+    basis: Sequence[str],
+    *,
+    inversion_bandwidth: float,
+    tau_believed: float,
+    lead_time: float,
+    delay_param: float | None,
+    gyro: bool = True,
+) -> tuple[Block, bool]:
+    """Assemble one axis' chain for a given delay (``delay_param``; None -> sensors' value).
+
+    With ``gyro=False`` the chain is the software only: its ``thetadot`` input is the gyro
+    sample (no lag, no delay)."""
+    Kw = design.amplifier.gain
+    blocks: list[Block] = []
+    wiring: dict[str, dict[str, float]] = {}
+    sig = "thetadot"
+    has_delay = False
+    if gyro:
+        sig, has_delay = _gyro_blocks(sensors, delay_param, blocks, wiring, sig)
     # measured rate r_m = gyro output + bias
     blocks.append(Block.static([[1.0, 1.0]], ["rm_in", "rm_bias"], ["r_m"]))
     wiring["rm_in"] = {sig: 1.0}
@@ -420,18 +459,32 @@ def _chain(
 # Channel coefficients and directions
 # --------------------------------------------------------------------------------------------
 def _check_design(design: Design) -> None:
+    """Every design has a compensator (continuous or sampled; prescribed, eq21 or coupled)."""
+    if not isinstance(design, Design):
+        raise InputError("design", f"expected an amb_design.Design; got {type(design).__name__}")
+
+
+def _check_affine(design: Design) -> None:
+    """The scenario responses need the tilt affine in the gains: not so for the coupled base,
+    whose compensator reads the base's rate, which the compensator's own torque moves."""
+    _check_design(design)
     if design.base.model == "coupled":
         raise InputError(
             "base.model",
-            "feedforward needs a prescribed base motion (model 'prescribed' or 'eq21'); got "
-            "'coupled'",
+            "the robust design needs the tilt affine in the compensator gains, true for a "
+            "prescribed base motion ('prescribed', 'eq21'); with 'coupled' the gyro reads the "
+            "base's rate, which the compensator's own bearing torque moves (a feedback through "
+            "the base): use feedforward_closed_loop to evaluate gains",
         )
-    if design.controller.sampled:
-        raise InputError(
-            "controller.Ts",
-            f"the feedforward is implemented for continuous-time designs (Ts = 0); got "
-            f"Ts = {design.controller.Ts} s",
-        )
+
+
+def latency_samples(design: Design, gyro: bool = True) -> int:
+    """Whole samples between a gyro sample and the amplifier command it makes (sampled design):
+    the integrating gyro's period (1, with ``gyro``) plus the computation delay
+    ``controller.delay_samples``. 0 for a continuous design."""
+    if not design.controller.sampled:
+        return 0
+    return int(gyro) + int(design.controller.delay_samples)
 
 
 def channel_vectors(
@@ -454,6 +507,12 @@ def channel_vectors(
     W = speed * (1.0 + sensors.speed_error)
     c_rate = Jp * W  # eq21: (Jp + Jd Jp/JD) W / (1 + Jd/JD) = Jp W
     c_acc = 0.0 if design.base.model == "eq21" else Jd
+    if design.base.model == "coupled" and sensors.accel_source == "torque":
+        # the base's acceleration from the commanded torque T: (JD + Jd) thetaddot = T - Jp W
+        # thetadot (other axis) with the rotor held centred, so the prescribed-base torque
+        # -W_beta = -Jp W thetadot_x + Jd thetaddot_y becomes
+        # -Jp W JD/(JD + Jd) thetadot_x + Jd T_y/(JD + Jd)  (the accel signal is T/(JD + Jd))
+        c_rate *= design.base.JD / (design.base.JD + Jd)
     T = torque_distribution(design)  # A per N m; the basis signals carry 1/Kw (counts/A)
     out = np.zeros((4, len(basis)))
     for k, b in enumerate(basis):
@@ -494,6 +553,195 @@ def _gains(design: Design, basis, gains, lam) -> np.ndarray:
     return np.array([lam * g.get(b, 0.0) for b in basis])
 
 
+def _check_sensors(design: Design, sensors: SensorModel) -> None:
+    coupled = design.base.model == "coupled"
+    if sensors.accel_source == "torque" and not coupled:
+        raise InputError(
+            "accel_source", f"'torque' needs the coupled base; got base.model {design.base.model!r}"
+        )
+    if sensors.accel_source == "ideal" and coupled:
+        raise InputError(
+            "accel_source",
+            "the coupled base's true acceleration is not a signal of the loop: use 'torque' (the "
+            "attitude controller's torque) or 'filtered' (derivative of the gyro rate)",
+        )
+
+
+def software_chain(
+    design: Design,
+    sensors: SensorModel,
+    basis: Sequence[str],
+    *,
+    inversion_bandwidth: float,
+    lead_time: float,
+):
+    """The compensator's software of one axis, discretized as the controller is when the
+    design is sampled: ``(A, B, C, D)`` from (gyro sample, acceleration input, bias) to the
+    basis signals (counts per unit torque coefficient)."""
+    blk, _ = _build_chain(
+        design,
+        sensors,
+        basis,
+        inversion_bandwidth=inversion_bandwidth,
+        tau_believed=design.amplifier.time_constant,
+        lead_time=lead_time,
+        delay_param=None,
+        gyro=False,
+    )
+    if not design.controller.sampled:
+        return blk.A, blk.B, blk.C, blk.D
+    from ..model.chain import discretize_filter
+
+    return discretize_filter(design, blk.A, blk.B, blk.C, blk.D)
+
+
+def sampled_gyro(sensors: SensorModel, Ts: float, delay=None):
+    """The gyro of one axis in a sampled loop, without the scale factor: ``(A, B, C, D,
+    shift)``, a discrete system at ``Ts`` from the held inputs (period-mean rate, period-mean
+    acceleration) to the gyro output, and ``shift`` whole samples of pure delay to add.
+
+    The delay ``d = (shift + f) Ts`` is exact: ``shift`` whole samples, and the fraction ``f``
+    by the mean of the delayed rate over each period, which for a rate linear in each period
+    is ``(1 - f) (rbar[k] - f Ts a[k]/2) + f (rbar[k-1] + (1 - f) Ts a[k-1]/2)`` (one state).
+    The lag (bandwidth) is the ZOH equivalent of ``wg/(s + wg)`` driven by that held signal.
+    ``delay`` (s): the sensor model's by default; an array gives ``B (S, g, 2)``,
+    ``D (S, 1, 2)`` and ``shift (S,)`` for each delay (``A`` and ``C`` are the same for all).
+    """
+    from ..model.propagate import discretize
+
+    d = np.asarray(sensors.gyro_delay if delay is None else delay, float)
+    shift = np.floor(d / Ts + 1e-9).astype(int)
+    f = np.clip(d / Ts - shift, 0.0, 1.0)[..., None, None]
+    # fractional delay: y = c0 u + w, w+ = c1 u, u = (rbar, a)
+    c0 = np.concatenate([1.0 - f, -(1.0 - f) * f * Ts / 2], axis=-1)
+    c1 = np.concatenate([f, f * (1.0 - f) * Ts / 2], axis=-1)
+    if math.isfinite(sensors.gyro_bandwidth):
+        wg = sensors.gyro_bandwidth
+        Pl, Gl, _ = discretize(np.array([[-wg]]), np.array([[wg]]), Ts, "zoh")
+        # states (w, lag): lag+ = Pl lag + Gl (c0 u + w); output: lag
+        A = np.array([[0.0, 0.0], [Gl[0, 0], Pl[0, 0]]])
+        B = np.concatenate([c1, Gl[0, 0] * c0], axis=-2)
+        C = np.array([[0.0, 1.0]])
+        D = np.zeros_like(c0)
+    else:
+        A, B, C, D = np.zeros((1, 1)), c1, np.ones((1, 1)), c0
+    if d.ndim == 0:
+        return A, B, C, D, int(shift)
+    return A, B, C, D, shift
+
+
+def _sampled_axis(design, sensors, basis, *, inversion_bandwidth, lead_time, gyro=True):
+    """One axis of the sampled compensator without its pure delays: ``(A, B, C, D, shift)``
+    from (held base rate, held acceleration or the coupled base's torque-acceleration, bias)
+    to the basis signals, and the gyro's whole samples of delay. The gyro
+    (:func:`sampled_gyro`) sees the held inputs; the software reads its output. ``gyro=False``:
+    the rate input is the gyro sample itself."""
+    As, Bs, Cs, Ds = software_chain(
+        design, sensors, basis, inversion_bandwidth=inversion_bandwidth, lead_time=lead_time
+    )
+    if not gyro:
+        return As, Bs, Cs, Ds, 0
+    Ag, Bg, Cg, Dg, shift = sampled_gyro(sensors, design.controller.Ts)
+    Bg, Dg = Bg * sensors.gyro_scale, Dg * sensors.gyro_scale
+    ng, ns = Ag.shape[0], As.shape[0]
+    A = np.zeros((ng + ns, ng + ns))
+    A[:ng, :ng] = Ag
+    A[ng:, :ng] = Bs[:, [0]] @ Cg
+    A[ng:, ng:] = As
+    B = np.zeros((ng + ns, 3))
+    B[:ng, :2] = Bg
+    B[ng:, :2] = Bs[:, [0]] @ Dg
+    B[ng:, 1:] += Bs[:, 1:]
+    C = np.hstack([Ds[:, [0]] @ Cg, Cs])
+    D = np.zeros((Ds.shape[0], 3))
+    D[:, :2] = Ds[:, [0]] @ Dg
+    D[:, 1:] += Ds[:, 1:]
+    return A, B, C, D, shift
+
+
+def _compensator(
+    design: Design,
+    speed: float,
+    g: np.ndarray,
+    basis,
+    sensors: SensorModel,
+    wb: float,
+    lead_time: float,
+    *,
+    gyro: bool = True,
+) -> ct.StateSpace:
+    """Assemble the two axes, the channel vectors and (sampled) the latency register."""
+    coupled = design.base.model == "coupled"
+    shift = 0
+    if design.controller.sampled:
+        A, B, C, D, shift = _sampled_axis(
+            design, sensors, basis, inversion_bandwidth=wb, lead_time=lead_time, gyro=gyro
+        )
+    else:
+        if not gyro:
+            sensors = dataclasses.replace(sensors, gyro_bandwidth=math.inf, gyro_delay=0.0)
+        ch = _chain(
+            design,
+            sensors,
+            basis,
+            inversion_bandwidth=wb,
+            tau_believed=design.amplifier.time_constant,
+            lead_time=lead_time,
+        )
+        A, B, C, D = ch.at(sensors.gyro_delay, sensors.gyro_scale if gyro else 1.0)
+    n = A.shape[0]
+    # compensator inputs; per axis the chain's (rate, acceleration, bias) come from them
+    second = "attitude_torque" if coupled else "thetaddot"
+    inputs = [
+        "thetadot_x",
+        "thetadot_y",
+        f"{second}_x",
+        f"{second}_y",
+        "gyro_bias_x",
+        "gyro_bias_y",
+    ]
+    acc_gain = 1.0 / (design.base.JD + design.rotor.Jd) if coupled else 1.0
+    Ab = np.block([[A, np.zeros((n, n))], [np.zeros((n, n)), A]])
+    Bx = np.zeros((2 * n, 6))
+    Bx[:n, [0, 2, 4]] = B * [1.0, acc_gain, 1.0]
+    Bx[n:, [1, 3, 5]] = B * [1.0, acc_gain, 1.0]
+    Cc = np.zeros((4, 2 * n))
+    Dc = np.zeros((4, 6))
+    for ax, sl, cols in (("x", slice(0, n), [0, 2, 4]), ("y", slice(n, 2 * n), [1, 3, 5])):
+        V = channel_vectors(design, speed, sensors, basis, ax) * g  # (4, K)
+        Cc[:, sl] = V @ C
+        Dc[:, cols] = V @ D * [1.0, acc_gain, 1.0]
+    states = [f"ff_{ax}_{k}" for ax in ("x", "y") for k in range(n)]
+    dt = design.controller.Ts if design.controller.sampled else 0
+    lat = latency_samples(design, gyro) + shift
+    if lat:
+        # d_amp[k] = u[k - lat]: a shift register per output
+        m = 4 * lat
+        Ar = np.zeros((m, m))
+        for j in range(1, lat):
+            Ar[4 * j : 4 * j + 4, 4 * (j - 1) : 4 * j] = np.eye(4)
+        nn = 2 * n
+        A2 = np.block([[Ab, np.zeros((nn, m))], [np.zeros((m, nn)), Ar]])
+        A2[nn : nn + 4, :nn] = Cc
+        B2 = np.vstack([Bx, np.zeros((m, 6))])
+        B2[nn : nn + 4] = Dc
+        C2 = np.zeros((4, nn + m))
+        C2[:, nn + m - 4 :] = np.eye(4)
+        Ab, Bx, Cc, Dc = A2, B2, C2, np.zeros((4, 6))
+        states += [f"ff_latency_{c}_{j}" for j in range(lat) for c in CHANNELS]
+    return ct.ss(
+        Ab,
+        Bx,
+        Cc,
+        Dc,
+        dt,
+        inputs=inputs,
+        outputs=[f"d_amp_{c}" for c in CHANNELS],
+        states=states,
+        name="feedforward",
+    )
+
+
 def feedforward_compensator(
     design: Design,
     speed: float | None = None,
@@ -506,6 +754,18 @@ def feedforward_compensator(
     lead_time: float = 1e-3,
 ) -> ct.StateSpace:
     """The feedforward compensator as a python-control system with named signals.
+
+    Continuous design: a continuous system. Sampled design (``controller.Ts > 0``): a discrete
+    system at ``Ts`` that runs in the controller's loop. The gyro (scale, lag, Padé delay)
+    sees the base rate held over each period (the sampled loop's input convention) and
+    delivers at each sample the rate of the period just ended (an integrating gyro's angle
+    increment over ``Ts``: one sample of latency); the software (filtered derivative,
+    amplifier inverse, lead terms) is discretized as the controller is
+    (``controller.discretization``); its command waits ``controller.delay_samples`` samples of
+    computation delay, like the controller's, and is held by the DAC (the loop's ``d_amp``
+    input is held). Coupled base: the acceleration channel takes the attitude torque the
+    attitude controller commands (``accel_source="torque"``, the default there), see the
+    module docstring.
 
     Parameters
     ----------
@@ -522,7 +782,7 @@ def feedforward_compensator(
     basis : sequence of str
         Channels, from :data:`BASIS`: ``("rate", "accel")`` is the seed's compensator.
     sensors : SensorModel, optional
-        Measurement model; :func:`sensor_model` of the design (filtered acceleration) by default.
+        Measurement model; :func:`sensor_model` of the design by default.
     inversion_bandwidth : float, optional
         Bandwidth of the amplifier inverse (rad/s); ``inf`` for the static inverse 1/Kw.
     lead_time : float
@@ -532,8 +792,10 @@ def feedforward_compensator(
     -------
     control.StateSpace
         Inputs ``thetadot_x, thetadot_y`` (rad/s, true base rates), ``thetaddot_x,
-        thetaddot_y`` (rad/s^2, used by ``accel_source="ideal"``), ``gyro_bias_x, gyro_bias_y``
-        (rad/s, feed the bias as a constant). Outputs ``d_amp_xu ... d_amp_yd`` (counts).
+        thetaddot_y`` (rad/s^2, used by ``accel_source="ideal"``; for the coupled base
+        ``attitude_torque_x, attitude_torque_y``, N m, the torque the attitude controller
+        commands), ``gyro_bias_x, gyro_bias_y`` (rad/s, feed the bias as a constant). Outputs
+        ``d_amp_xu ... d_amp_yd`` (counts). Discrete with ``dt = Ts`` for a sampled design.
 
     Examples
     --------
@@ -545,11 +807,15 @@ def feedforward_compensator(
     >>> # static gain from the rate about x to the upper-x amplifier (counts per rad/s):
     >>> round(float(K.dcgain()[0, 0]))     # -Jp*Omega/((l_mu + l_md)*Ki*Kw)
     -77776
+    >>> Kd = feedforward_compensator(d.updated({"controller.Ts": 1e-4}), lam=1.0)
+    >>> Kd.dt, round(float(Kd.dcgain()[0, 0]))    # the same static gain, sampled
+    (0.0001, -77776)
     """
     _check_design(design)
     basis = _check_basis(basis)
     speed = design.speed.nominal if speed is None else float(speed)
     sensors = sensor_model(design) if sensors is None else sensors
+    _check_sensors(design, sensors)
     wb = (
         design.feedforward.inversion_bandwidth
         if inversion_bandwidth is None
@@ -558,51 +824,27 @@ def feedforward_compensator(
     if not wb > 0:
         raise InputError("inversion_bandwidth", f"must be > 0 rad/s; got {wb!r}")
     g = _gains(design, basis, gains, lam)
-    ch = _chain(
-        design,
-        sensors,
-        basis,
-        inversion_bandwidth=wb,
-        tau_believed=design.amplifier.time_constant,
-        lead_time=lead_time,
-    )
-    A, B, C, D = ch.at(sensors.gyro_delay, sensors.gyro_scale)
-    n = A.shape[0]
-    # two axes, block diagonal; inputs per axis (thetadot, thetaddot, bias)
-    Ab = np.block([[A, np.zeros((n, n))], [np.zeros((n, n)), A]])
-    Bx = np.zeros((2 * n, 6))
-    Bx[:n, [0, 2, 4]] = B
-    Bx[n:, [1, 3, 5]] = B
-    Cs, Ds = [], []
-    for ax, sl in (("x", slice(0, n)), ("y", slice(n, 2 * n))):
-        V = channel_vectors(design, speed, sensors, basis, ax) * g  # (4, K)
-        Cax = np.zeros((4, 2 * n))
-        Cax[:, sl] = V @ C
-        Dax = np.zeros((4, 6))
-        cols = [0, 2, 4] if ax == "x" else [1, 3, 5]
-        Dax[:, cols] = V @ D
-        Cs.append(Cax)
-        Ds.append(Dax)
-    Cc = Cs[0] + Cs[1]
-    Dc = Ds[0] + Ds[1]
-    states = [f"ff_{ax}_{k}" for ax in ("x", "y") for k in range(n)]
-    return ct.ss(
-        Ab,
-        Bx,
-        Cc,
-        Dc,
-        inputs=[
-            "thetadot_x",
-            "thetadot_y",
-            "thetaddot_x",
-            "thetaddot_y",
-            "gyro_bias_x",
-            "gyro_bias_y",
-        ],
-        outputs=[f"d_amp_{c}" for c in CHANNELS],
-        states=states,
-        name="feedforward",
-    )
+    return _compensator(design, speed, g, basis, sensors, wb, lead_time)
+
+
+def _attitude_torque(design: Design, outputs, inputs):
+    """The torque the attitude controller commands, per axis, as weights on the coupled loop's
+    outputs and inputs: ``base_torque + Jt (wn^2 (theta_cmd - theta) - 2 zeta wn thetadot)``,
+    ``Jt = JD + Jd`` (the PD loop of :func:`amb_design.mechanical_model`)."""
+    b = design.base
+    wn, z = b.attitude_bandwidth, b.attitude_damping
+    Jt = b.JD + design.rotor.Jd
+    out = {}
+    for a in ("x", "y"):
+        wo = np.zeros(len(outputs))
+        wi = np.zeros(len(inputs))
+        wi[inputs.index(f"base_torque_{a}")] = 1.0
+        if wn > 0:
+            wi[inputs.index(f"theta_cmd_{a}")] = Jt * wn**2
+            wo[outputs.index(f"theta_{a}")] = -Jt * wn**2
+            wo[outputs.index(f"thetadot_{a}")] = -2 * z * wn * Jt
+        out[a] = (wo, wi)
+    return out
 
 
 def feedforward_closed_loop(
@@ -615,6 +857,13 @@ def feedforward_closed_loop(
     **compensator_kw,
 ) -> ct.StateSpace:
     """The closed loop with the feedforward wired into the amplifier inputs.
+
+    Prescribed and eq21 base: a cascade (the compensator reads the base motion, an input of
+    the loop). Coupled base: a feedback through the base: the compensator's gyro reads the
+    loop's ``thetadot_x/y`` outputs and its ``attitude_torque_x/y`` inputs are the torque the
+    attitude controller commands (the ``base_torque`` input plus, with an attitude loop, its
+    PD torque on the base's angle and rate). Sampled design: the discrete loop at ``Ts``
+    (discrete compensator, :func:`feedforward_compensator`).
 
     Parameters
     ----------
@@ -650,6 +899,12 @@ def feedforward_closed_loop(
     _check_design(design)
     true_design = design if true_design is None else true_design
     _check_design(true_design)
+    if (true_design.base.model == "coupled") != (design.base.model == "coupled") or (
+        true_design.controller.sampled != design.controller.sampled
+    ):
+        raise InputError(
+            "true_design", "the true plant must have the believed design's base model and Ts"
+        )
     if compensator is None:
         compensator_kw.setdefault("speed", speed)
         compensator = feedforward_compensator(design, **compensator_kw)
@@ -659,38 +914,60 @@ def feedforward_closed_loop(
         )
     cl = closed_loop(true_design, speed, controller)
     K = compensator
-    ci = list(cl.input_labels)
+    dt = cl.dt
+    if bool(dt) != bool(K.dt) or (dt and not math.isclose(float(K.dt), float(dt))):
+        raise InputError(
+            "compensator", f"the compensator's dt = {K.dt} s differs from the loop's {dt} s"
+        )
+    ci, co = list(cl.input_labels), list(cl.output_labels)
     ki = list(K.input_labels)
-    extra = [n for n in ki if n not in ci]
+    extra = [n for n in ki if n not in ci and not n.startswith("attitude_torque")]
+    if design.base.model == "coupled":
+        extra = [n for n in extra if not n.startswith("thetadot")]
     inputs = ci + extra
     m = len(inputs)
-    nc, nk = cl.nstates, K.nstates
-    # K input selection: K.u = Sk @ w ; cl d_amp += K.y
+    nc = cl.nstates
+    Ac, Bc, Cc, Dc = (np.asarray(M, float) for M in (cl.A, cl.B, cl.C, cl.D))
+    Ak, Bk, Ck, Dk = (np.asarray(M, float) for M in (K.A, K.B, K.C, K.D))
+    # K.u = Sx x_loop + Sk w   (w: the closed loop's inputs)
     Sk = np.zeros((len(ki), m))
+    Sx = np.zeros((len(ki), nc))
+    tq = _attitude_torque(true_design, co, ci) if design.base.model == "coupled" else {}
     for r, nme in enumerate(ki):
-        Sk[r, inputs.index(nme)] = 1.0
+        if nme.startswith("attitude_torque"):
+            wo, wi = tq[nme[-1]]
+            Sx[r] = wo @ Cc
+            Sk[r, : len(ci)] = wi + wo @ Dc
+        elif design.base.model == "coupled" and nme.startswith("thetadot"):
+            Sx[r] = Cc[co.index(nme)]
+            Sk[r, : len(ci)] = Dc[co.index(nme)]
+        else:
+            Sk[r, inputs.index(nme)] = 1.0
     Sc = np.zeros((len(ci), m))
     Sc[:, : len(ci)] = np.eye(len(ci))
     damp = [ci.index(f"d_amp_{c}") for c in CHANNELS]
-    Bc = np.asarray(cl.B)
-    Bd = Bc[:, damp]
-    Dd = np.asarray(cl.D)[:, damp]
-    A = np.block([[np.asarray(cl.A), Bd @ np.asarray(K.C)], [np.zeros((nk, nc)), np.asarray(K.A)]])
-    B = np.vstack([Bc @ Sc + Bd @ np.asarray(K.D) @ Sk, np.asarray(K.B) @ Sk])
+    Bd, Dd = Bc[:, damp], Dc[:, damp]
+    if tq:  # the compensator reads loop outputs: none may feed through from d_amp
+        used = [co.index(f"{q}_{a}") for q in ("theta", "thetadot") for a in ("x", "y")]
+        if np.any(Dd[used]):  # pragma: no cover - the plant has no such feedthrough
+            raise RuntimeError("base outputs feed through from d_amp: model structure changed")
+    A = np.block([[Ac + Bd @ Dk @ Sx, Bd @ Ck], [Bk @ Sx, Ak]])
+    B = np.vstack([Bc @ Sc + Bd @ Dk @ Sk, Bk @ Sk])
     C = np.vstack(
         [
-            np.hstack([np.asarray(cl.C), Dd @ np.asarray(K.C)]),
-            np.hstack([np.zeros((4, nc)), np.asarray(K.C)]),
+            np.hstack([Cc + Dd @ Dk @ Sx, Dd @ Ck]),
+            np.hstack([Dk @ Sx, Ck]),
         ]
     )
-    D = np.vstack([np.asarray(cl.D) @ Sc + Dd @ np.asarray(K.D) @ Sk, np.asarray(K.D) @ Sk])
+    D = np.vstack([Dc @ Sc + Dd @ Dk @ Sk, Dk @ Sk])
     return ct.ss(
         A,
         B,
         C,
         D,
+        dt,
         inputs=inputs,
-        outputs=list(cl.output_labels) + [f"ff_{c}" for c in CHANNELS],
+        outputs=co + [f"ff_{c}" for c in CHANNELS],
         states=list(cl.state_labels) + list(K.state_labels),
         name="closed_loop_ff",
     )

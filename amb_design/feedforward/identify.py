@@ -335,6 +335,22 @@ class Telemetry:
         )
 
 
+def _check_identifiable(design: Design) -> None:
+    """The identification's model: a continuous loop and a prescribed or eq21 base."""
+    if design.base.model == "coupled":
+        raise InputError(
+            "base.model",
+            "identification needs a prescribed base motion ('prescribed' or 'eq21'); got "
+            "'coupled'",
+        )
+    if design.controller.sampled:
+        raise InputError(
+            "controller.Ts",
+            f"identification is implemented for continuous-time designs (Ts = 0); got "
+            f"Ts = {design.controller.Ts} s",
+        )
+
+
 def _finite_number(fld, v) -> float:
     if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)):
         raise InputError(fld, f"expected a finite number; got {v!r}")
@@ -875,7 +891,7 @@ def identify_lambda(
         raise InputError("design", f"expected a Design; got {type(design).__name__}")
     if not isinstance(telemetry, Telemetry):
         raise InputError("telemetry", f"expected a Telemetry; got {type(telemetry).__name__}")
-    feedforward_compensator(design, 1.0)  # typed error for a sampled or coupled design
+    _check_identifiable(design)
     if signal not in SIGNALS:
         raise InputError("signal", f"expected one of {list(SIGNALS)}; got {signal!r}")
     if signal not in telemetry.signals:
@@ -1372,14 +1388,14 @@ def synthetic_telemetry(
         raise InputError("design", f"expected a Design; got {type(design).__name__}")
     if not isinstance(profile, RateProfile):
         raise InputError("profile", f"expected a RateProfile; got {type(profile).__name__}")
-    feedforward_compensator(design, 1.0)  # typed error for a sampled or coupled design
+    _check_identifiable(design)
     sens = sensor_model(design)
     scen: dict[str, float] = {}
     if truth is None:
         plant = design
     elif isinstance(truth, Design):
         plant = truth
-        feedforward_compensator(plant, 1.0)
+        _check_identifiable(plant)
     elif isinstance(truth, Mapping):
         bad = [k for k in truth if k not in _SCENARIO_KEYS]
         if bad:

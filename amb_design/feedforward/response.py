@@ -36,7 +36,15 @@ from ..errors import InputError
 from ..model import closed_loop_family
 from ..model.engine import balancing_scale
 from ..model.propagate import propagate_segments
-from .compensator import SensorModel, _chain, _check_basis, _check_design, channel_vectors
+from . import structure
+from .compensator import (
+    BASIS,
+    SensorModel,
+    _chain,
+    _check_affine,
+    _check_basis,
+    channel_vectors,
+)
 from .mismatch import MismatchSet
 
 __all__ = ["ResponseSet", "TimeGrid", "scenario_responses"]
@@ -55,8 +63,28 @@ class TimeGrid:
     coarse: float = 0.03
     tail: float = 2.0
 
-    def pieces(self, L: float) -> list[tuple[float, float, int]]:
-        """Uniform pieces (tau0, h, count) covering [0, L) of a segment of length L."""
+    def pieces(self, L: float, dt: float = 0.0) -> list[tuple[float, float, int]]:
+        """Uniform pieces (tau0, h, count) covering [0, L) of a segment of length L; with
+        ``dt > 0`` (a sampled loop) steps and offsets are whole samples (each step rounded to
+        the nearest, at least one sample)."""
+        if dt:
+            Ls = round(L / dt)
+            out = []
+            t0 = 0
+            for h, w in (
+                (self.fine, self.fine_window),
+                (self.medium, self.medium_window),
+                (self.coarse, math.inf),
+            ):
+                hs = max(1, round(h / dt))
+                end = Ls if math.isinf(w) else min(Ls, round(w / dt))
+                if end > t0:
+                    cnt = -(-(end - t0) // hs)
+                    out.append((t0, hs, cnt))
+                    t0 += cnt * hs
+                if t0 >= Ls:
+                    break
+            return [(a * dt, b * dt, c) for a, b, c in out]
         out = []
         t0 = 0.0
         for h, w in (
@@ -93,7 +121,9 @@ class ResponseSet:
         Largest kappa_1 of the eigenvector matrices met (precision indicator; the engine refuses
         1e5 and above, see :mod:`amb_design.model.engine`).
     n_reduced : int
-        States of the reduced closed loop.
+        States of the reduced closed loop (of the discrete loop, for a sampled design).
+    speeds : (S,) ndarray
+        The rotor speed each scenario's compensator believes (rad/s).
     """
 
     t: np.ndarray
@@ -103,10 +133,13 @@ class ResponseSet:
     scenarios: MismatchSet
     cond_max: float
     n_reduced: int
+    speeds: np.ndarray | None = None
 
     def response(self, gains) -> np.ndarray:
-        """(S, p, T) responses at gains ``g`` (length K)."""
+        """(S, p, T) responses at gains ``g``: length K, or (S, K) one row per scenario."""
         g = np.asarray(gains, float)
+        if g.ndim == 2:
+            return self.Y[:, 0] + np.einsum("sk,skpt->spt", g, self.Y[:, 1:])
         return self.Y[:, 0] + np.einsum("k,skpt->spt", g, self.Y[:, 1:])
 
     def index(self, name: str) -> int:
@@ -129,42 +162,24 @@ class _Model:
         vary_delay,
         outputs,
     ):
-        _check_design(design)
+        _check_affine(design)
         self.design, self.speed, self.basis = design, float(speed), basis
         self.sensors = sensors
         fam = closed_loop_family(design)
         st = list(fam.states)
-        R = [st.index("beta_dot"), st.index("alpha_dot")]
-        Rt = [st.index("x_dot"), st.index("y_dot")]
-        P = [st.index(f"amp_{c}") for c in CHANNELS]
-        n = len(st)
-        A0 = fam.A0
-        A1 = fam.A1 * self.speed
-        notP = [j for j in range(n) if j not in P]
-        comps = []
-
-        def part(rows, cols):
-            M = np.zeros((n, n))
-            M[np.ix_(rows, cols)] = A0[np.ix_(rows, cols)]
-            return M
-
-        M1, M2, M3 = part(R, P), part(R, notP), part(Rt, P)
-        M4 = part(P, list(range(n)))
-        M0 = A0 - M1 - M2 - M3 - M4
-        A1 = _clean(A1, R)
-        if A1 is None:
-            raise RuntimeError("gyroscopic terms outside the tilt rows: model structure changed")
-        comps = [M0, M1, M2, M3, M4, A1]
+        R, _, P = structure.rows(st)
+        comps = structure.split(fam.A0, fam.A1 * self.speed, st)
+        M0, A1 = comps[0], comps[5]
         ins = list(fam.inputs)
         Bcols = {}
         for a in axes:
             cr, ca = ins.index(f"thetadot_{a}"), ins.index(f"thetaddot_{a}")
-            Bcols[a] = (_clean(fam.B1[:, [cr]] * self.speed, R), fam.B0[:, ca].copy())
+            Bcols[a] = (structure.clean(fam.B1[:, [cr]] * self.speed, R), fam.B0[:, ca].copy())
             if Bcols[a][0] is None or np.abs(fam.B0[:, cr]).max() > 1e-12 * np.abs(fam.B1).max():
                 raise RuntimeError("rate input at zero speed: model structure changed")
         dam = [ins.index(f"d_amp_{c}") for c in CHANNELS]
         Bd = fam.B0[:, dam]
-        Bd = _clean(Bd, P)
+        Bd = structure.clean(Bd, P)
         if Bd is None:
             raise RuntimeError("d_amp enters outside the amplifier rows: model structure changed")
         outs = list(fam.outputs)
@@ -181,7 +196,7 @@ class _Model:
         for a in axes:
             starts += [Si * Bcols[a][0], Si * Bcols[a][1]]
             starts += list((Si[:, None] * Bd @ self.V[a]).T)
-        Q = _invariant_subspace(np.array(starts).T, cb)
+        Q = structure.invariant_subspace(np.array(starts).T, cb)
         self.n_red = Q.shape[1]
         self.Ar = np.array([Q.T @ M @ Q for M in cb])  # (6, r, r)
         self.Br = {a: (Q.T @ (Si * Bcols[a][0]), Q.T @ (Si * Bcols[a][1])) for a in axes}
@@ -201,11 +216,7 @@ class _Model:
         self._check(design, fam)
 
     def factors(self, fJp, fJd, fKi, ftau, fW):
-        e = (1.0 + fJd * self.JdJD) / (1.0 + self.JdJD) if self.eq21 else np.ones_like(fJd)
-        phi = np.stack(
-            [np.ones_like(fJd), fKi * e / fJd, e / fJd, fKi, 1.0 / ftau, fJp * fW / fJd], axis=1
-        )
-        return phi, fJp * fW * e / fJd
+        return structure.factors(self.JdJD, self.eq21, fJp, fJd, fKi, ftau, fW)
 
     def reduced(self, fJp, fJd, fKi, ftau, fW):
         """(S, r, r) A, dict axis -> (S, r) rate and (r,) accel columns, (S, r, 4) Bd."""
@@ -233,42 +244,6 @@ class _Model:
                 )
 
 
-def _clean(M: np.ndarray, rows) -> np.ndarray | None:
-    """M with round-off outside ``rows`` zeroed; None if M has real entries outside them."""
-    M = np.array(M, float)
-    out = np.delete(M, rows, axis=0)
-    big = np.abs(M).max()
-    if big > 0 and np.abs(out).max() > 1e-12 * big:
-        return None
-    keep = np.zeros(M.shape[0], bool)
-    keep[list(rows)] = True
-    M[~keep] = 0.0
-    return M
-
-
-def _invariant_subspace(B0: np.ndarray, mats: Sequence[np.ndarray], tol: float = 1e-9):
-    """Orthonormal basis of the smallest subspace containing B0's columns, invariant under all
-    ``mats``."""
-
-    def add(Q, cols, scale):
-        if Q.shape[1]:
-            cols = cols - Q @ (Q.T @ cols)
-            cols = cols - Q @ (Q.T @ cols)
-        U, s, _ = np.linalg.svd(cols, full_matrices=False)
-        keep = s > tol * scale
-        return np.hstack([Q, U[:, keep]]) if keep.any() else Q
-
-    n = B0.shape[0]
-    B0 = B0 / np.maximum(np.linalg.norm(B0, axis=0), 1e-300)
-    Q = add(np.zeros((n, 0)), B0, 1.0)
-    while True:
-        before = Q.shape[1]
-        for M in mats:
-            Q = add(Q, M @ Q, max(np.linalg.norm(M, 2), 1e-300))
-        if Q.shape[1] == before or Q.shape[1] == n:
-            return Q
-
-
 def _segments(profile, axes, tail):
     """(t_m, L_m, rate_m (2,), accel_m (2,)) for each segment from the first motion."""
     t = np.asarray(profile.times, float)
@@ -293,14 +268,14 @@ def scenario_responses(
     profile,
     scenarios: MismatchSet,
     *,
-    speed: float | None = None,
+    speed=None,
     basis: Sequence[str] = ("rate", "accel"),
     sensors: SensorModel | None = None,
     inversion_bandwidth: float | None = None,
     lead_time: float = 1e-3,
     currents: bool = False,
     grid: TimeGrid | None = None,
-    combined_gains: Sequence[float] | None = None,
+    combined_gains=None,
     chunk: int = 128,
 ) -> ResponseSet:
     """Tilt (and current) responses of every scenario, per compensator channel.
@@ -308,20 +283,23 @@ def scenario_responses(
     Parameters
     ----------
     design : Design
-        The believed design (continuous controller, prescribed or eq21 base).
+        The believed design (continuous or sampled controller; prescribed or eq21 base).
     profile : RateProfile
         Piecewise-linear base rates (``times``, ``rates`` (K, 2) rad/s), starting at rest.
     scenarios : MismatchSet
-    speed : float, optional
-        Nominal rotor speed (rad/s); the design's by default.
+    speed : float or (S,) array, optional
+        Nominal rotor speed (rad/s) the compensator believes, one for all scenarios or one per
+        scenario (an operating envelope: the structured scaling carries any speed, and the
+        rate channels' responses scale with it); the design's nominal speed by default.
     basis, sensors, inversion_bandwidth, lead_time
         As in :func:`~amb_design.feedforward.feedforward_compensator`.
     currents : bool
         Also return the control currents ``i_xu ... i_yd`` (A).
     grid : TimeGrid, optional
-    combined_gains : sequence of float, optional
-        If given, return only the response at these gains (``Y`` has K+1 = 1 entry: the
-        combined closed loop; one eigen-decomposition per scenario instead of K+1).
+    combined_gains : (K,) or (S, K) array, optional
+        If given, return only the response at these gains, the same for every scenario or one
+        row per scenario (``Y`` has K+1 = 1 entry: the combined closed loop; one
+        eigen-decomposition per scenario instead of K+1).
     chunk : int
         Scenarios per batch (memory).
 
@@ -332,7 +310,18 @@ def scenario_responses(
     from .compensator import sensor_model
 
     basis = _check_basis(basis)
-    speed = design.speed.nominal if speed is None else float(speed)
+    S = len(scenarios)
+    if speed is None:
+        W = np.full(S, design.speed.nominal)
+    else:
+        W = np.asarray(speed, float)
+        W = np.full(S, float(W)) if W.ndim == 0 else W
+        if W.shape != (S,) or not np.all(np.isfinite(W) & (W > 0)):
+            raise InputError(
+                "speed", f"expected a speed > 0 rad/s or one per scenario ({S}); got {W.shape}"
+            )
+    W0 = float(W.max()) if S else design.speed.nominal
+    rho = W / W0  # the compensator's belief and the plant's speed, relative to the model's
     sensors = sensor_model(design) if sensors is None else sensors
     wb = (
         design.feedforward.inversion_bandwidth
@@ -345,45 +334,117 @@ def scenario_responses(
     if not axes:
         raise InputError("profile", "the profile has no motion")
     outputs = ("beta", "alpha") + (tuple(f"i_{c}" for c in CHANNELS) if currents else ())
-    vary_delay = "gyro_delay" in scenarios.names or sensors.gyro_delay > 0
-    model = _Model(design, speed, axes, basis, sensors, wb, lead_time, vary_delay, outputs)
-    segs = _segments(profile, axes, grid.tail)
-    # time grid
-    tt, plan = [], []
-    for t0, L, _, _ in segs:
-        pcs = grid.pieces(L)
-        plan.append(pcs)
-        for tau0, h, cnt in pcs:
-            tt.append(t0 + tau0 + h * np.arange(cnt))
-    t_all = np.concatenate([*tt, np.array([segs[-1][0] + segs[-1][1]])])
-    S = len(scenarios)
     K = len(basis)
-    nch = 1 if combined_gains is not None else K + 1
-    p = len(outputs)
-    Y = np.zeros((S, nch, p, t_all.size))
-    cmax = 1.0
+    # the rate channels' signals scale with the believed speed: per-scenario channel factors
+    R = np.ones((S, K))
+    for k, b in enumerate(basis):
+        if BASIS[b][0] == "rate":
+            R[:, k] = rho
+    G = None
+    if combined_gains is not None:
+        G = np.asarray(combined_gains, float)
+        G = np.broadcast_to(G, (S, K)) if G.ndim == 1 else G
+        if G.shape != (S, K):
+            raise InputError(
+                "combined_gains", f"expected {K} gains or ({S}, {K}); got {np.shape(G)}"
+            )
+        G = G * R
     fJp = scenarios.column("Jp", 1.0)
     fJd = scenarios.column("Jd", 1.0)
     fKi = scenarios.column("Ki", 1.0)
     ftau = scenarios.column("amp_time_constant", 1.0)
-    fW = scenarios.column("speed", 1.0)
+    fW = scenarios.column("speed", 1.0) * rho
     gsc = scenarios.column("gyro_scale", 1.0) * sensors.gyro_scale
     gdl = scenarios.column("gyro_delay", sensors.gyro_delay)
+    vary_delay = "gyro_delay" in scenarios.names or sensors.gyro_delay > 0
+    nch = 1 if G is not None else K + 1
+    p = len(outputs)
     ax_idx = {a: j for j, a in enumerate(_AXES)}
-    for s0 in range(0, S, chunk):
-        sl = slice(s0, min(S, s0 + chunk))
-        A, Bw, Bd = model.reduced(fJp[sl], fJd[sl], fKi[sl], ftau[sl], fW[sl])
-        for a in axes:
-            j = ax_idx[a]
-            u_rate = np.array([sg[2][j] for sg in segs])
-            u_acc = np.array([sg[3][j] for sg in segs])
-            systems = _cascades(model, a, A, Bw[a], Bd, gdl[sl], gsc[sl], combined_gains)
-            pieces = [(sg[1], r, a) for sg, r, a in zip(segs, u_rate, u_acc, strict=True)]
-            for c, (Ac, Bc, Cc) in enumerate(systems):
-                y, cond = propagate_segments(Ac, Bc, Cc, pieces, plan)
-                Y[sl, c] += y
-                cmax = max(cmax, cond)
-    return ResponseSet(t_all, outputs, basis, Y, scenarios, float(cmax), model.n_red)
+    if design.controller.sampled:
+        from .sampled import SampledModel, cascades, propagate_at, sample_segments
+
+        model = SampledModel(design, W0, axes, basis, sensors, wb, lead_time, outputs)
+        Ts = model.Ts
+        t_first = _first_motion(profile)
+        t_first = math.floor(t_first / Ts + 1e-9) * Ts
+        segs = sample_segments(profile, t_first, Ts, grid.tail)
+        idx, start = [], 0
+        for L, _, _ in segs:
+            for tau0, h, cnt in grid.pieces(L, Ts):
+                idx.append(start + round(tau0 / Ts) + round(h / Ts) * np.arange(cnt))
+            start += round(L / Ts)
+        idx = np.concatenate([*idx, [start]]).astype(int)
+        t_all = t_first + idx * Ts
+        Y = np.zeros((S, nch, p, t_all.size))
+        cmax = 1.0
+        lat = model.latency
+        # scenarios in order of their total delay (whole samples), so that a batch holds as
+        # few delays as possible: each delay is one propagation
+        shift_all = model.gyro(gdl, gsc)[4] + lat
+        order = np.argsort(shift_all, kind="stable")
+        batches = []
+        for sh in np.unique(shift_all):
+            members = order[shift_all[order] == sh]
+            batches += [members[i : i + chunk] for i in range(0, members.size, chunk)]
+        for sl in batches:
+            gy = model.gyro(gdl[sl], gsc[sl])
+            sh = int(gy[4][0]) + lat
+            for a in axes:
+                j = ax_idx[a]
+                loop = model.closed(a, fJp[sl], fJd[sl], fKi[sl], ftau[sl], fW[sl])
+                pieces = [(L, r[j], acc[j]) for L, r, acc in segs]
+                systems = cascades(model, loop, gy, None if G is None else G[sl])
+                y0 = None
+                if G is not None:  # the base motion's response is not delayed
+                    y0, cond = propagate_at(loop[0], loop[1], loop[3], pieces, idx, Ts)
+                    cmax = max(cmax, cond)
+                for c, (Ac, Bc, Cc) in enumerate(systems):
+                    base = c == 0 and G is None  # the channels wait for latency and delay
+                    y, cond = propagate_at(Ac, Bc, Cc, pieces, idx - (0 if base else sh), Ts)
+                    cmax = max(cmax, cond)
+                    Y[sl, c] += y if y0 is None else y + y0
+        n_red = model.n_red
+    else:
+        model = _Model(design, W0, axes, basis, sensors, wb, lead_time, vary_delay, outputs)
+        segs = _segments(profile, axes, grid.tail)
+        tt, plan = [], []
+        for t0, L, _, _ in segs:
+            pcs = grid.pieces(L)
+            plan.append(pcs)
+            for tau0, h, cnt in pcs:
+                tt.append(t0 + tau0 + h * np.arange(cnt))
+        t_all = np.concatenate([*tt, np.array([segs[-1][0] + segs[-1][1]])])
+        Y = np.zeros((S, nch, p, t_all.size))
+        cmax = 1.0
+        for s0 in range(0, S, chunk):
+            sl = slice(s0, min(S, s0 + chunk))
+            A, Bw, Bd = model.reduced(fJp[sl], fJd[sl], fKi[sl], ftau[sl], fW[sl])
+            for a in axes:
+                j = ax_idx[a]
+                u_rate = np.array([sg[2][j] for sg in segs])
+                u_acc = np.array([sg[3][j] for sg in segs])
+                systems = _cascades(
+                    model, a, A, Bw[a], Bd, gdl[sl], gsc[sl], None if G is None else G[sl]
+                )
+                pieces = [(sg[1], r, a) for sg, r, a in zip(segs, u_rate, u_acc, strict=True)]
+                for c, (Ac, Bc, Cc) in enumerate(systems):
+                    y, cond = propagate_segments(Ac, Bc, Cc, pieces, plan)
+                    Y[sl, c] += y
+                    cmax = max(cmax, cond)
+        n_red = model.n_red
+    if G is None:
+        Y[:, 1:] *= R[:, :, None, None]
+    return ResponseSet(t_all, outputs, basis, Y, scenarios, float(cmax), n_red, W)
+
+
+def _first_motion(profile) -> float:
+    """Time of the first breakpoint after which the rate moves (s)."""
+    t = np.asarray(profile.times, float)
+    r = np.asarray(profile.rates, float)
+    for m in range(len(t) - 1):
+        if np.any(r[m] != 0) or np.any(r[m + 1] != r[m]):
+            return float(t[m])
+    return float(t[-1])
 
 
 def _cascades(model: _Model, axis, A, Bw, Bd, delays, scales, combined):
@@ -422,8 +483,7 @@ def _cascades(model: _Model, axis, A, Bw, Bd, delays, scales, combined):
         return Ac, Bc, Cc
 
     if combined is not None:
-        g = np.asarray(combined, float)
-        bdg = bdv * g[None, None, :]
+        bdg = bdv * np.asarray(combined, float)[:, None, :]
         cC = np.einsum("srk,kf->srf", bdg, ch.C)
         cD = np.einsum("srk,skj->srj", bdg, Df)
         out.append(cascade(cC, cD, Bw0))

@@ -42,7 +42,13 @@ class Block:
 
 @dataclass(frozen=True)
 class Connected:
-    """The interconnection's matrices and signal names."""
+    """The interconnection's matrices and signal names.
+
+    ``U``, ``V`` give every block input as a function of the state and the exogenous inputs,
+    ``u = U x + V w`` (rows named by ``block_inputs``): with them a block's own ``A``, ``B`` can
+    be swapped without connecting again (``A_cl = A + B U``, ``B_cl = B V`` with ``A``, ``B``
+    the blocks' matrices side by side), since the loop's algebra involves ``C`` and ``D`` only.
+    """
 
     A: np.ndarray
     B: np.ndarray
@@ -51,6 +57,9 @@ class Connected:
     inputs: tuple[str, ...]
     outputs: tuple[str, ...]
     states: tuple[str, ...]
+    U: np.ndarray | None = None
+    V: np.ndarray | None = None
+    block_inputs: tuple[str, ...] = ()
 
 
 def connect(
@@ -111,8 +120,10 @@ def connect(
     L = np.linalg.inv(np.eye(len(outs)) - D @ Q)
     Cy = L @ C
     Dy = L @ D @ R
-    Acl = A + B @ Q @ Cy
+    Acl = A + B @ Q @ Cy  # (B Q) Cy: the order of the products keeps structural zeros exact
     Bcl = B @ (Q @ Dy + R)
+    U = Q @ Cy  # block inputs u = U x + V w
+    V = Q @ Dy + R
     Co = np.zeros((len(outputs), nx))
     Do = np.zeros((len(outputs), len(exogenous)))
     for j, name in enumerate(outputs):
@@ -123,4 +134,6 @@ def connect(
             Do[j, iw[name]] = 1.0
         else:
             raise ValueError(f"unknown output signal {name!r}")
-    return Connected(Acl, Bcl, Co, Do, tuple(exogenous), tuple(outputs), tuple(states))
+    return Connected(
+        Acl, Bcl, Co, Do, tuple(exogenous), tuple(outputs), tuple(states), U, V, tuple(ins)
+    )

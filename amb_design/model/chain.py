@@ -27,7 +27,14 @@ from ..errors import InputError
 from .blocks import Block, connect
 from .plant import plant_at
 
-__all__ = ["closed_loop", "controller_block", "counts_per_metre"]
+__all__ = [
+    "SampledLoop",
+    "closed_loop",
+    "controller_block",
+    "counts_per_metre",
+    "discretize_filter",
+    "sampled_closer",
+]
 
 _FEEDBACK_OUTPUTS = (
     "x",
@@ -129,13 +136,7 @@ def _lti_block(K: ct.LTI, design: Design) -> Block:
 
 
 def _discretize_ctrl(A, B, C, D, design: Design):
-    if A.shape[0] == 0:
-        return A, B, C, D
-    method = {"tustin": "bilinear", "zoh": "zoh", "backward": "backward_diff"}[
-        design.controller.discretization
-    ]
-    Ad, Bd, Cd, Dd, _ = ss.cont2discrete((A, B, C, D), design.controller.Ts, method=method)
-    return Ad, Bd, Cd, Dd
+    return discretize_filter(design, A, B, C, D)
 
 
 def controller_block(design: Design, controller: ct.LTI | None = None) -> Block:
@@ -284,80 +285,171 @@ def _continuous_part(design: Design, speed: float, parts):
     return connect(blocks, cwiring, cont_exo, cont_out), cont_exo, cont_out
 
 
-def sampled_closer(design: Design, controller: ct.LTI | None):
-    """A function ``speed -> (A, B, C, D, inputs, outputs, states, Ts)`` of a sampled design's
-    exact discrete loop. The continuous part is affine in speed (assembled once, at speeds 0
-    and 1); each call only takes the matrix exponential of the hold and closes the loop."""
-    parts = _parts(design, 0.0, controller)
-    con0, cont_exo, cont_out = _continuous_part(design, 0.0, parts)
-    con1, _, _ = _continuous_part(design, 1.0, _parts(design, 1.0, controller))
-    A1, B1 = con1.A - con0.A, con1.B - con0.B
-    ctrl, exo, outputs, cpm = parts[1], parts[6], parts[7], parts[8]
-    Ts = design.controller.Ts
-    n, m = con0.A.shape[0], con0.B.shape[1]
-    nd = design.controller.delay_samples
-    extra = []
-    dwiring: dict[str, dict[str, float]] = {}
-    for s in cont_exo:
-        if not s.startswith("hold_"):
-            dwiring["pc_" + s] = {s: 1.0}
-    for c in CHANNELS:
-        dwiring[f"e_{c}"] = {f"po_sensor_{c}": cpm}
-    if nd > 0:
-        # shift register u_{k-nd}, per channel
-        Ash = np.diag(np.ones(nd - 1), -1)
-        Bsh = np.zeros((nd, 1))
-        Bsh[0, 0] = 1.0
-        Csh = np.zeros((1, nd))
-        Csh[0, -1] = 1.0
-        extra.append(
-            Block(
-                sla.block_diag(*[Ash] * 4),
-                sla.block_diag(*[Bsh] * 4),
-                sla.block_diag(*[Csh] * 4),
-                np.zeros((4, 4)),
-                tuple(f"sh_in_{c}" for c in CHANNELS),
-                tuple(f"sh_out_{c}" for c in CHANNELS),
-                tuple(f"delay_{c}_{k}" for c in CHANNELS for k in range(nd)),
-            )
-        )
-        for c in CHANNELS:
-            dwiring[f"sh_in_{c}"] = {f"v_{c}": -1.0}
-            dwiring[f"pc_hold_{c}"] = {f"sh_out_{c}": 1.0, f"d_amp_{c}": 1.0}
-    else:
-        for c in CHANNELS:
-            dwiring[f"pc_hold_{c}"] = {f"v_{c}": -1.0, f"d_amp_{c}": 1.0}
-    d_out = ["po_" + o for o in outputs]
+class SampledLoop:
+    """A sampled design's loop: its held continuous part, affine in speed, and the closure.
 
-    def close(speed: float):
-        Mx = np.zeros((n + m, n + m))
-        Mx[:n, :n] = (con0.A + speed * A1) * Ts
-        Mx[:n, n:] = (con0.B + speed * B1) * Ts
-        E = sla.expm(Mx)
-        plant_d = Block(
-            E[:n, :n],
-            E[:n, n:],
+    The continuous part (plant, amplifier, continuous delay) is ``x' = (A0 + W A1) x +
+    (B0 + W B1) u`` with inputs ``held_inputs`` (the exogenous inputs and ``hold_*``, the DAC
+    output held over each period); the exact zero-order-hold equivalent over ``Ts``
+    (:func:`~amb_design.model.propagate.discretize`) is closed through the discrete controller
+    and the ``delay_samples`` shift register. The closure is affine in the discretized part
+    ``(Phi, Gam)`` (the loop's algebra involves only its ``C`` and ``D``), so :meth:`close`
+    closes a whole stack of continuous parts at once (a mismatch set) with one connection,
+    made here. Calling the object with a speed gives the closed loop
+    ``(A, B, C, D, inputs, outputs, states, Ts)``.
+
+    Attributes
+    ----------
+    A0, A1 : (n, n) ndarray
+    B0, B1 : (n, m) ndarray
+    held_inputs, held_states : tuple of str
+    Ts : float
+        Sampling period (s).
+    inputs, outputs, states : tuple of str
+        Names of the closed loop's signals (as :func:`closed_loop`).
+    """
+
+    def __init__(self, design: Design, controller: ct.LTI | None):
+        from .propagate import discretize
+
+        self._discretize = discretize
+        parts = _parts(design, 0.0, controller)
+        con0, cont_exo, cont_out = _continuous_part(design, 0.0, parts)
+        con1, _, _ = _continuous_part(design, 1.0, _parts(design, 1.0, controller))
+        self.A0, self.B0 = con0.A, con0.B
+        self.A1, self.B1 = con1.A - con0.A, con1.B - con0.B
+        self.held_inputs = tuple(cont_exo)
+        self.held_states = tuple(con0.states)
+        ctrl, exo, outputs, cpm = parts[1], parts[6], parts[7], parts[8]
+        self.Ts = design.controller.Ts
+        n, m = con0.A.shape[0], con0.B.shape[1]
+        nd = design.controller.delay_samples
+        extra = []
+        dwiring: dict[str, dict[str, float]] = {}
+        for sig in cont_exo:
+            if not sig.startswith("hold_"):
+                dwiring["pc_" + sig] = {sig: 1.0}
+        for c in CHANNELS:
+            dwiring[f"e_{c}"] = {f"po_sensor_{c}": cpm}
+        if nd > 0:
+            # shift register u_{k-nd}, per channel
+            Ash = np.diag(np.ones(nd - 1), -1)
+            Bsh = np.zeros((nd, 1))
+            Bsh[0, 0] = 1.0
+            Csh = np.zeros((1, nd))
+            Csh[0, -1] = 1.0
+            extra.append(
+                Block(
+                    sla.block_diag(*[Ash] * 4),
+                    sla.block_diag(*[Bsh] * 4),
+                    sla.block_diag(*[Csh] * 4),
+                    np.zeros((4, 4)),
+                    tuple(f"sh_in_{c}" for c in CHANNELS),
+                    tuple(f"sh_out_{c}" for c in CHANNELS),
+                    tuple(f"delay_{c}_{k}" for c in CHANNELS for k in range(nd)),
+                )
+            )
+            for c in CHANNELS:
+                dwiring[f"sh_in_{c}"] = {f"v_{c}": -1.0}
+                dwiring[f"pc_hold_{c}"] = {f"sh_out_{c}": 1.0, f"d_amp_{c}": 1.0}
+        else:
+            for c in CHANNELS:
+                dwiring[f"pc_hold_{c}"] = {f"v_{c}": -1.0, f"d_amp_{c}": 1.0}
+        # the closure with the plant's (Phi, Gam) zero: the controller and shift-register rows,
+        # the outputs, and the map from the loop's state and inputs to the plant's inputs
+        plant0 = Block(
+            np.zeros((n, n)),
+            np.zeros((n, m)),
             con0.C,
             con0.D,
-            tuple("pc_" + s for s in cont_exo),
-            tuple("po_" + s for s in cont_out),
+            tuple("pc_" + sig for sig in cont_exo),
+            tuple("po_" + sig for sig in cont_out),
             con0.states,
         )
         # amp_in seen by the loop includes d_amp (held): the amp_in output of the plant block
         # already carries hold_*, which is u + d_amp here.
-        con_d = connect([plant_d, ctrl, *extra], dwiring, exo, d_out)
-        return (
-            con_d.A,
-            con_d.B,
-            con_d.C,
-            con_d.D,
-            con_d.inputs,
-            tuple(o[3:] for o in con_d.outputs),
-            con_d.states,
-            Ts,
-        )
+        con = connect([plant0, ctrl, *extra], dwiring, exo, ["po_" + o for o in outputs])
+        self._n, self._m = n, m
+        self._A, self._B, self.C, self.D = con.A, con.B, con.C, con.D
+        self._U, self._V = con.U[:m], con.V[:m]  # the plant block's inputs come first
+        self.inputs = tuple(con.inputs)
+        self.outputs = tuple(o[3:] for o in con.outputs)
+        self.states = tuple(con.states)
 
-    return close
+    def held(self, speed: float) -> tuple[np.ndarray, np.ndarray]:
+        """Continuous part ``(A, B)`` at ``speed`` (rad/s)."""
+        return self.A0 + speed * self.A1, self.B0 + speed * self.B1
+
+    def close(
+        self,
+        Phi: np.ndarray,
+        Gam: np.ndarray,
+        held_inputs=None,
+        inputs=None,
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Closed-loop ``(A, B)`` of discretized continuous parts, batched.
+
+        Parameters
+        ----------
+        Phi : (..., n, n) ndarray
+        Gam : (..., n, k) ndarray
+            Input matrix of the held inputs ``held_inputs`` (all of them by default); an input
+            left out must not be driven by the loop (the ``hold_*`` inputs must be given).
+        inputs : sequence of str, optional
+            Closed-loop input columns to return (all by default); each must reach the plant
+            only through ``held_inputs``.
+
+        Returns
+        -------
+        (A (..., N, N), B (..., N, len(inputs)))
+        """
+        n = self._n
+        hi = list(self.held_inputs) if held_inputs is None else list(held_inputs)
+        rows = [self.held_inputs.index(h) for h in hi]
+        left = [j for j in range(self._m) if j not in rows]
+        cols = (
+            list(range(len(self.inputs)))
+            if inputs is None
+            else [self.inputs.index(i) for i in inputs]
+        )
+        if left and (np.any(self._U[left]) or np.any(self._V[np.ix_(left, cols)])):
+            raise InputError(
+                "held_inputs", "an input the loop or the asked inputs drive is left out"
+            )
+        Phi = np.asarray(Phi, float)
+        Gam = np.asarray(Gam, float)
+        lead = np.broadcast_shapes(Phi.shape[:-2], Gam.shape[:-2])
+        A = np.broadcast_to(self._A, (*lead, *self._A.shape)).copy()
+        B = np.broadcast_to(self._B[:, cols], (*lead, self._B.shape[0], len(cols))).copy()
+        A[..., :n, :n] += Phi
+        A[..., :n, :] += Gam @ self._U[rows]
+        B[..., :n, :] += Gam @ self._V[np.ix_(rows, cols)]
+        return A, B
+
+    def __call__(self, speed: float):
+        Phi, Gam, _ = self._discretize(*self.held(speed), self.Ts, "zoh")
+        A, B = self.close(Phi, Gam)
+        return A, B, self.C, self.D, self.inputs, self.outputs, self.states, self.Ts
+
+
+def sampled_closer(design: Design, controller: ct.LTI | None) -> SampledLoop:
+    """A sampled design's loop, :class:`SampledLoop`: called with a speed it gives
+    ``(A, B, C, D, inputs, outputs, states, Ts)`` of the exact discrete loop. The continuous
+    part is affine in speed (assembled once, at speeds 0 and 1); each call only takes the
+    matrix exponential of the hold and closes the loop."""
+    return SampledLoop(design, controller)
+
+
+def discretize_filter(design: Design, A, B, C, D):
+    """A continuous software filter (controller, feedforward) discretized the way the design's
+    controller is (``controller.discretization``, period ``controller.Ts``)."""
+    if np.asarray(A).shape[0] == 0:
+        return A, B, C, D
+    method = {"tustin": "bilinear", "zoh": "zoh", "backward": "backward_diff"}[
+        design.controller.discretization
+    ]
+    Ad, Bd, Cd, Dd, _ = ss.cont2discrete((A, B, C, D), design.controller.Ts, method=method)
+    return Ad, Bd, Cd, Dd
 
 
 def assemble(design: Design, speed: float, controller: ct.LTI | None):

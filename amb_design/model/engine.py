@@ -116,20 +116,24 @@ def eigen(A: np.ndarray) -> Eigen:
     >>> e = eigen(np.array([[0.0, 1.0], [-4.0, -0.4]]))
     >>> bool(e.ok), np.round(np.sort_complex(e.lam), 3).tolist()
     (True, [(-0.2-1.99j), (-0.2+1.99j)])
+    >>> bool(eigen(np.array([[0.0, 0.0], [1.0, 0.0]])).ok)   # a shift register: defective
+    False
     """
     A = np.asarray(A, float)
     lam, V = np.linalg.eig(A)
     n = A.shape[-1]
     Vi = np.empty_like(V)
     fin = np.all(np.isfinite(V), axis=(-2, -1))
-    flat_V, flat_Vi, flat_f = V.reshape(-1, n, n), Vi.reshape(-1, n, n), fin.reshape(-1)
+    # a copy (a single matrix gives a scalar here): an inverse that fails is marked in it
+    flat_V, flat_Vi = V.reshape(-1, n, n), Vi.reshape(-1, n, n)
+    flat_f = np.array(fin, dtype=bool).reshape(-1)
     for k in range(flat_V.shape[0]):
         try:
             flat_Vi[k] = np.linalg.inv(flat_V[k]) if flat_f[k] else np.eye(n)
         except np.linalg.LinAlgError:
             flat_Vi[k] = np.eye(n)
             flat_f[k] = False
-    cond = np.where(fin, modal_condition(V, Vi), np.inf)
+    cond = np.where(flat_f.reshape(np.shape(fin)), modal_condition(V, Vi), np.inf)
     return Eigen(lam, V, Vi, cond, cond < EIG_COND_LIMIT)
 
 

@@ -123,6 +123,12 @@ class ClosedLoopFamily:
             return (self.A0 * S)[None] + sp[:, None, None] * (self.A1 * S)[None]
         return np.stack([self.at(w)[0] * S for w in speeds])
 
+    @property
+    def sampled_loop(self):
+        """The structure of a sampled design's loop (:class:`~amb_design.model.chain.
+        SampledLoop`: held continuous part and batched closure); None for a continuous one."""
+        return self._closer
+
     # ---- names --------------------------------------------------------------------------------
     def input_index(self, name: str | Sequence[str]):
         """Column of input ``name`` (an int), or the columns of a sequence of names (a list)."""

@@ -110,7 +110,11 @@ def _holds(method, m: int) -> np.ndarray:
 
 
 def discretize(
-    A: np.ndarray, B: np.ndarray, h: float, method: str | Sequence[str] = "foh"
+    A: np.ndarray,
+    B: np.ndarray,
+    h: float,
+    method: str | Sequence[str] = "foh",
+    algorithm: str = "expm",
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Exact discretization of ``x' = A x + B u`` over one step ``h`` (s).
 
@@ -119,11 +123,18 @@ def discretize(
 
     Parameters
     ----------
-    A : (n, n) ndarray
-    B : (n, m) ndarray
+    A : (..., n, n) ndarray
+        One system or a stack of them (batched matrix exponential).
+    B : (..., n, m) ndarray
     h : float
         Step (s), > 0.
     method : {"foh", "zoh"} or sequence of those, one per input column
+    algorithm : {"expm", "modal"}
+        ``"expm"``: the matrix exponential of the augmented generator. ``"modal"`` (a stack of
+        ZOH systems, the fast way for many): ``Phi = V exp(L h) V^-1`` and
+        ``G0 = V diag(h phi1(lambda h)) V^-1 B`` (``phi1(z) = (e^z - 1)/z``) from the engine's
+        eigen-decomposition, for the systems its conditioning rule accepts; the others by
+        ``expm``.
 
     Examples
     --------
@@ -131,24 +142,55 @@ def discretize(
     >>> Phi, G0, G1 = discretize(np.array([[-1.0]]), np.array([[1.0]]), 0.1, "zoh")
     >>> bool(np.isclose(Phi[0, 0], np.exp(-0.1))), bool(np.isclose(G0[0, 0], 1 - np.exp(-0.1)))
     (True, True)
+    >>> Phi, _, _ = discretize(np.array([[[-1.0]], [[-2.0]]]), np.ones((2, 1, 1)), 0.1, "zoh")
+    >>> bool(np.allclose(Phi[:, 0, 0], np.exp([-0.1, -0.2])))
+    True
     """
     A = np.asarray(A, float)
     B = np.asarray(B, float)
-    n, m = B.shape
+    n, m = B.shape[-2:]
+    lead = np.broadcast_shapes(A.shape[:-2], B.shape[:-2])
     foh = _holds(method, m)
+    if algorithm not in ("expm", "modal"):
+        raise InputError("algorithm", f"expected 'expm' or 'modal'; got {algorithm!r}")
+    if algorithm == "modal" and not foh.any() and lead:
+        return _discretize_modal(A, B, h, lead)
     # augmented generator in normalized time tau = t/h: [x, w, v], w' = v (FOH columns), v' = 0
     nf = int(foh.sum())
-    M = np.zeros((n + m + nf, n + m + nf))
-    M[:n, :n] = A * h
-    M[:n, n : n + m] = B * h
-    M[n + np.flatnonzero(foh), n + m + np.arange(nf)] = 1.0
+    M = np.zeros((*lead, n + m + nf, n + m + nf))
+    M[..., :n, :n] = A * h
+    M[..., :n, n : n + m] = B * h
+    M[..., n + np.flatnonzero(foh), n + m + np.arange(nf)] = 1.0
     E = sla.expm(M)
-    Phi = E[:n, :n]
-    Gam1 = E[:n, n : n + m]  # response to a held input
-    G1 = np.zeros((n, m))
-    G1[:, foh] = E[:n, n + m :]  # response to the unit ramp increment u[k+1]-u[k]
+    Phi = E[..., :n, :n]
+    Gam1 = E[..., :n, n : n + m]  # response to a held input
+    G1 = np.zeros((*lead, n, m))
+    G1[..., foh] = E[..., :n, n + m :]  # response to the unit ramp increment u[k+1]-u[k]
     G0 = Gam1 - G1
     return Phi, G0, G1
+
+
+def _discretize_modal(A, B, h, lead):
+    """ZOH discretization of a stack from its eigen-decomposition (see :func:`discretize`)."""
+    A = np.broadcast_to(A, (*lead, *A.shape[-2:])).reshape(-1, *A.shape[-2:])
+    B = np.broadcast_to(B, (*lead, *B.shape[-2:])).reshape(-1, *B.shape[-2:])
+    sc = balancing_scale(np.abs(A).max(axis=0))
+    Ab = A * sc[None, None, :] / sc[None, :, None]
+    e = eigen(Ab)
+    z = e.lam * h
+    ez = np.exp(z)
+    small = np.abs(z) < 1e-8
+    phi1 = np.where(small, 1.0 + z / 2, np.expm1(np.where(small, 1.0, z)) / np.where(small, 1.0, z))
+    Phi = np.einsum("sij,sj,sjk->sik", e.V, ez, e.Vi).real
+    Gam = np.einsum("sij,sj,sjk->sik", e.V, h * phi1, e.Vi).real @ (B / sc[None, :, None])
+    Phi = Phi * sc[None, :, None] / sc[None, None, :]
+    Gam = Gam * sc[None, :, None]
+    bad = np.flatnonzero(~np.asarray(e.ok).reshape(-1))
+    if bad.size:
+        P2, G2, _ = discretize(A[bad], B[bad], h, "zoh")
+        Phi[bad], Gam[bad] = P2, G2
+    shape = (*lead, A.shape[-1])
+    return Phi.reshape(*shape, -1), Gam.reshape(*shape, -1), np.zeros((*shape, B.shape[-1]))
 
 
 def _loop(Phi, Bx, Cx, Dx, u, z0):
@@ -383,22 +425,28 @@ def simulate_lti(
     return _loop(Phi, Bx, Cb, Dd, u_used, z0)
 
 
-def propagate_segments(A, B, C, segments, pieces):
+def propagate_segments(A, B, C, segments, pieces, dt: float = 0.0):
     """Outputs of ``x' = A x + B [r, a], y = C x`` (x(0) = 0) for a piecewise-linear rate ``r``
-    with its acceleration ``a``, exact at the grid points, batched over systems.
+    with its acceleration ``a``, exact at the grid points, batched over systems; or of the
+    discrete system ``x[k+1] = A x[k] + B [r[k], a[k]]`` (``dt > 0``, the sampling period).
 
     Parameters
     ----------
     A : ndarray (S, n, n)
+        Continuous generator, or the discrete transition matrix when ``dt > 0``.
     B : ndarray (S, n, 2)
         Columns: the rate input and the acceleration input.
     C : ndarray (p, n) or (S, p, n)
     segments : sequence of (length, rate, accel)
         Consecutive segments (s, rad/s, rad/s^2): on each the rate starts at ``rate`` and grows
-        at ``accel``.
+        at ``accel``. Discrete: the segment's samples ``j = 0, 1, ...`` have the inputs
+        ``r[j] = rate + accel*dt*j`` and ``a[j] = accel``; lengths are whole samples.
     pieces : sequence of sequences of (tau0, h, count)
         Per segment, the uniform pieces of the output grid (offset from the segment start, step,
-        number of points); the grid's last point is the end of the last segment.
+        number of points); the grid's last point is the end of the last segment. Discrete:
+        offsets and steps are whole samples.
+    dt : float
+        0 (continuous) or the sampling period (s).
 
     Returns
     -------
@@ -410,9 +458,22 @@ def propagate_segments(A, B, C, segments, pieces):
     SolverFailure
         If an eigenvector matrix fails the conditioning rule of :mod:`amb_design.model.engine`
         (near-defective modes; there is no other closed form to fall back on).
+    InputError
+        A discrete segment or piece that is not a whole number of samples.
+
+    Notes
+    -----
+    Per mode ``z' = lambda z + b0 r + b1 a`` the continuous closed form is in the module
+    docstring. Discrete, per mode ``z[j+1] = lambda z[j] + b0 (r + a dt j) + b1 a``: the
+    particular solution is affine in ``j``, ``p + q j`` with ``q = b0 a dt/(1 - lambda)`` and
+    ``p = (b0 r + b1 a - q)/(1 - lambda)``, so ``z[j] = lambda^j (z[0] - p) + p + q j``, the
+    continuous form with ``exp(lambda tau)`` replaced by ``lambda^(tau/dt)``, ``c1 = -p`` and
+    ``c2 = -q/dt``.
     """
     A = np.asarray(A, float)
-    sc = balancing_scale(A[0])
+    # one balancing for the batch, from the largest magnitude of each entry over it: a system
+    # whose block is far smaller than the others' (a gyro delay near zero) is not scaled up
+    sc = balancing_scale(np.abs(A).max(axis=0))
     A = A * sc[None, None, :] / sc[None, :, None]
     B = np.asarray(B) / sc[None, :, None]
     C = np.asarray(C) * sc[..., None, :]
@@ -435,21 +496,45 @@ def propagate_segments(A, B, C, segments, pieces):
     beta = np.take_along_axis(beta, order[:, :, None], axis=1)
     gam = np.take_along_axis(gam, order[:, None, :], axis=2) * w[:, None, :]
     b0, b1 = beta[:, :, 0], beta[:, :, 1]
+    discrete = bool(dt) and dt > 0
+
+    def samples(x: float, what: str) -> int:
+        k = round(x / dt)
+        if abs(k * dt - x) > 1e-9 * max(abs(x), dt):
+            raise InputError(what, f"{x!r} s is not a whole number of samples of {dt!r} s")
+        return int(k)
+
+    if discrete:
+        one = 1.0 - lam
+
+        def power(tau, what):  # lambda^(tau/dt), exact integer powers (lambda = 0 allowed)
+            return np.power(lam, samples(tau, what))
+
+    else:
+
+        def power(tau, what):
+            return np.exp(lam * tau)
+
     z = np.zeros_like(lam)
     ys = []
     for (L, rm, am), pcs in zip(segments, pieces, strict=True):
-        c1 = (b0 * rm + b1 * am) / lam + b0 * am / lam**2
-        c2 = b0 * am / lam
+        if discrete:
+            q = b0 * am * dt / one
+            c1 = -(b0 * rm + b1 * am - q) / one
+            c2 = -q / dt
+        else:
+            c1 = (b0 * rm + b1 * am) / lam + b0 * am / lam**2
+            c2 = b0 * am / lam
         alpha = gam * (z + c1)[:, None, :]  # (S, p, n)
         k0 = np.einsum("spn,sn->sp", gam, c1).real
         k1 = np.einsum("spn,sn->sp", gam, c2).real
         for tau0, h, cnt in pcs:
             E = np.empty((*lam.shape, cnt), complex)
-            E[..., :] = np.exp(lam * h)[..., None]
-            E[..., 0] = np.exp(lam * tau0)
+            E[..., :] = power(h, "pieces")[..., None]
+            E[..., 0] = power(tau0, "pieces")
             np.cumprod(E, axis=-1, out=E)
             tau = tau0 + h * np.arange(cnt)
             ys.append((alpha @ E).real - k0[..., None] - k1[..., None] * tau)
-        z = np.exp(lam * L) * (z + c1) - c1 - c2 * L
+        z = power(L, "segments") * (z + c1) - c1 - c2 * L
     ys.append(np.einsum("spn,sn->sp", gam, z).real[..., None])
     return np.concatenate(ys, axis=-1), cond
