@@ -434,6 +434,10 @@ class Gates:
         Maneuvers the maneuver gates run.
     max_ff_worst_tilt_deg : float or None
         Robust feedforward worst-case peak tilt allowed (deg).
+    max_ff_envelope_tilt_deg : float or None
+        Certified worst peak tilt allowed over the feedforward envelope (deg): one lambda over
+        the speed range x maneuvers A and B x the mismatch box
+        (:func:`amb_design.feedforward.design_envelope`). Off by default.
     """
 
     stable: bool = True
@@ -446,6 +450,7 @@ class Gates:
     max_current_fraction: float | None = 1.0
     maneuvers: tuple[str, ...] = ("A", "B")
     max_ff_worst_tilt_deg: float | None = None
+    max_ff_envelope_tilt_deg: float | None = None
 
 
 @dataclass(frozen=True)
@@ -1233,6 +1238,7 @@ def design_from_dict(raw: Mapping[str, Any], source: str = "", sha256: str = "")
         "max_displacement_fraction": "of clearance",
         "max_current_fraction": "of max current",
         "max_ff_worst_tilt_deg": "deg",
+        "max_ff_envelope_tilt_deg": "deg",
     }
     _check_keys(t, set(gate_num) | {"stable", "max_zone", "maneuvers"}, "gates")
     sA = limits.sensitivity_zones[0]

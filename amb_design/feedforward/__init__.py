@@ -2,12 +2,15 @@
 
 Compensator
     feedforward_compensator, feedforward_closed_loop, torque_distribution, amplifier_inverse,
-    SensorModel, sensor_model, BASIS
+    SensorModel, sensor_model, BASIS; coupled_response, CoupledResponse (the coupled base)
 Mismatch and responses
     mismatch_set, MismatchSet, DEFAULT_MISMATCH, scenario_responses, ResponseSet, TimeGrid
 Robust design (cvxpy + Clarabel)
     robust_lambda, robust_gains, certify, tradeoff_curve, RobustFeedforward, Certification,
     TradeoffCurve, DYNAMIC_BASIS
+The whole envelope (speeds x maneuvers x mismatch)
+    envelope_gains, certify_envelope, envelope_sample, design_envelope, EnvelopeFeedforward,
+    EnvelopeCertification, EnvelopeSample, DesignEnvelope, ENVELOPE_GAINS
 Identification from flight data
     identify_lambda, update_lambda, LambdaUpdater, synthetic_telemetry, Telemetry,
     LambdaEstimate, LambdaHistory
@@ -15,12 +18,26 @@ Identification from flight data
 
 from .compensator import (
     BASIS,
+    CoupledResponse,
     SensorModel,
     amplifier_inverse,
+    coupled_response,
     feedforward_closed_loop,
     feedforward_compensator,
     sensor_model,
     torque_distribution,
+)
+from .envelope import (
+    DESIGN_ENVELOPE_SIZES,
+    ENVELOPE_GAINS,
+    DesignEnvelope,
+    EnvelopeCertification,
+    EnvelopeFeedforward,
+    EnvelopeSample,
+    certify_envelope,
+    design_envelope,
+    envelope_gains,
+    envelope_sample,
 )
 from .identify import (
     LambdaEstimate,
@@ -47,8 +64,15 @@ from .robust import (
 __all__ = [
     "BASIS",
     "DEFAULT_MISMATCH",
+    "DESIGN_ENVELOPE_SIZES",
     "DYNAMIC_BASIS",
+    "ENVELOPE_GAINS",
     "Certification",
+    "CoupledResponse",
+    "DesignEnvelope",
+    "EnvelopeCertification",
+    "EnvelopeFeedforward",
+    "EnvelopeSample",
     "LambdaEstimate",
     "LambdaHistory",
     "LambdaUpdater",
@@ -61,6 +85,11 @@ __all__ = [
     "TradeoffCurve",
     "amplifier_inverse",
     "certify",
+    "certify_envelope",
+    "coupled_response",
+    "design_envelope",
+    "envelope_gains",
+    "envelope_sample",
     "feedforward_closed_loop",
     "feedforward_compensator",
     "identify_lambda",

@@ -48,8 +48,10 @@ from ..model.blocks import Block, connect
 
 __all__ = [
     "BASIS",
+    "CoupledResponse",
     "SensorModel",
     "amplifier_inverse",
+    "coupled_response",
     "feedforward_closed_loop",
     "feedforward_compensator",
     "sensor_model",
@@ -970,4 +972,138 @@ def feedforward_closed_loop(
         outputs=co + [f"ff_{c}" for c in CHANNELS],
         states=list(cl.state_labels) + list(K.state_labels),
         name="closed_loop_ff",
+    )
+
+
+@dataclass(frozen=True)
+class CoupledResponse:
+    """The coupled base's maneuver with the feedforward, from the exact closed loop.
+
+    Attributes
+    ----------
+    t : (N,) ndarray
+        s.
+    tilt : (N, 2) ndarray
+        beta, alpha (rad), the rotor relative to the base.
+    current : (N, 4) ndarray
+        Control currents (A).
+    base_rate : (N, 2) ndarray
+        The base's body rates (rad/s): the maneuver is a torque or attitude command.
+    lam : float or None
+    gains : dict
+    """
+
+    t: np.ndarray
+    tilt: np.ndarray
+    current: np.ndarray
+    base_rate: np.ndarray
+    lam: float | None
+    gains: dict
+
+    @property
+    def peak_tilt(self) -> float:
+        """Peak |tilt| (rad) over both axes."""
+        return float(np.abs(self.tilt).max())
+
+    @property
+    def peak_current(self) -> float:
+        """Peak |control current| (A)."""
+        return float(np.abs(self.current).max())
+
+    def plot(self, ax=None):
+        """Tilt (deg) against time. Returns the Figure."""
+        import matplotlib.pyplot as plt
+
+        fig = plt.figure() if ax is None else ax.figure
+        ax = fig.add_subplot() if ax is None else ax
+        ax.plot(self.t, np.degrees(self.tilt[:, 0]), label="beta")
+        ax.plot(self.t, np.degrees(self.tilt[:, 1]), label="alpha")
+        ax.set_xlabel("time (s)")
+        ax.set_ylabel("tilt (deg)")
+        ax.legend(loc="best")
+        return fig
+
+
+def coupled_response(
+    design: Design,
+    profile,
+    *,
+    lam: float | None = None,
+    gains: Mapping[str, float] | None = None,
+    speed: float | None = None,
+    dt: float | None = None,
+    t_end: float | None = None,
+    **compensator_kw,
+) -> CoupledResponse:
+    """A maneuver of the coupled base with the feedforward, simulated exactly.
+
+    The maneuver is a command, as in :func:`amb_design.simulate`: the attitude command
+    ``theta_cmd = profile angle`` with an attitude loop (``base.attitude_bandwidth > 0``),
+    else the base torque ``(JD + Jd) * thetaddot``. The compensator reads the base's rate
+    (the loop's output) and the attitude torque (:func:`feedforward_closed_loop`).
+
+    Parameters
+    ----------
+    design : Design
+        Coupled base (``base.model = "coupled"``), continuous or sampled.
+    profile : RateProfile
+    lam, gains, **compensator_kw
+        As :func:`feedforward_compensator`.
+    speed : float, optional
+        rad/s; nominal by default.
+    dt : float, optional
+        Output step (s): 1 ms, or ``Ts`` for a sampled design.
+    t_end : float, optional
+        s; the profile's duration + 2 s by default.
+
+    Examples
+    --------
+    >>> import amb_design as amb
+    >>> d = amb.load_design().updated({"base.model": "coupled"})
+    >>> r0 = coupled_response(d, amb.maneuver_A("x", start=0.5, reverse=6.5), lam=0.0)
+    >>> r1 = coupled_response(d, amb.maneuver_A("x", start=0.5, reverse=6.5), lam=1.0)
+    >>> bool(r1.peak_tilt < 1e-3 * r0.peak_tilt)
+    True
+    """
+    from ..model import simulate_lti
+
+    if design.base.model != "coupled":
+        raise InputError(
+            "base.model", f"expected the coupled base; got {design.base.model!r} (use simulate)"
+        )
+    W = design.speed.nominal if speed is None else float(speed)
+    sampled = design.controller.sampled
+    h = design.controller.Ts if sampled else (1e-3 if dt is None else float(dt))
+    if sampled and dt is not None and not math.isclose(dt, h):
+        raise InputError("dt", f"a sampled design runs at Ts = {h} s; got {dt}")
+    if not (h > 0 and math.isfinite(h)):
+        raise InputError("dt", f"expected a step > 0 s; got {dt!r}")
+    t_end = profile.duration + 2.0 if t_end is None else float(t_end)
+    N = round(t_end / h) + 1
+    t = np.arange(N) * h
+    S = feedforward_closed_loop(design, W, lam=lam, gains=gains, **compensator_kw)
+    ins, outs = list(S.input_labels), list(S.output_labels)
+    u = np.zeros((N, len(ins)))
+    holds = ["zoh"] * len(ins)
+    if design.base.attitude_bandwidth > 0:
+        ang = profile.angle(t)
+        for j, a in enumerate("xy"):
+            u[:, ins.index(f"theta_cmd_{a}")] = ang[:, j]
+            holds[ins.index(f"theta_cmd_{a}")] = "foh"
+    else:
+        rate = profile.rate(t)
+        acc = np.zeros_like(rate)
+        acc[:-1] = np.diff(rate, axis=0) / h
+        Jt = design.base.JD + design.rotor.Jd
+        for j, a in enumerate("xy"):
+            u[:, ins.index(f"base_torque_{a}")] = Jt * acc[:, j]
+    u[:, ins.index("gyro_bias_x")] = design.feedforward.gyro_bias
+    u[:, ins.index("gyro_bias_y")] = design.feedforward.gyro_bias
+    rows = [outs.index(o) for o in ("beta", "alpha", *(f"i_{c}" for c in CHANNELS))]
+    rows += [outs.index("thetadot_x"), outs.index("thetadot_y")]
+    A, B, C, D = (np.asarray(M, float) for M in (S.A, S.B, S.C, S.D))
+    y = simulate_lti(A, B, C[rows], D[rows], t, u, method=holds, dt=h if sampled else 0.0)
+    g = dict(zip(("rate", "accel"), _gains(design, ("rate", "accel"), gains, lam), strict=True))
+    return CoupledResponse(
+        t, y[:, :2], y[:, 2:6], y[:, 6:8], None if gains is not None else lam, gains or g
     )

@@ -340,8 +340,7 @@ def _check_identifiable(design: Design) -> None:
     if design.base.model == "coupled":
         raise InputError(
             "base.model",
-            "identification needs a prescribed base motion ('prescribed' or 'eq21'); got "
-            "'coupled'",
+            "identification needs a prescribed base motion ('prescribed' or 'eq21'); got 'coupled'",
         )
     if design.controller.sampled:
         raise InputError(

@@ -316,9 +316,11 @@ def scenario_responses(
     else:
         W = np.asarray(speed, float)
         W = np.full(S, float(W)) if W.ndim == 0 else W
-        if W.shape != (S,) or not np.all(np.isfinite(W) & (W > 0)):
+        if W.shape != (S,) or not (np.all(np.isfinite(W) & (W >= 0)) and np.any(W > 0)):
             raise InputError(
-                "speed", f"expected a speed > 0 rad/s or one per scenario ({S}); got {W.shape}"
+                "speed",
+                f"expected a speed > 0 rad/s, or one >= 0 per scenario ({S}) not all 0; got "
+                f"{np.array2string(W, threshold=4)}",
             )
     W0 = float(W.max()) if S else design.speed.nominal
     rho = W / W0  # the compensator's belief and the plant's speed, relative to the model's

@@ -342,15 +342,21 @@ def _solve(
     max_iter: int = 40,
     tol: float = 1e-7,
 ):
-    """Cutting-plane / SOCP solve; returns (v, value, status, solve_time, iterations, rows)."""
+    """Cutting-plane / SOCP solve; returns (v, value, status, solve_time, iterations, rows).
+
+    ``Tmap`` (K, q) maps the decision vector to the channel gains, or (S, K, q) one map per
+    scenario (gains that depend on the scenario's speed)."""
     Y = rs.Y
     S, _, _p, T = Y.shape
-    q = Tmap.shape[1]
+    q = Tmap.shape[-1]
     tilt = [rs.index("beta"), rs.index("alpha")]
     cur = [j for j, o in enumerate(rs.outputs) if o.startswith("i_")]
     if (objective == "current" or current_limit is not None) and not cur:
         raise InputError("currents", "the responses carry no currents; evaluate with currents=True")
-    Yv = np.einsum("skpt,kq->sqpt", Y[:, 1:], Tmap)  # (S, q, p, T)
+    if Tmap.ndim == 3:
+        Yv = np.einsum("skpt,skq->sqpt", Y[:, 1:], Tmap)  # (S, q, p, T)
+    else:
+        Yv = np.einsum("skpt,kq->sqpt", Y[:, 1:], Tmap)
     Y0 = Y[:, 0]
     ys = max(np.abs(Y0[:, tilt]).max(), 1e-300)
     isc = max(np.abs(Y0[:, cur]).max(), 1e-300) if cur else 1.0

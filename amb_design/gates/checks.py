@@ -296,10 +296,45 @@ def feedforward_gates(design: Design) -> tuple[list[GateResult], list[str]]:
     ], []
 
 
+def feedforward_envelope_gates(design: Design) -> tuple[list[GateResult], list[str]]:
+    """``max_ff_envelope_tilt_deg``: the certified worst peak tilt of one lambda over the
+    design's speed range x maneuvers A and B x its mismatch box (the typed
+    :class:`~amb_design.feedforward.DesignEnvelope` the report shows)."""
+    lim = design.gates.max_ff_envelope_tilt_deg
+    if lim is None:
+        return [], []
+    if _unstable(design):
+        return [_unstable_fail("feedforward_envelope_tilt", lim, "<=", "deg")], []
+    from ..feedforward import design_envelope
+
+    env = design_envelope(design)
+    e, c = env.envelope, env.envelope.certification
+    lo, hi = e.speed_range
+    return [
+        gate(
+            "feedforward_envelope_tilt",
+            math.degrees(c.worst_peak_tilt),
+            "<=",
+            float(lim),
+            "deg",
+            where=(
+                f"{c.worst['speed_rpm']:.0f} rpm, maneuver {c.worst['maneuver']}; envelope "
+                f"{lo / RPM:.0f}-{hi / RPM:.0f} rpm x {', '.join(c.profiles)}, lambda = "
+                f"{e.lam(hi):.4f}"
+            ),
+            detail=(
+                f"certified on {c.n} fresh points per maneuver (a sample's worst); peak current "
+                f"{c.worst_peak_current:.3f} A"
+            ),
+        )
+    ], []
+
+
 GROUPS = [
     ("stability", stability_gates),
     ("sensitivity", sensitivity_gates),
     ("margins", margin_gates),
     ("maneuvers", maneuver_gates),
     ("feedforward", feedforward_gates),
+    ("feedforward", feedforward_envelope_gates),
 ]

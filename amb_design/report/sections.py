@@ -450,34 +450,72 @@ def section_envelope(ctx: Context) -> Section:
 
 
 def section_feedforward(ctx: Context) -> Section:
+    import math
+
     from ..errors import InputError
-    from ..feedforward import robust_lambda, tradeoff_curve
+    from ..feedforward import (
+        coupled_response,
+        design_envelope,
+        mismatch_set,
+        robust_lambda,
+        tradeoff_curve,
+    )
     from ..maneuver import maneuver_A
 
     d = ctx.design
-    if d.controller.sampled or d.base.model == "coupled":
+    quick = ctx.options.quick
+    prof = maneuver_A("x")
+    loop = (
+        f"the compensator runs in the sampled loop (Ts = {d.controller.Ts * 1e6:g} us: the gyro "
+        f"sampled, {d.controller.delay_samples} sample(s) of computation delay, the DAC hold)"
+        if d.controller.sampled
+        else "continuous controller"
+    )
+    if d.base.model == "coupled":
+        # the compensator reads the base the compensator moves: not affine in the gains, so no
+        # robust design; the nominal cancellation from the exact closed loop
+        W = d.speed.nominal
+        tilt = {}
+        for key, lm in (("none", 0.0), ("0.5", 0.5), ("1", 1.0)):
+            tilt[key] = math.degrees(coupled_response(d, prof, lam=lm, speed=W).peak_tilt)
         ctx.metrics["feedforward"] = {
             "lambda": None,
             "worst_case_peak_tilt_deg": {"none": None, "0.5": None, "1": None, "robust": None},
+            "nominal_peak_tilt_deg": {**tilt, "robust": None},
+            "maneuver": "A about x (attitude torque or command)",
+            "speed_rpm": d.speed.nominal_rpm,
+            "acceleration_source": "the attitude controller's torque, T/(JD + Jd)",
+            "envelope": None,
         }
-        return Section(
-            "feedforward",
-            "Feedforward of base motion",
-            "<p class='note'>Not available for sampled designs or the coupled base yet.</p>",
+        rows = [
+            (lab, fmt(tilt[k], ".4g"))
+            for lab, k in (
+                ("none (lambda = 0)", "none"),
+                ("lambda = 0.5", "0.5"),
+                ("lambda = 1", "1"),
+            )
+        ]
+        body = (
+            "<p>Coupled base: the rotor relative to a base of inertia JD driven by an attitude "
+            "torque T. The compensator cancels the bearing torque the centred rotor needs, "
+            "-Jp&Omega; JD/(JD + Jd) &theta;&#775; + Jd T/(JD + Jd): the gyro's rate and the "
+            f"torque the attitude controller commands ({esc(loop)}). Exact closed loop, "
+            f"maneuver A about x, {d.speed.nominal_rpm:.0f} rpm.</p>"
+            + table(["compensator", "peak tilt (deg)"], rows)
+            + "<p class='note'>No robust lambda: the gyro reads the base's rate, which the "
+            "compensator's own bearing torque moves, so the tilt is not affine in the gains "
+            "(the robust design's premise).</p>"
         )
-    prof = maneuver_A("x")
-    n_cert = 500 if ctx.options.quick else d.feedforward.n_certify
-    scen = None
-    if ctx.options.quick:
-        from ..feedforward import mismatch_set
-
-        scen = mismatch_set(d, n=36, seed=d.feedforward.seed)  # plus the 64 vertices
+        return Section("feedforward", "Feedforward of base motion (coupled base)", body)
+    n_cert = 500 if quick else d.feedforward.n_certify
+    scen = mismatch_set(d, n=36, seed=d.feedforward.seed) if quick else None  # + 64 vertices
     try:
         rob = robust_lambda(d, prof, certify_n=n_cert, scenarios=scen)
     except InputError as exc:
         return Section("feedforward", "Feedforward of base motion", f"<p>{esc(exc)}</p>")
-    lams = np.round(np.linspace(0.0, 1.2, 13 if ctx.options.quick else 61), 6)
+    lams = np.round(np.linspace(0.0, 1.2, 13 if quick else 61), 6)
     tc = tradeoff_curve(d, prof, lams=lams, robust=rob, scenarios=scen)
+    env = design_envelope(d, quick=quick, single_point=rob)
     lam = np.asarray(tc.lam)
     worst = np.asarray(tc.worst_peak_tilt)
     nominal = np.asarray(tc.nominal_peak_tilt)
@@ -487,6 +525,7 @@ def section_feedforward(ctx: Context) -> Section:
 
     r = rob.to_dict()
     cert = r.get("certification") or {}
+    e = env.to_dict()
     ctx.metrics["feedforward"] = {
         "lambda": float(rob.lam),
         "worst_case_peak_tilt_deg": {
@@ -510,6 +549,7 @@ def section_feedforward(ctx: Context) -> Section:
         "maneuver": "A about x",
         "speed_rpm": d.speed.nominal_rpm,
         "acceleration_source": "filtered derivative of the gyro rate",
+        "envelope": e,
     }
     f = ctx.metrics["feedforward"]
     rows = [
@@ -525,17 +565,42 @@ def section_feedforward(ctx: Context) -> Section:
             (f"robust lambda = {rob.lam:.4f}", "robust"),
         )
     ]
+    lo, hi = e["speed_range_rpm"]
+    env_rows = [
+        (
+            f"envelope lambda = {e['lambda']:.4f}",
+            fmt(e["certified_worst_peak_tilt_deg"], ".4g"),
+            fmt(e["certified_worst_peak_current_A"], ".4g"),
+        ),
+        (
+            f"single-point lambda = {e['single_point_lambda']:.4f}",
+            fmt(e["single_point_worst_peak_tilt_deg"], ".4g"),
+            fmt(e["single_point_worst_peak_current_A"], ".4g"),
+        ),
+    ]
+    w = e["worst"]
     body = (
         "<p>The seed's compensator (Section 5): coil currents from H Ki Gw G_FC = W with a rate "
         "channel (Jp&Omega;&theta;&#775;) and an acceleration channel (Jd&theta;&#776;), scaled "
-        "by lambda, amplifier lag inverted by a proper filter. Lambda chosen by a linear program "
-        f"(cvxpy, solver {esc(r['solver'])}, status {esc(r['status'])}) to minimize the worst "
-        f"peak tilt over {r['n_scenarios']} mismatch scenarios (maneuver A about x, "
-        f"{d.speed.nominal_rpm:.0f} rpm); certified on {cert.get('n', 0)} fresh scenarios: "
-        f"worst {fmt(cert.get('worst_peak_tilt_deg'), '.4g')} deg against "
+        f"by lambda, amplifier lag inverted by a proper filter; {esc(loop)}. Lambda chosen by a "
+        f"linear program (cvxpy, solver {esc(r['solver'])}, status {esc(r['status'])}) to "
+        f"minimize the worst peak tilt over {r['n_scenarios']} mismatch scenarios (maneuver A "
+        f"about x, {d.speed.nominal_rpm:.0f} rpm); certified on {cert.get('n', 0)} fresh "
+        f"scenarios: worst {fmt(cert.get('worst_peak_tilt_deg'), '.4g')} deg against "
         f"{fmt(r['worst_peak_tilt_deg'], '.4g')} deg optimized.</p>"
         + table(["compensator", "nominal peak tilt (deg)", "worst-case peak tilt (deg)"], rows)
         + f"<p class='note'>Worst scenario: {esc(r['worst_scenario'])}.</p>"
+        + f"<p>Over the whole envelope, {lo:.0f}-{hi:.0f} rpm x maneuvers "
+        f"{esc(', '.join(e['maneuvers']))} x the mismatch box ({e['n_scenarios']} scenarios "
+        f"at each of {len(e['design_speeds_rpm'])} design speeds), one lambda by the same "
+        f"linear program; both lambdas evaluated on one fresh sample of {e['n_certify']} "
+        "points per maneuver (random speeds and scenarios, the box's vertices at both ends of "
+        "the range; a sample's worst, a lower bound of the envelope's):</p>"
+        + table(
+            ["compensator", "certified worst peak tilt (deg)", "worst peak current (A)"], env_rows
+        )
+        + f"<p class='note'>Envelope's worst point: {w['speed_rpm']:.0f} rpm, maneuver "
+        f"{esc(w['maneuver'])}, {esc(w['scenario'])}.</p>"
     )
     return Section(
         "feedforward",
