@@ -13,7 +13,8 @@ Maneuvers (``amb_design.maneuver``)
     maneuver_A, maneuver_B, rate_profile, profile_from_csv, simulate, maneuver_envelope
 Feedforward (``amb_design.feedforward``)
     feedforward_compensator, feedforward_closed_loop, robust_lambda, tradeoff_curve,
-    identify_lambda, update_lambda, LambdaUpdater, synthetic_telemetry, Telemetry
+    identify_lambda, update_lambda, LambdaUpdater, synthetic_telemetry, Telemetry,
+    telemetry_from_csv, envelope_gains
 Report and gates
     ``python -m amb_design.report``, ``python -m amb_design.gates``
 Errors
@@ -75,6 +76,8 @@ _LAZY = {
     "LambdaUpdater": "feedforward",
     "synthetic_telemetry": "feedforward",
     "Telemetry": "feedforward",
+    "telemetry_from_csv": "feedforward",
+    "envelope_gains": "feedforward",
 }
 
 

@@ -40,6 +40,7 @@ import numpy as np
 from IPython.display import display
 
 import amb_design as amb
+from amb_design.feedforward import LambdaUpdater, synthetic_telemetry
 from amb_design.gates.__main__ import main as gates_main
 from amb_design.report import report_analysis
 from amb_design.tuning import evaluate, tuning_app, tuning_update, write_tuned_design
@@ -128,3 +129,28 @@ with tempfile.TemporaryDirectory() as tmp:
     print(f"{path.name} loads back equal; controller kD = {back.controller.channels[0].kD}")
     status = gates_main(["--design", str(path)])
     print("gates exit status:", status)
+
+# %% [markdown]
+# ## Lambda from flight data
+#
+# The seed ends with "the optimal compensation factor lambda can be identified through
+# iterative tuning". `identify_lambda` does it from a logged maneuver: the gyro samples the
+# compensator read, the coil currents, the lambda flown. Here the logs are made by the model
+# (`synthetic_telemetry`) for a true plant that differs from the design (current stiffness
+# x1.07, polar inertia x0.96, gyro scale x1.01) with gyro and current noise; each maneuver is
+# flown with the lambda the previous one recommended (`LambdaUpdater`). The optimum for that
+# plant is near 0.96 / (1.01 * 1.07) = 0.888: the estimate reaches it in one maneuver and the
+# update stays there. A real log is read with `amb.telemetry_from_csv(path, lam=...)`, or from
+# the command line: `python -m amb_design.feedforward identify --telemetry log.csv`.
+
+# %%
+truth = {"Ki": 1.07, "Jp": 0.96, "gyro_scale": 1.01}
+noise = {"gyro": 1e-4, "current": 2e-3}  # rad/s, A: white, at the 1 kHz log rate
+maneuver = amb.maneuver_A("x", start=0.5, reverse=6.5)  # maneuver A, 0.5 s of rest first
+updater = LambdaUpdater(design, lam=1.0)
+for k in range(3):
+    log = synthetic_telemetry(design, truth, maneuver, updater.lam, t_end=8.5, noise=noise, seed=k)
+    est = updater.update(log)
+    lo, hi = est.ci[0]
+    print(f"maneuver {k + 1}: flown {log.lam:.4f} -> estimate {est.lam:.4f} [{lo:.4f}, {hi:.4f}]")
+history_fig = updater.history.plot()

@@ -161,11 +161,25 @@ def test_bad_speeds_are_rejected(tmp_path, capsys):
     ],
     ids=["sampled_125us", "sampled_1ms", "coupled", "eq21"],
 )
-def test_quick_report_on_every_kind_of_design(tmp_path, seed, changes):
+def test_quick_report_on_every_kind_of_design(tmp_path, seed, changes, quick_report):
     path = amb.dump_design(seed.updated(changes), tmp_path / "d.toml")
     out = tmp_path / "out"
     assert main(["--quick", "--design", str(path), "--out", str(out), "--no-progress"]) == 0
-    jsonschema.validate(json.loads((out / "metrics.json").read_text()), load_schema())
+    m = json.loads((out / "metrics.json").read_text())
+    jsonschema.validate(m, load_schema())
+    # the feedforward section has the continuous design's metrics keys, sampled or not
+    ref = json.loads((quick_report / "metrics.json").read_text())["feedforward"]
+    ff = m["feedforward"]
+    if changes.get("base.model") == "coupled":  # no robust design: the nominal tilts only
+        assert ff["lambda"] is None and ff["envelope"] is None
+        assert ff["nominal_peak_tilt_deg"]["1"] < 1e-2 * ff["nominal_peak_tilt_deg"]["none"]
+        return
+    assert set(ff) == set(ref) and set(ff["envelope"]) == set(ref["envelope"])
+    wc, nom = ff["worst_case_peak_tilt_deg"], ff["nominal_peak_tilt_deg"]
+    assert wc["robust"] <= wc["1"] + 1e-12 and wc["1"] < wc["0.5"] < wc["none"]
+    assert (
+        nom["0.5"] == pytest.approx(0.5 * nom["none"], rel=1e-2) and nom["1"] < 0.01 * nom["none"]
+    )
 
 
 def test_design_section_lists_what_the_file_assumes(full_report, tmp_path, seed):

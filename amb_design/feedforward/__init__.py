@@ -13,7 +13,8 @@ The whole envelope (speeds x maneuvers x mismatch)
     EnvelopeCertification, EnvelopeSample, DesignEnvelope, ENVELOPE_GAINS
 Identification from flight data
     identify_lambda, update_lambda, LambdaUpdater, synthetic_telemetry, Telemetry,
-    LambdaEstimate, LambdaHistory
+    LambdaEstimate, LambdaHistory; flight logs as CSV: telemetry_from_csv, telemetry_to_csv;
+    the command line: ``python -m amb_design.feedforward identify``
 """
 
 from .compensator import (
@@ -39,6 +40,7 @@ from .envelope import (
     envelope_gains,
     envelope_sample,
 )
+from .flightlog import telemetry_from_csv, telemetry_to_csv
 from .identify import (
     LambdaEstimate,
     LambdaHistory,
@@ -99,6 +101,8 @@ __all__ = [
     "scenario_responses",
     "sensor_model",
     "synthetic_telemetry",
+    "telemetry_from_csv",
+    "telemetry_to_csv",
     "torque_distribution",
     "tradeoff_curve",
     "update_lambda",

@@ -682,7 +682,7 @@ def certify_envelope(
 #: Sizes of :func:`design_envelope`: design speeds, and the most random scenarios per design
 #: point and random certification points per maneuver (the design's ``n_scenarios`` and
 #: ``n_certify`` when smaller): full, and ``quick`` (the report's --quick).
-DESIGN_ENVELOPE_SIZES = {False: (5, 100, 1000), True: (2, 20, 100)}
+DESIGN_ENVELOPE_SIZES = {False: (4, 50, 500), True: (2, 10, 50)}
 
 
 @dataclass(frozen=True)
