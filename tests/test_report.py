@@ -155,13 +155,14 @@ def test_bad_speeds_are_rejected(tmp_path, capsys):
 @pytest.mark.parametrize(
     "changes",
     [
-        # 8 kHz with a computation delay, and 1 kHz: the grids end just below pi/Ts
-        {"controller.Ts": 125e-6, "controller.delay_samples": 1},
+        # the sampled seed (10 kHz, one sample of computation delay; issue 16) and 1 kHz: the
+        # grids end just below pi/Ts
+        {"controller.Ts": 1e-4, "controller.delay_samples": 1},
         {"controller.Ts": 1e-3},
         {"base.model": "coupled", "base.attitude_bandwidth_hz": 0.5},
         {"base.model": "eq21"},
     ],
-    ids=["sampled_125us", "sampled_1ms", "coupled", "eq21"],
+    ids=["sampled_100us", "sampled_1ms", "coupled", "eq21"],
 )
 def test_quick_report_on_every_kind_of_design(tmp_path, seed, changes, quick_report):
     path = amb.dump_design(seed.updated(changes), tmp_path / "d.toml")
