@@ -472,6 +472,10 @@ class Gates:
         Maneuvers the maneuver gates run.
     max_ff_worst_tilt_deg : float or None
         Robust feedforward worst-case peak tilt allowed (deg).
+    max_ff_envelope_tilt_deg : float or None
+        Certified worst peak tilt allowed over the feedforward envelope (deg): one lambda over
+        the speed range x maneuvers A and B x the mismatch box
+        (:func:`amb_design.feedforward.design_envelope`). Off by default.
     box : BoxGates
         The limits over the uncertainty box (``[gates.box]``).
     """
@@ -488,6 +492,7 @@ class Gates:
     max_current_fraction: float | None = 1.0
     maneuvers: tuple[str, ...] = ("A", "B")
     max_ff_worst_tilt_deg: float | None = None
+    max_ff_envelope_tilt_deg: float | None = None
     box: BoxGates = field(default_factory=BoxGates)
 
 
@@ -1326,6 +1331,7 @@ def design_from_dict(raw: Mapping[str, Any], source: str = "", sha256: str = "")
         "max_displacement_fraction": "of clearance",
         "max_current_fraction": "of max current",
         "max_ff_worst_tilt_deg": "deg",
+        "max_ff_envelope_tilt_deg": "deg",
     }
     margin_keys = tuple(zone_margins(3.0))
     _check_keys(
