@@ -84,10 +84,13 @@ __all__ = [
     "Feedforward",
     "Gates",
     "Limits",
+    "Notch",
     "PIDGains",
     "Rotor",
+    "RunoutLine",
     "Sensors",
     "SpeedRange",
+    "Unbalance",
     "design_from_dict",
     "dump_design",
     "list_presets",
@@ -121,6 +124,19 @@ MAX_DISTANCE = 5.0  # m
 MAX_AMP_TIME_CONSTANT = 0.1  # s
 MAX_GYRO_DELAY = 1.0  # s
 MANEUVER_NAMES = ("A", "B")
+MAX_HARMONIC = 10  # highest runout or notch harmonic (n x rotor speed)
+MAX_NOTCH_HARMONICS = 4  # each harmonic adds 8 filter states
+MAX_NOTCH_GAIN = 1e4  # 1/s: a notch whose poles decay in 0.1 ms is no notch
+MAX_SCHEDULE_POINTS = 64
+MAX_RUNOUT_UM = 10_000.0
+NOTCH_PLACEMENTS = ("series", "parallel")
+NOTCH_SCHEDULES = ("inverse", "diagonal")
+#: The synchronous-response gates of ``[gates]`` and the unit each is given in.
+SYNC_GATE_KEYS = {
+    "max_sync_displacement_fraction": "of clearance",
+    "max_sync_current_fraction": "of linear range",
+    "max_maneuver_sync_current_fraction": "of linear range",
+}
 
 BASE_MODELS = ("prescribed", "eq21", "coupled")
 
@@ -434,6 +450,18 @@ class Gates:
         Maneuvers the maneuver gates run.
     max_ff_worst_tilt_deg : float or None
         Robust feedforward worst-case peak tilt allowed (deg).
+    max_sync_displacement_fraction : float or None
+        Steady-state synchronous (1X and nX) displacement over the speed range, as a fraction
+        of the backup clearance (default 0.3, the ISO 14839-2 zone A/B boundary; a design
+        without unbalance or runout passes it trivially).
+    max_sync_current_fraction : float or None
+        Synchronous control current over the speed range, as a fraction of the linear range
+        (default None: off. The seed's Table 1 unbalance, read as static, needs 1.28 times its
+        assumed 0.5 A range at 3000 rpm; a default-on gate would fail the seed preset on an
+        assumed bias, so it is opt-in).
+    max_maneuver_sync_current_fraction : float or None
+        Maneuver peak plus synchronous current (``|i_sync| + max |i_maneuver|`` per channel) as
+        a fraction of the linear range (default None: off, for the same reason).
     """
 
     stable: bool = True
@@ -446,6 +474,112 @@ class Gates:
     max_current_fraction: float | None = 1.0
     maneuvers: tuple[str, ...] = ("A", "B")
     max_ff_worst_tilt_deg: float | None = None
+    max_sync_displacement_fraction: float | None = 0.3
+    max_sync_current_fraction: float | None = None
+    max_maneuver_sync_current_fraction: float | None = None
+
+
+@dataclass(frozen=True)
+class Unbalance:
+    """Mass unbalance of the rotor: forces and moments rotating with it at 1X (``[unbalance]``;
+    the static part also from the older ``rotor.unbalance_*`` keys).
+
+    Attributes
+    ----------
+    mass : float
+        Static unbalance mass (kg).
+    radius : float
+        Its radius from the spin axis (m).
+    phase : float
+        Its angle in the rotor at t = 0 (rad): the force is ``m r W^2 (cos, sin)(W t + phase)``
+        along (x, y).
+    position : float
+        Axial position of its plane from the rotor centre (m, positive toward the upper
+        bearing): the force also tilts the rotor by the moment ``position * force``.
+    couple : float
+        Couple (moment) unbalance ``U_c = m_c r_c h`` (kg m^2): two masses ``m_c`` at radius
+        ``r_c``, 180 deg apart, ``h`` apart along the axis; the moment is ``U_c W^2``.
+    couple_phase : float
+        Angle of the couple's upper mass at t = 0 (rad).
+    """
+
+    mass: float = 0.0
+    radius: float = 0.0
+    phase: float = 0.0
+    position: float = 0.0
+    couple: float = 0.0
+    couple_phase: float = 0.0
+
+    @property
+    def static(self) -> float:
+        """Static unbalance ``mass * radius`` (kg m)."""
+        return self.mass * self.radius
+
+
+@dataclass(frozen=True)
+class RunoutLine:
+    """One harmonic of sensor runout on one channel (``[runout.<channel>]``).
+
+    Attributes
+    ----------
+    channel : str
+        ``xu``, ``xd``, ``yu`` or ``yd``.
+    harmonic : int
+        Multiple of the rotor speed (1 = synchronous).
+    amplitude : float
+        Amplitude added to the sensor signal (m).
+    phase : float
+        Phase at t = 0 (rad): ``amplitude * cos(harmonic * W t + phase)``.
+    """
+
+    channel: str
+    harmonic: int
+    amplitude: float
+    phase: float = 0.0
+
+
+@dataclass(frozen=True)
+class Notch:
+    """The speed-tracking generalized notch (``[notch]``; see :mod:`amb_design.model.notch`).
+
+    Attributes
+    ----------
+    enable : bool
+        Put the notch in the loop (every view of the design then includes it).
+    harmonics : tuple of int
+        Multiples of the rotor speed it rejects (1 = synchronous).
+    gain : float
+        Filter gain ``eps`` (1/s): with its input rotation the notch poles start from
+        ``+-j n W`` straight into the left half-plane at ``-eps`` (first order).
+    placement : str
+        ``"series"`` (current nulling: the filter removes the nX part of the controller input,
+        so no nX control current) or ``"parallel"`` (displacement nulling: the filter adds loop
+        gain at nX, so no nX sensor signal).
+    fraction : float
+        Series only: the share of the nX controller input removed (1 = full current nulling;
+        below 1 the controller keeps ``1 - fraction`` of its nX action).
+    schedule : str
+        Input rotation over speed: ``"inverse"`` (the matrix ``T(W) = -M(j n W)^-1`` of the
+        loop seen by the filter, which moves every notch pole straight left) or ``"diagonal"``
+        (the textbook per-channel rule, ``-1/M_cc``: phase ``-arg M_cc`` per channel).
+    schedule_speeds : tuple of float
+        Breakpoints of the piecewise-linear schedule (rad/s); empty for the adaptive default.
+    on_speed : float or None
+        Switch-on speed (rad/s); None for the default rule of
+        :func:`amb_design.model.notch.notch_schedule`.
+    off_speed : float
+        Switch-off speed (rad/s); ``inf`` for none.
+    """
+
+    enable: bool = False
+    harmonics: tuple[int, ...] = (1,)
+    gain: float = 10.0
+    placement: str = "series"
+    fraction: float = 1.0
+    schedule: str = "inverse"
+    schedule_speeds: tuple[float, ...] = ()
+    on_speed: float | None = None
+    off_speed: float = math.inf
 
 
 @dataclass(frozen=True)
@@ -464,6 +598,12 @@ class Design:
     sha256 : str
         SHA-256 of the design file's bytes (of the canonical TOML dump for designs made from
         dicts).
+    unbalance : Unbalance
+        Static and couple unbalance (``[unbalance]``, or the older ``rotor.unbalance_*``).
+    runout : tuple of RunoutLine
+        Sensor runout per channel and harmonic (``[runout.<channel>]``).
+    notch : Notch
+        The speed-tracking notch (``[notch]``).
     """
 
     name: str
@@ -482,6 +622,9 @@ class Design:
     raw: Mapping[str, Any] = field(repr=False, compare=False)
     source: str = field(default="", compare=False)
     sha256: str = field(default="", compare=False)
+    unbalance: Unbalance = field(default_factory=Unbalance)
+    runout: tuple[RunoutLine, ...] = ()
+    notch: Notch = field(default_factory=Notch)
 
     # ---- derived quantities ---------------------------------------------------------------
     @property
@@ -847,6 +990,9 @@ _TOP_KEYS = {
     "feedforward",
     "gates",
     "uncertainty",
+    "unbalance",
+    "runout",
+    "notch",
 }
 
 #: What a feedforward mismatch set may vary: the compensator's belief against the truth.
@@ -910,6 +1056,197 @@ def _clearance(t: Mapping) -> float:
             "nanometres given?)",
         )
     return c
+
+
+# --------------------------------------------------------------------------------------------
+# Unbalance, sensor runout and the speed-tracking notch (issue 14)
+# --------------------------------------------------------------------------------------------
+def _numbers(v: Any, fld: str, unit: str) -> list[float]:
+    """A number or a list of numbers (at most MAX_SCHEDULE_POINTS)."""
+    if isinstance(v, int | float) and not isinstance(v, bool):
+        v = [v]
+    if not isinstance(v, list) or not v or len(v) > MAX_SCHEDULE_POINTS:
+        raise DesignError(
+            fld,
+            f"expected a number or a list of 1 to {MAX_SCHEDULE_POINTS} numbers ({unit}); "
+            f"got {_show(v)}",
+        )
+    return [_as_float(x, fld, unit) for x in v]
+
+
+def _harmonics(v: Any, fld: str, most: int) -> tuple[int, ...]:
+    if isinstance(v, int) and not isinstance(v, bool):
+        v = [v]
+    ok = isinstance(v, list) and 0 < len(v) <= most
+    ok = ok and all(isinstance(h, int) and not isinstance(h, bool) for h in v)
+    if not ok or not all(1 <= h <= MAX_HARMONIC for h in v) or len(set(v)) != len(v):
+        raise DesignError(
+            fld,
+            f"expected 1 to {most} different whole multiples of the rotor speed in "
+            f"[1, {MAX_HARMONIC}]; got {_show(v)}",
+        )
+    return tuple(int(h) for h in v)
+
+
+def _parse_unbalance(raw: Mapping, rotor_tbl: Mapping) -> Unbalance:
+    """``[unbalance]``; the static part may come from ``rotor.unbalance_*`` instead (not both)."""
+    t = _table(raw, "unbalance", "", required=False)
+    keys = {"mass", "radius", "phase_deg", "position", "couple", "couple_phase_deg"}
+    _check_keys(t, keys, "unbalance")
+    old = {
+        "mass": "unbalance_mass",
+        "radius": "unbalance_radius",
+        "phase_deg": "unbalance_phase_deg",
+    }
+    legacy = {k: rotor_tbl[o] for k, o in old.items() if o in rotor_tbl}
+    for k in ("mass", "radius", "phase_deg"):
+        if k in t and legacy:
+            raise DesignError(
+                f"unbalance.{k}",
+                f"the static unbalance is given twice (rotor.{old[next(iter(legacy))]} and "
+                f"unbalance.{k}); keep one of the two",
+            )
+    src, path = (legacy, "rotor") if legacy else (t, "unbalance")
+    pre = "unbalance_" if legacy else ""
+    src = {pre + k: v for k, v in src.items()}
+    p = "unbalance"
+    return Unbalance(
+        mass=_number(src, pre + "mass", path, unit="kg", default=0.0, nonneg=True),
+        radius=_number(
+            src,
+            pre + "radius",
+            path,
+            unit="m",
+            default=0.0,
+            nonneg=True,
+            maximum=MAX_DISTANCE,
+            slip="metres",
+        ),
+        phase=math.radians(_number(src, pre + "phase_deg", path, unit="deg", default=0.0)),
+        position=_position(t),
+        couple=_number(t, "couple", p, unit="kg m^2", default=0.0, nonneg=True),
+        couple_phase=math.radians(_number(t, "couple_phase_deg", p, unit="deg", default=0.0)),
+    )
+
+
+def _position(t: Mapping) -> float:
+    z = _number(t, "position", "unbalance", unit="m", default=0.0)
+    if abs(z) > MAX_DISTANCE:
+        raise DesignError(
+            "unbalance.position",
+            f"expects metres; got {z:g} (more than {MAX_DISTANCE:g} m "
+            "from the rotor centre: millimetres given?)",
+        )
+    return z
+
+
+def _parse_runout(raw: Mapping) -> tuple[RunoutLine, ...]:
+    """``[runout.xu]`` ... : ``harmonics``, ``amplitude_um``, ``phase_deg`` (equal lengths)."""
+    t = _table(raw, "runout", "", required=False)
+    _check_keys(t, set(CHANNELS), "runout")
+    out = []
+    for c in CHANNELS:
+        if c not in t:
+            continue
+        p = f"runout.{c}"
+        r = _table(t, c, "runout")
+        _check_keys(r, {"harmonics", "amplitude_um", "phase_deg"}, p)
+        if "amplitude_um" not in r:
+            raise DesignError(f"{p}.amplitude_um", "missing; expected a number or list (um)")
+        amp = _numbers(r["amplitude_um"], f"{p}.amplitude_um", "um")
+        hs = _harmonics(
+            r.get("harmonics", [1] * len(amp) if len(amp) == 1 else None),
+            f"{p}.harmonics",
+            MAX_HARMONIC,
+        )
+        ph = _numbers(r.get("phase_deg", [0.0] * len(amp)), f"{p}.phase_deg", "deg")
+        if not len(hs) == len(amp) == len(ph):
+            raise DesignError(
+                p,
+                f"harmonics, amplitude_um and phase_deg must have equal lengths; got "
+                f"{len(hs)}, {len(amp)} and {len(ph)}",
+            )
+        for h, a, f in zip(hs, amp, ph, strict=True):
+            if a < 0:
+                raise DesignError(f"{p}.amplitude_um", f"must be >= 0 um; got {a:g}")
+            if a > MAX_RUNOUT_UM:
+                raise DesignError(
+                    f"{p}.amplitude_um",
+                    f"expects micrometres; got {a:g} (more than {MAX_RUNOUT_UM:g} um: "
+                    "nanometres given?)",
+                )
+            out.append(RunoutLine(c, h, a / 1e6, math.radians(f)))
+    return tuple(sorted(out, key=lambda r: (CHANNELS.index(r.channel), r.harmonic)))
+
+
+def _rpm(t: Mapping, key: str, p: str) -> float:
+    v = _number(t, key, p, unit="rpm", positive=True, maximum=MAX_SPEED_RPM)
+    return v * RPM
+
+
+def _parse_notch(raw: Mapping) -> Notch:
+    """``[notch]``: enable, harmonics, gain, placement, fraction, schedule, speeds."""
+    t = _table(raw, "notch", "", required=False)
+    keys = {
+        "enable",
+        "harmonics",
+        "gain",
+        "placement",
+        "fraction",
+        "schedule",
+        "schedule_rpm",
+        "on_rpm",
+        "off_rpm",
+    }
+    _check_keys(t, keys, "notch")
+    p = "notch"
+    enable = t.get("enable", False)
+    if not isinstance(enable, bool):
+        raise DesignError("notch.enable", f"expected true or false; got {_show(enable)}")
+    placement = _string(t, "placement", p, "series", choices=NOTCH_PLACEMENTS)
+    fraction = _number(t, "fraction", p, unit="(-)", default=1.0, positive=True, maximum=1.0)
+    if placement == "parallel" and fraction != 1.0:
+        raise DesignError(
+            "notch.fraction",
+            f"applies to the series placement (current nulling) only; got {fraction:g} with "
+            "placement = 'parallel'",
+        )
+    on = _rpm(t, "on_rpm", p) if "on_rpm" in t else None
+    off = _rpm(t, "off_rpm", p) if "off_rpm" in t else math.inf
+    if on is not None and not off > on:
+        raise DesignError(
+            "notch.off_rpm", f"must be > notch.on_rpm = {on / RPM:g} rpm; got {off / RPM:g}"
+        )
+    sched: tuple[float, ...] = ()
+    if "schedule_rpm" in t:
+        v = _numbers(t["schedule_rpm"], "notch.schedule_rpm", "rpm")
+        if not all(a < b for a, b in zip([0.0, *v[:-1]], v, strict=True)):
+            raise DesignError(
+                "notch.schedule_rpm", f"expected increasing speeds > 0 rpm; got {_show(v)}"
+            )
+        if v[-1] > MAX_SPEED_RPM:
+            raise DesignError(
+                "notch.schedule_rpm", f"must be <= {MAX_SPEED_RPM:g} rpm; got {v[-1]:g}"
+            )
+        lo = v[0] if on is None else on / RPM
+        if v[0] < lo or v[-1] >= off / RPM:
+            raise DesignError(
+                "notch.schedule_rpm",
+                f"expected speeds in [notch.on_rpm, notch.off_rpm) = [{lo:g}, {off / RPM:g}) "
+                f"rpm; got {_show(v)}",
+            )
+        sched = tuple(x * RPM for x in v)
+    return Notch(
+        enable=enable,
+        harmonics=_harmonics(t.get("harmonics", [1]), "notch.harmonics", MAX_NOTCH_HARMONICS),
+        gain=_number(t, "gain", p, unit="1/s", default=10.0, positive=True, maximum=MAX_NOTCH_GAIN),
+        placement=placement,
+        fraction=fraction,
+        schedule=_string(t, "schedule", p, "inverse", choices=NOTCH_SCHEDULES),
+        schedule_speeds=sched,
+        on_speed=on,
+        off_speed=off,
+    )
 
 
 def design_from_dict(raw: Mapping[str, Any], source: str = "", sha256: str = "") -> Design:
@@ -1233,6 +1570,7 @@ def design_from_dict(raw: Mapping[str, Any], source: str = "", sha256: str = "")
         "max_displacement_fraction": "of clearance",
         "max_current_fraction": "of max current",
         "max_ff_worst_tilt_deg": "deg",
+        **SYNC_GATE_KEYS,
     }
     _check_keys(t, set(gate_num) | {"stable", "max_zone", "maneuvers"}, "gates")
     sA = limits.sensitivity_zones[0]
@@ -1272,6 +1610,10 @@ def design_from_dict(raw: Mapping[str, Any], source: str = "", sha256: str = "")
     uncertainty = _param_box(t, "uncertainty", UNCERTAIN_PARAMETERS)
     _check_box_ends(uncertainty, rotor, bearings, sensors, amplifier, controller)
 
+    unbalance = _parse_unbalance(raw, _table(raw, "rotor", ""))
+    runout = _parse_runout(raw)
+    notch = _parse_notch(raw)
+
     if not sha256:
         sha256 = hashlib.sha256(_dumps(raw).encode()).hexdigest()
     return Design(
@@ -1291,6 +1633,9 @@ def design_from_dict(raw: Mapping[str, Any], source: str = "", sha256: str = "")
         raw=raw,
         source=source,
         sha256=sha256,
+        unbalance=unbalance,
+        runout=runout,
+        notch=notch,
     )
 
 

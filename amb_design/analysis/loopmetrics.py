@@ -171,10 +171,7 @@ def loop_metrics(
     stable = growth <= 0
     T = fam.scale
     ii, oo = fam.input_index(list(ins)), fam.output_index(list(outs))
-    if fam.A0 is not None:
-        Bf = fam.B0[None] + speeds[:, None, None] * fam.B1[None]
-    else:
-        Bf = np.stack([fam.at(w)[1] for w in speeds])
+    Bf = fam.B_stack(speeds)
     res = factorize(
         A,
         Bf[:, :, ii] / T[None, :, None],

@@ -9,6 +9,10 @@ The engine (:mod:`~amb_design.model.engine`: eigen-decomposition with the one co
 frequency responses modal or Schur; :mod:`~amb_design.model.propagate`: time propagation)
     eigen, Eigen, factorize, Responses, family_responses, direct_response, participation,
     simulate_lti, discretize, propagate_segments
+Synchronous (nX) response and stability over speed bands
+    solve_at, family_synchronous, family_certificate, FamilyCertificate
+Speed-tracking notch (:mod:`~amb_design.model.notch`)
+    notch_schedule, free_rotor_criticals
 Grids and searches (:mod:`~amb_design.model.search`: the one frequency-grid policy, the root
 finder, the peak refinement)
     frequency_grid, frequency_band, speed_grid, search_grid, illinois, refine_peaks
@@ -20,7 +24,7 @@ tuning, gates, report); ``tests/test_architecture.py`` keeps it so.
 """
 
 from .blas import single_blas_thread
-from .chain import closed_loop, controller_block, counts_per_metre
+from .chain import closed_loop, controller_block, counts_per_metre, notch_schedule
 from .engine import (
     EIG_COND_LIMIT,
     Eigen,
@@ -29,9 +33,12 @@ from .engine import (
     eigen,
     factorize,
     family_responses,
+    family_synchronous,
     participation,
+    solve_at,
 )
-from .family import ClosedLoopFamily, closed_loop_family
+from .family import ClosedLoopFamily, FamilyCertificate, closed_loop_family, family_certificate
+from .notch import free_rotor_criticals
 from .plant import MechanicalModel, bearing_transform, mechanical_model, plant_at, sensor_transform
 from .propagate import discretize, propagate_segments, simulate_lti
 from .search import (
@@ -49,6 +56,7 @@ __all__ = [
     "EIG_COND_LIMIT",
     "ClosedLoopFamily",
     "Eigen",
+    "FamilyCertificate",
     "MechanicalModel",
     "Responses",
     "bearing_transform",
@@ -62,11 +70,15 @@ __all__ = [
     "discretize",
     "eigen",
     "factorize",
+    "family_certificate",
     "family_responses",
+    "family_synchronous",
+    "free_rotor_criticals",
     "frequency_band",
     "frequency_grid",
     "illinois",
     "mechanical_model",
+    "notch_schedule",
     "participation",
     "plant_at",
     "propagate_segments",
@@ -75,5 +87,6 @@ __all__ = [
     "sensor_transform",
     "simulate_lti",
     "single_blas_thread",
+    "solve_at",
     "speed_grid",
 ]

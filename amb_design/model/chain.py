@@ -25,9 +25,10 @@ import scipy.signal as ss
 from ..design import CHANNELS, Design
 from ..errors import InputError
 from .blocks import Block, connect
+from .engine import balancing_scale
 from .plant import plant_at
 
-__all__ = ["closed_loop", "controller_block", "counts_per_metre"]
+__all__ = ["closed_loop", "controller_block", "counts_per_metre", "notch_schedule"]
 
 _FEEDBACK_OUTPUTS = (
     "x",
@@ -180,8 +181,10 @@ def _delay_block(T: float, order: int, names_in, names_out) -> Block:
 
 
 def _wire_to_amplifier(design: Design, blocks: list, wiring: dict, source: dict) -> None:
-    """Wire each channel's controller signal ``source[c] = (signal, gain)`` to the amplifier
-    input, through the continuous Padé delay block when ``controller.delay > 0``."""
+    """Wire each channel's controller signal ``source[c] = (signal, gain)`` (or a dict of
+    ``{signal: gain}`` terms) to the amplifier input, through the continuous Padé delay block
+    when ``controller.delay > 0``."""
+    source = {c: (v if isinstance(v, dict) else {v[0]: v[1]}) for c, v in source.items()}
     if design.controller.delay > 0:
         blocks.append(
             _delay_block(
@@ -191,12 +194,12 @@ def _wire_to_amplifier(design: Design, blocks: list, wiring: dict, source: dict)
                 [f"dl_out_{c}" for c in CHANNELS],
             )
         )
-        for c, (sig, g) in source.items():
-            wiring[f"dl_in_{c}"] = {sig: g}
+        for c, terms in source.items():
+            wiring[f"dl_in_{c}"] = dict(terms)
             wiring[f"ua_{c}"] = {f"dl_out_{c}": 1.0}
     else:
-        for c, (sig, g) in source.items():
-            wiring[f"ua_{c}"] = {sig: g}
+        for c, terms in source.items():
+            wiring[f"ua_{c}"] = dict(terms)
 
 
 def _mech_block(design: Design, speed: float) -> Block:
@@ -284,10 +287,12 @@ def _continuous_part(design: Design, speed: float, parts):
     return connect(blocks, cwiring, cont_exo, cont_out), cont_exo, cont_out
 
 
-def sampled_closer(design: Design, controller: ct.LTI | None):
+def sampled_closer(design: Design, controller: ct.LTI | None, notch=None):
     """A function ``speed -> (A, B, C, D, inputs, outputs, states, Ts)`` of a sampled design's
     exact discrete loop. The continuous part is affine in speed (assembled once, at speeds 0
-    and 1); each call only takes the matrix exponential of the hold and closes the loop."""
+    and 1); each call only takes the matrix exponential of the hold and closes the loop.
+    ``notch`` (a :class:`~amb_design.model.notch.NotchSchedule`) adds the discrete
+    speed-tracking notch of its band at each speed."""
     parts = _parts(design, 0.0, controller)
     con0, cont_exo, cont_out = _continuous_part(design, 0.0, parts)
     con1, _, _ = _continuous_part(design, 1.0, _parts(design, 1.0, controller))
@@ -324,9 +329,17 @@ def sampled_closer(design: Design, controller: ct.LTI | None):
         for c in CHANNELS:
             dwiring[f"sh_in_{c}"] = {f"v_{c}": -1.0}
             dwiring[f"pc_hold_{c}"] = {f"sh_out_{c}": 1.0, f"d_amp_{c}": 1.0}
+        ctrl_out = "sh_in_{c}"
     else:
         for c in CHANNELS:
             dwiring[f"pc_hold_{c}"] = {f"v_{c}": -1.0, f"d_amp_{c}": 1.0}
+        ctrl_out = "pc_hold_{c}"
+    if notch is not None:
+        from .notch import wire_notch
+
+        src = {c: dwiring[ctrl_out.format(c=c)] for c in CHANNELS}
+        for c, terms in wire_notch(design, dwiring, "po_sensor_{c}", cpm, src).items():
+            dwiring[ctrl_out.format(c=c)] = terms
     d_out = ["po_" + o for o in outputs]
 
     def close(speed: float):
@@ -345,7 +358,12 @@ def sampled_closer(design: Design, controller: ct.LTI | None):
         )
         # amp_in seen by the loop includes d_amp (held): the amp_in output of the plant block
         # already carries hold_*, which is u + d_amp here.
-        con_d = connect([plant_d, ctrl, *extra], dwiring, exo, d_out)
+        blocks = [plant_d, ctrl, *extra]
+        if notch is not None:
+            from .notch import notch_block
+
+            blocks.append(notch_block(design, notch.band_at(speed), speed, Ts))
+        con_d = connect(blocks, dwiring, exo, d_out)
         return (
             con_d.A,
             con_d.B,
@@ -360,20 +378,29 @@ def sampled_closer(design: Design, controller: ct.LTI | None):
     return close
 
 
-def assemble(design: Design, speed: float, controller: ct.LTI | None):
+def assemble(design: Design, speed: float, controller: ct.LTI | None, notch=None):
     """Return (A, B, C, D, inputs, outputs, states, dt) of the closed loop at ``speed`` (rad/s).
 
     Continuous: the interconnection of the blocks; sampled: the exact zero-order-hold
     equivalent of the continuous part, then closed through the discrete controller
-    (:func:`sampled_closer`).
+    (:func:`sampled_closer`). ``notch``: a :class:`~amb_design.model.notch.NotchBand`
+    (continuous; its rotation ``T0 + speed T1`` is used as is, so two assemblies give the
+    band's affine parts) or a :class:`~amb_design.model.notch.NotchSchedule` (sampled); None
+    for the loop without the speed-tracking notch.
     """
     if design.controller.sampled:
-        return sampled_closer(design, controller)(speed)
-    mech, ctrl, amp, outb, amp_in_blk, _, exo, outputs, _, wiring = _parts(
+        return sampled_closer(design, controller, notch)(speed)
+    mech, ctrl, amp, outb, amp_in_blk, _, exo, outputs, cpm, wiring = _parts(
         design, speed, controller
     )
     blocks = [mech, amp, outb, ctrl, amp_in_blk]
-    _wire_to_amplifier(design, blocks, wiring, {c: (f"v_{c}", -1.0) for c in CHANNELS})
+    source = {c: {f"v_{c}": -1.0} for c in CHANNELS}
+    if notch is not None:
+        from .notch import notch_block, wire_notch
+
+        blocks.append(notch_block(design, notch, speed))
+        source = wire_notch(design, wiring, "sensor_{c}", cpm, source)
+    _wire_to_amplifier(design, blocks, wiring, source)
     con = connect(blocks, wiring, exo, outputs)
     return con.A, con.B, con.C, con.D, con.inputs, con.outputs, con.states, 0.0
 
@@ -403,6 +430,8 @@ def closed_loop(design: Design, speed: float, controller: ct.LTI | None = None) 
         ``d_sensor``); control currents ``i_*`` (A, without bias); amplifier inputs
         ``amp_in_*`` (counts); bearing forces ``F_*`` (N); bearing torques ``M_beta, M_alpha``
         (N m); and for the coupled base ``theta_x, theta_y, thetadot_x, thetadot_y``.
+        With ``notch.enable`` the speed-tracking notch of the band holding ``speed`` is in the
+        loop (states ``notch1x_xu_1`` ...; :mod:`amb_design.model.notch`).
 
     Examples
     --------
@@ -413,7 +442,12 @@ def closed_loop(design: Design, speed: float, controller: ct.LTI | None = None) 
     (20, True)
     >>> G = cl["beta", "thetadot_x"]          # tilt response to a base rate
     """
-    A, B, C, D, inputs, outputs, states, dt = assemble(design, speed, controller)
+    notch = None
+    if design.notch.enable:
+        notch = notch_schedule(design, controller)
+        if not design.controller.sampled:
+            notch = notch.band_at(speed)
+    A, B, C, D, inputs, outputs, states, dt = assemble(design, speed, controller, notch)
     return ct.ss(
         A,
         B,
@@ -425,3 +459,75 @@ def closed_loop(design: Design, speed: float, controller: ct.LTI | None = None) 
         states=list(states),
         name="closed_loop",
     )
+
+
+# --------------------------------------------------------------------------------------------
+# the speed-tracking notch's schedule: the loop it closes around (amb_design.model.notch)
+# --------------------------------------------------------------------------------------------
+def _notch_loop_map(design: Design, controller):
+    """``M(speeds, h)``: the map from the filter output to its input with the notch absent,
+    (S, 4, 4) complex, at ``j h W`` (continuous) or ``e^{j h W Ts}`` (sampled)."""
+    nt = design.notch
+    cpm = counts_per_metre(design)
+    sampled = design.controller.sampled
+    if sampled:
+        closer = sampled_closer(design, controller)
+        A0 = None
+        *_, ins, outs, _, Ts = closer(0.0)
+    else:
+        A0, B0, C, D, ins, outs, _, _ = assemble(design, 0.0, controller)
+        A1, B1, *_ = assemble(design, 1.0, controller)
+        A1, B1 = A1 - A0, B1 - B0
+        Ts = 0.0
+    inj = "d_sensor_{c}" if nt.placement == "series" else "d_amp_{c}"
+    ii = [list(ins).index(inj.format(c=c)) for c in CHANNELS]
+    oo = [list(outs).index(f"sensor_{c}") for c in CHANNELS]
+
+    def M(speeds, h):
+        speeds = np.atleast_1d(np.asarray(speeds, float))
+        out = np.empty((speeds.size, 4, 4), complex)
+        for k, w in enumerate(speeds):
+            if A0 is None:
+                A, B, C_, D_, *_ = closer(float(w))
+                x = np.exp(1j * h * w * Ts)
+            else:
+                A, B, C_, D_ = A0 + w * A1, B0 + w * B1, C, D
+                x = 1j * h * w
+            Tb = balancing_scale(A)
+            Ab = A * (Tb[None, :] / Tb[:, None])
+            X = np.linalg.solve(x * np.eye(A.shape[0]) - Ab, B[:, ii] / Tb[:, None])
+            G = (C_[oo] * Tb[None, :]) @ X + D_[np.ix_(oo, ii)]
+            if nt.placement == "series":
+                out[k] = -(nt.fraction * G + (1.0 - nt.fraction) * np.eye(4))
+            else:
+                out[k] = -cpm * G
+        return out
+
+    return M, Ts
+
+
+def notch_schedule(design: Design, controller: ct.LTI | None = None):
+    """The speed-tracking notch of ``design`` over speed: switch-on speed, breakpoints, bands
+    (:class:`~amb_design.model.notch.NotchSchedule`; the method is in
+    :mod:`amb_design.model.notch`).
+
+    Parameters
+    ----------
+    design : Design
+        ``design.notch`` gives the filter; the loop it closes around is the design's (or
+        ``controller``'s) without the notch.
+    controller : control.LTI, optional
+        Replaces the design's PID (as :func:`closed_loop`).
+
+    Examples
+    --------
+    >>> import amb_design as amb
+    >>> from amb_design.model.chain import notch_schedule
+    >>> s = notch_schedule(amb.load_design().updated({"notch.enable": True}))
+    >>> round(s.on_speed / amb.RPM), len(s.bands) > 2
+    (609, True)
+    """
+    from .notch import build_schedule
+
+    M, Ts = _notch_loop_map(design, controller)
+    return build_schedule(design, M, Ts)

@@ -43,6 +43,7 @@ __all__ = [
     "factorize",
     "modal_condition",
     "participation",
+    "solve_at",
 ]
 
 #: Largest kappa_1(V) of an eigenvector matrix that the modal routes accept (see the module).
@@ -417,11 +418,89 @@ def family_responses(
     ii, oo = fam.input_index(list(inputs)), fam.output_index(list(outputs))
     A = fam.A_stack(speeds)
     T = fam.scale
-    if fam.A0 is not None:
-        sp = np.asarray(speeds, float)
-        Bb = (fam.B0[None] + sp[:, None, None] * fam.B1[None])[:, :, ii] / T[None, :, None]
-    else:
-        Bb = np.stack([fam.at(w)[1][:, ii] for w in speeds]) / T[None, :, None]
+    Bb = fam.B_stack(speeds)[:, :, ii] / T[None, :, None]
     Cb = (fam.C * T[None, :])[oo]
     Db = fam.D[np.ix_(oo, ii)]
     return factorize(A, Bb, Cb, Db, fam.dt, method)
+
+
+def solve_at(A, B, C, D, x, U) -> np.ndarray:
+    """``C_k (x_k I - A_k)^-1 B_k U_k + D_k U_k`` for a stack of systems, each at its own point.
+
+    One LU solve per system (the synchronous response of a rotor: speed k evaluated at its own
+    ``x_k = j n W_k``), batched over the stack. This is the engine's evaluator for one point per
+    system; :class:`Responses` is the one for many points per system.
+
+    Parameters
+    ----------
+    A : ndarray (S, n, n)
+    B : ndarray (S, n, m)
+    C : ndarray (p, n) or (S, p, n)
+    D : ndarray (p, m) or (S, p, m)
+    x : array_like (S,) complex
+        ``j w`` (continuous) or ``exp(j w Ts)`` (sampled) per system.
+    U : array_like (S, m) or (S, m, r) complex
+        Input amplitudes per system (r columns: r separate excitations).
+
+    Returns
+    -------
+    ndarray (S, p) or (S, p, r) complex
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> A = np.array([[[-1.0]], [[-2.0]]])
+    >>> B, C, D = np.ones((2, 1, 1)), np.ones((1, 1)), np.zeros((1, 1))
+    >>> Y = solve_at(A, B, C, D, [1j, 1j], np.ones((2, 1)))
+    >>> np.round(Y[:, 0], 6).tolist()
+    [(0.5-0.5j), (0.4-0.2j)]
+    """
+    A = np.asarray(A, float)
+    S, n = A.shape[0], A.shape[1]
+    U = np.asarray(U, complex)
+    vec = U.ndim == 2
+    U = U[:, :, None] if vec else U
+    x = np.asarray(x, complex).reshape(S)
+    M = -A.astype(complex)
+    idx = np.arange(n)
+    M[:, idx, idx] += x[:, None]
+    rhs = np.matmul(np.asarray(B, float), U)
+    X = np.linalg.solve(M, rhs)
+    C = np.asarray(C, float)
+    D = np.asarray(D, float)
+    Y = np.matmul(C, X) + np.matmul(D, U)
+    return Y[:, :, 0] if vec else Y
+
+
+def family_synchronous(fam, speeds, inputs: Sequence[str], outputs: Sequence[str], U, harmonic=1):
+    """Steady-state response of a :class:`~amb_design.model.family.ClosedLoopFamily` to inputs
+    at ``harmonic`` times the rotor speed, at every speed: :func:`solve_at` of the balanced loop
+    at ``x = j n W`` (continuous) or ``exp(j n W Ts)`` (sampled, the loop's own z).
+
+    Parameters
+    ----------
+    fam : ClosedLoopFamily
+    speeds : array_like (S,)
+        Rotor speeds W (rad/s).
+    inputs, outputs : sequence of str
+        Signal names.
+    U : array_like (S, len(inputs)) or (S, len(inputs), r) complex
+        Input phasors per speed (``u(t) = Re(U exp(j n W t))``).
+    harmonic : int
+        n.
+
+    Returns
+    -------
+    ndarray (S, len(outputs)) or (S, len(outputs), r) complex
+        Output phasors.
+    """
+    sp = np.atleast_1d(np.asarray(speeds, float))
+    ii, oo = fam.input_index(list(inputs)), fam.output_index(list(outputs))
+    T = fam.scale
+    A = fam.A_stack(sp)
+    B = fam.B_stack(sp)[:, :, ii] / T[None, :, None]
+    C = (fam.C * T[None, :])[oo]
+    D = fam.D[np.ix_(oo, ii)]
+    w = harmonic * sp
+    x = np.exp(1j * w * fam.dt) if fam.dt else 1j * w
+    return solve_at(A, B, C, D, x, U)

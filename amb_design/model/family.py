@@ -7,6 +7,12 @@ assemble`. Sampled design (``controller.Ts > 0``): the hold makes the loop ``exp
 not affine; :meth:`ClosedLoopFamily.at` rebuilds the exact discrete equivalent at each speed
 (memoized per speed: the same speed always gives the same matrices).
 
+Speed-tracking notch (``notch.enable``, :mod:`amb_design.model.notch`). Its rotation is exact at
+breakpoints and linear in speed between them, and it is switched on and off at set speeds, so
+the continuous family is *piecewise* affine: ``A(Omega) = A0_k + Omega*A1_k`` on band k
+(:meth:`ClosedLoopFamily.affine_bands`); ``A0``/``A1`` are then None and :meth:`at` picks the
+band. :func:`family_certificate` certifies stability band by band.
+
 Balancing. The seed loop is badly scaled (state rows from 1 to 1e10 when the controller works in
 ADC counts). The family carries one diagonal, power-of-two similarity ``T``
 (:func:`~amb_design.model.engine.balancing_scale` of ``|A(speed_ref)| + |A(0)|``) applied at every
@@ -32,10 +38,10 @@ import numpy as np
 
 from ..design import RPM, Design
 from ..errors import InputError
-from .chain import assemble, sampled_closer
+from .chain import assemble, notch_schedule, sampled_closer
 from .engine import balancing_scale
 
-__all__ = ["ClosedLoopFamily", "closed_loop_family"]
+__all__ = ["ClosedLoopFamily", "FamilyCertificate", "closed_loop_family", "family_certificate"]
 
 MECH_STATES = ("x", "beta", "y", "alpha", "x_dot", "beta_dot", "y_dot", "alpha_dot")
 POS_STATES = ("x", "beta", "y", "alpha")
@@ -59,13 +65,19 @@ class ClosedLoopFamily:
     inputs, outputs, states : tuple of str
         Signal and state names, as :func:`amb_design.closed_loop`.
     A0, A1, B0, B1 : ndarray or None
-        Affine parts (continuous designs); None for a sampled design.
+        Affine parts (continuous designs); None for a sampled design and for a continuous one
+        with the speed-tracking notch (piecewise affine: see ``bands``).
     C, D : ndarray
         Output matrices (speed independent).
     scale : ndarray
         Balancing scale ``T``: state ``i`` of the balanced system is ``x_i / T_i``.
     speed_ref : float
         Speed (rad/s) at which the scale was computed.
+    bands : tuple
+        Continuous design with the notch: ``(lo, hi, A0, A1, B0, B1)`` per speed band
+        ``[lo, hi)`` (rad/s), covering the real line; empty otherwise.
+    notch : NotchSchedule or None
+        The notch resolved over speed (:func:`amb_design.model.chain.notch_schedule`).
     """
 
     design: Design
@@ -84,6 +96,8 @@ class ClosedLoopFamily:
     speed_ref: float
     _rebuilt: dict = field(default_factory=dict, repr=False)
     _closer: object = field(default=None, repr=False)
+    bands: tuple = ()
+    notch: object = None
 
     # ---- matrices -----------------------------------------------------------------------------
     @property
@@ -99,6 +113,9 @@ class ClosedLoopFamily:
         """
         if self.A0 is not None:
             return self.A0 + speed * self.A1, self.B0 + speed * self.B1, self.C, self.D
+        if self.bands:
+            _, _, A0, A1, B0, B1 = self.bands[self._band(speed)]
+            return A0 + speed * A1, B0 + speed * B1, self.C, self.D
         key = float(speed)
         m = self._rebuilt.get(key)
         if m is None:
@@ -114,14 +131,63 @@ class ClosedLoopFamily:
         T = self.scale
         return A * (T[None, :] / T[:, None]), B / T[:, None], C * T[None, :], D
 
+    def _band(self, speed) -> int:
+        his = [b[1] for b in self.bands[:-1]]
+        return int(np.searchsorted(his, float(speed), side="right"))
+
+    def _stack(self, speeds, which: int) -> np.ndarray:
+        """``A`` (which = 0) or ``B`` (which = 1) at every speed, unbalanced."""
+        sp = np.atleast_1d(np.asarray(speeds, float))
+        if self.A0 is not None:
+            P0, P1 = (self.A0, self.A1) if which == 0 else (self.B0, self.B1)
+            return P0[None] + sp[:, None, None] * P1[None]
+        if self.bands:
+            his = np.array([b[1] for b in self.bands[:-1]])
+            k = np.searchsorted(his, sp, side="right")
+            n = self.A0b.shape[0]
+            out = np.empty((sp.size, n, n if which == 0 else self.B0b.shape[1]))
+            for j in np.unique(k):
+                sel = k == j
+                b = self.bands[j]
+                P0, P1 = (b[2], b[3]) if which == 0 else (b[4], b[5])
+                out[sel] = P0[None] + sp[sel, None, None] * P1[None]
+            return out
+        return np.stack([self.at(w)[which] for w in sp])
+
+    @property
+    def A0b(self) -> np.ndarray:
+        """``A`` at speed 0 (any kind of family)."""
+        return self.at(0.0)[0]
+
+    @property
+    def B0b(self) -> np.ndarray:
+        """``B`` at speed 0 (any kind of family)."""
+        return self.at(0.0)[1]
+
     def A_stack(self, speeds: Sequence[float]) -> np.ndarray:
         """Balanced ``A`` at every speed, shape (len(speeds), n, n)."""
         T = self.scale
         S = T[None, :] / T[:, None]
+        return self._stack(speeds, 0) * S[None]
+
+    def B_stack(self, speeds: Sequence[float]) -> np.ndarray:
+        """``B`` at every speed (not balanced), shape (len(speeds), n, m)."""
+        return self._stack(speeds, 1)
+
+    def affine_bands(self) -> list[tuple[float, float, np.ndarray, np.ndarray]]:
+        """``(lo, hi, A0, A1)`` per speed band of a continuous family (one band
+        ``(-inf, inf)`` without the notch): ``A = A0 + W A1`` on ``[lo, hi)``.
+
+        Raises
+        ------
+        InputError
+            For a sampled family (not affine in speed).
+        """
         if self.A0 is not None:
-            sp = np.asarray(speeds, float)
-            return (self.A0 * S)[None] + sp[:, None, None] * (self.A1 * S)[None]
-        return np.stack([self.at(w)[0] * S for w in speeds])
+            return [(-np.inf, np.inf, self.A0, self.A1)]
+        if self.bands:
+            return [(b[0], b[1], b[2], b[3]) for b in self.bands]
+        raise InputError("family", "a sampled loop is not affine in speed")
 
     # ---- names --------------------------------------------------------------------------------
     def input_index(self, name: str | Sequence[str]):
@@ -205,17 +271,32 @@ def closed_loop_family(
             return hit[1]
     ref = default_speed_ref(design) if speed_ref is None else float(speed_ref)
     sampled = design.controller.sampled
-    closer = sampled_closer(design, controller) if sampled else None
+    schedule = None
+    bands = ()
+    if design.notch.enable:
+        schedule = notch_schedule(design, controller)
+    closer = sampled_closer(design, controller, schedule) if sampled else None
     if sampled:
         A0, B0, C, D, ins, outs, st, dt = closer(0.0)
         A1 = B1 = None
         Aref = closer(ref)[0]
+    elif schedule is not None:
+        bands = []
+        for b in schedule.bands:
+            A0, B0, C, D, ins, outs, st, dt = assemble(design, 0.0, controller, b)
+            A1_, B1_, *_ = assemble(design, 1.0, controller, b)
+            bands.append((b.lo, b.hi, A0, A1_ - A0, B0, B1_ - B0))
+        bands = tuple(bands)
+        k = int(np.searchsorted([b[1] for b in bands[:-1]], ref, side="right"))
+        Aref = bands[k][2] + ref * bands[k][3]
+        A0 = bands[int(np.searchsorted([b[1] for b in bands[:-1]], 0.0, side="right"))][2]
     else:
         A0, B0, C, D, ins, outs, st, dt = assemble(design, 0.0, controller)
         A1_, B1_, *_ = assemble(design, 1.0, controller)
         A1, B1 = A1_ - A0, B1_ - B0
         Aref = A0 + ref * A1
     scale = balancing_scale(np.abs(Aref) + np.abs(A0))
+    affine = not sampled and not bands
     fam = ClosedLoopFamily(
         design,
         controller,
@@ -223,16 +304,18 @@ def closed_loop_family(
         tuple(ins),
         tuple(outs),
         tuple(st),
-        None if sampled else A0,
-        A1,
-        None if sampled else B0,
-        B1,
+        A0 if affine else None,
+        A1 if affine else None,
+        B0 if affine else None,
+        B1 if affine else None,
         C,
         D,
         scale,
         ref,
         {},
         closer,
+        bands,
+        schedule,
     )
     if sampled:
         fam._rebuilt[0.0] = (A0, B0, C, D)
@@ -241,3 +324,107 @@ def closed_loop_family(
         while len(_memo) > _MEMO_SIZE:
             _memo.popitem(last=False)
     return fam
+
+
+# --------------------------------------------------------------------------------------------
+# stability over a speed range, band by band
+# --------------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class FamilyCertificate:
+    """Stability of a family over ``[w_lo, w_hi]``, one certificate per speed band.
+
+    Attributes
+    ----------
+    w_lo, w_hi : float
+        The range (rad/s).
+    pieces : tuple of (float, float, object)
+        ``(lo, hi, result)`` per band met: a :class:`~amb_design.model.exact.SpeedCertificate`
+        (continuous) or :class:`~amb_design.model.exact.SampledSpeedSearch` (sampled).
+    stable : bool
+        Every piece stable (for a sampled loop: no instability found).
+    first_unstable_speed : float or None
+        Lowest unstable speed found (rad/s).
+    bound : str
+        ``"exact"`` (continuous: every speed of the range) or ``"lower bound"`` (sampled: a
+        search, an instability found is certain, none found is not a proof).
+    """
+
+    w_lo: float
+    w_hi: float
+    pieces: tuple
+    stable: bool
+    first_unstable_speed: float | None
+    bound: str
+
+    def plot(self, ax=None):
+        """Unstable-eigenvalue count (continuous) or spectral radius (sampled) per band vs
+        speed (rpm), band edges dotted. Returns the axes."""
+        import matplotlib.pyplot as plt
+
+        if ax is None:
+            _, ax = plt.subplots()
+        for lo, _hi, r in self.pieces:
+            r.plot(ax=ax)
+            ax.axvline(lo / RPM, color="0.6", lw=0.6, ls=":")
+        ax.set_title(
+            ("stable" if self.stable else "UNSTABLE")
+            + f" {self.w_lo / RPM:.0f}-{self.w_hi / RPM:.0f} rpm ({self.bound}, "
+            f"{len(self.pieces)} band(s))"
+        )
+        if ax.get_legend() is not None:
+            ax.get_legend().remove()
+        return ax
+
+
+def family_certificate(fam: ClosedLoopFamily, w_lo: float, w_hi: float) -> FamilyCertificate:
+    """Certify a family's stability over ``[w_lo, w_hi]`` (rad/s), band by band.
+
+    Continuous: :func:`amb_design.model.exact.speed_certificate` on each band's affine parts
+    (exact over the whole continuous range); sampled:
+    :func:`amb_design.model.exact.sampled_speed_search` on each band (a lower bound).
+
+    Examples
+    --------
+    >>> import amb_design as amb
+    >>> from amb_design.model.family import family_certificate
+    >>> c = family_certificate(amb.closed_loop_family(amb.load_design()), 0.0, 6000 * amb.RPM)
+    >>> c.stable, c.bound
+    (True, 'exact')
+    """
+    from .exact import sampled_speed_search, speed_certificate
+
+    lo, hi = float(w_lo), float(w_hi)
+    if not hi > lo:
+        raise InputError("w_hi", f"expected a speed above w_lo = {lo:g} rad/s; got {hi:g}")
+    if fam.sampled:
+        edges = [(-np.inf, np.inf, None, None)]
+        if fam.notch is not None:
+            edges = [(b.lo, b.hi, None, None) for b in fam.notch.bands]
+    else:
+        edges = fam.affine_bands()
+    pieces = []
+    for a, b, A0, A1 in edges:
+        a2, b2 = max(a, lo), min(b, hi)
+        if not b2 > a2:
+            continue
+        if fam.sampled:
+            r = sampled_speed_search(lambda w: fam.at(w)[0], a2, b2, n_grid=101)
+        else:
+            r = speed_certificate(A0, A1, a2, b2)
+        pieces.append((a2, b2, r))
+    if fam.sampled:
+        bad = [r.first_unstable_speed for _, _, r in pieces if r.unstable_found]
+    else:
+        bad = [
+            r.first_unstable_speed if r.first_unstable_speed is not None else r.w_lo
+            for _, _, r in pieces
+            if not r.stable
+        ]
+    return FamilyCertificate(
+        lo,
+        hi,
+        tuple(pieces),
+        not bad,
+        float(min(bad)) if bad else None,
+        "lower bound" if fam.sampled else "exact",
+    )
