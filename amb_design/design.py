@@ -58,6 +58,7 @@ Examples
 from __future__ import annotations
 
 import copy
+import dataclasses
 import hashlib
 import math
 import numbers
@@ -604,6 +605,10 @@ class Design:
         Sensor runout per channel and harmonic (``[runout.<channel>]``).
     notch : Notch
         The speed-tracking notch (``[notch]``).
+    notch_basis : Design or None
+        The design whose loop the notch's rotation table is computed from: None (this one),
+        or, for a design made by :meth:`with_params`, the nominal design (a controller's
+        lookup table does not retune itself to a perturbed plant).
     """
 
     name: str
@@ -625,6 +630,7 @@ class Design:
     unbalance: Unbalance = field(default_factory=Unbalance)
     runout: tuple[RunoutLine, ...] = ()
     notch: Notch = field(default_factory=Notch)
+    notch_basis: Design | None = field(default=None, repr=False, compare=False)
 
     # ---- derived quantities ---------------------------------------------------------------
     @property
@@ -724,7 +730,10 @@ class Design:
             raw[sec][key] = (
                 {c: float(x) * v for c, x in cur.items()} if isinstance(cur, Mapping) else cur * v
             )
-        return design_from_dict(raw, source=self.source or self.name)
+        out = design_from_dict(raw, source=self.source or self.name)
+        if self.notch.enable:  # the notch's rotation table stays the nominal design's
+            out = dataclasses.replace(out, notch_basis=self.notch_basis or self)
+        return out
 
 
 # --------------------------------------------------------------------------------------------

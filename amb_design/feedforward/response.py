@@ -130,6 +130,13 @@ class _Model:
         outputs,
     ):
         _check_design(design)
+        if design.notch.enable:
+            raise InputError(
+                "notch.enable",
+                "the feedforward's mismatch responses scale the loop's parts by the believed "
+                "parameters and do not model the speed-tracking notch; evaluate the feedforward "
+                "on the design without it (notch.enable = false)",
+            )
         self.design, self.speed, self.basis = design, float(speed), basis
         self.sensors = sensors
         fam = closed_loop_family(design)

@@ -390,19 +390,29 @@ def assemble(design: Design, speed: float, controller: ct.LTI | None, notch=None
     """
     if design.controller.sampled:
         return sampled_closer(design, controller, notch)(speed)
-    mech, ctrl, amp, outb, amp_in_blk, _, exo, outputs, cpm, wiring = _parts(
+    return assemble_bands(design, speed, controller, [notch])[0]
+
+
+def assemble_bands(design: Design, speed: float, controller: ct.LTI | None, bands) -> list:
+    """:func:`assemble` (continuous) once per notch band of ``bands`` (None for no notch),
+    building the plant and controller blocks once."""
+    mech, ctrl, amp, outb, amp_in_blk, _, exo, outputs, cpm, wiring0 = _parts(
         design, speed, controller
     )
-    blocks = [mech, amp, outb, ctrl, amp_in_blk]
-    source = {c: {f"v_{c}": -1.0} for c in CHANNELS}
-    if notch is not None:
-        from .notch import notch_block, wire_notch
+    out = []
+    for notch in bands:
+        wiring = {k: dict(v) for k, v in wiring0.items()}
+        blocks = [mech, amp, outb, ctrl, amp_in_blk]
+        source = {c: {f"v_{c}": -1.0} for c in CHANNELS}
+        if notch is not None:
+            from .notch import notch_block, wire_notch
 
-        blocks.append(notch_block(design, notch, speed))
-        source = wire_notch(design, wiring, "sensor_{c}", cpm, source)
-    _wire_to_amplifier(design, blocks, wiring, source)
-    con = connect(blocks, wiring, exo, outputs)
-    return con.A, con.B, con.C, con.D, con.inputs, con.outputs, con.states, 0.0
+            blocks.append(notch_block(design, notch, speed))
+            source = wire_notch(design, wiring, "sensor_{c}", cpm, source)
+        _wire_to_amplifier(design, blocks, wiring, source)
+        con = connect(blocks, wiring, exo, outputs)
+        out.append((con.A, con.B, con.C, con.D, con.inputs, con.outputs, con.states, 0.0))
+    return out
 
 
 def closed_loop(design: Design, speed: float, controller: ct.LTI | None = None) -> ct.StateSpace:
@@ -515,7 +525,8 @@ def notch_schedule(design: Design, controller: ct.LTI | None = None):
     ----------
     design : Design
         ``design.notch`` gives the filter; the loop it closes around is the design's (or
-        ``controller``'s) without the notch.
+        ``controller``'s) without the notch, or its ``notch_basis``'s (the nominal design of
+        a :meth:`~amb_design.Design.with_params` variant: the table stays the nominal one).
     controller : control.LTI, optional
         Replaces the design's PID (as :func:`closed_loop`).
 
@@ -529,5 +540,19 @@ def notch_schedule(design: Design, controller: ct.LTI | None = None):
     """
     from .notch import build_schedule
 
-    M, Ts = _notch_loop_map(design, controller)
-    return build_schedule(design, M, Ts)
+    basis = design.notch_basis or design
+    key = (id(basis), id(controller))
+    hit = _SCHEDULES.get(key)
+    if hit is not None and hit[0] is basis and hit[1] is controller and hit[2] == design.notch:
+        return hit[3]
+    M, Ts = _notch_loop_map(basis, controller)
+    out = build_schedule(design, M, Ts)
+    _SCHEDULES[key] = (basis, controller, design.notch, out)
+    while len(_SCHEDULES) > 8:
+        _SCHEDULES.pop(next(iter(_SCHEDULES)))
+    return out
+
+
+#: The last few schedules, keyed by the (immutable) basis design and controller objects: the
+#: uncertainty box's designs share their nominal design's table (``Design.notch_basis``).
+_SCHEDULES: dict = {}

@@ -38,7 +38,7 @@ import numpy as np
 
 from ..design import RPM, Design
 from ..errors import InputError
-from .chain import assemble, notch_schedule, sampled_closer
+from .chain import assemble, assemble_bands, notch_schedule, sampled_closer
 from .engine import balancing_scale
 
 __all__ = ["ClosedLoopFamily", "FamilyCertificate", "closed_loop_family", "family_certificate"]
@@ -282,10 +282,11 @@ def closed_loop_family(
         Aref = closer(ref)[0]
     elif schedule is not None:
         bands = []
-        for b in schedule.bands:
-            A0, B0, C, D, ins, outs, st, dt = assemble(design, 0.0, controller, b)
-            A1_, B1_, *_ = assemble(design, 1.0, controller, b)
-            bands.append((b.lo, b.hi, A0, A1_ - A0, B0, B1_ - B0))
+        at0 = assemble_bands(design, 0.0, controller, schedule.bands)
+        at1 = assemble_bands(design, 1.0, controller, schedule.bands)
+        for b, m0, m1 in zip(schedule.bands, at0, at1, strict=True):
+            A0, B0, C, D, ins, outs, st, dt = m0
+            bands.append((b.lo, b.hi, A0, m1[0] - A0, B0, m1[1] - B0))
         bands = tuple(bands)
         k = int(np.searchsorted([b[1] for b in bands[:-1]], ref, side="right"))
         Aref = bands[k][2] + ref * bands[k][3]
