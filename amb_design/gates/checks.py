@@ -9,6 +9,7 @@ import numpy as np
 
 from ..design import RPM, Design
 from .results import ZONES, GateResult, gate
+from .synchronous import synchronous_gates
 
 __all__ = ["GROUPS"]
 
@@ -302,4 +303,5 @@ GROUPS = [
     ("margins", margin_gates),
     ("maneuvers", maneuver_gates),
     ("feedforward", feedforward_gates),
+    ("synchronous", synchronous_gates),
 ]

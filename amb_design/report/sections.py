@@ -10,6 +10,7 @@ import numpy as np
 
 from ..design import CHANNELS, RPM
 from .page import Context, Figure, Section, esc, fmt, table
+from .synchronous import section_synchronous
 
 __all__ = ["SECTIONS", "report_analysis"]
 
@@ -586,6 +587,7 @@ SECTIONS = [
     ("margins", section_margins),
     ("maneuvers A/B", section_maneuvers),
     ("maneuver envelope", section_envelope),
+    ("synchronous response", section_synchronous),
     ("feedforward", section_feedforward),
     ("seed reproduction", section_reproduction),
 ]
