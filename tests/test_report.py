@@ -20,6 +20,7 @@ SECTION_IDS = [
     "margins",
     "maneuvers",
     "envelope",
+    "synchronous",
     "feedforward",
     "reproduction",
     "sign-off",
@@ -38,6 +39,9 @@ FIGURES = [
     "maneuver_A",
     "maneuver_B",
     "envelope",
+    "synchronous_displacement",
+    "synchronous_current",
+    "notch_campbell",
     "feedforward_tradeoff",
     "reproduction",
 ]
@@ -83,6 +87,8 @@ def test_metrics_validate_against_the_shipped_schema(request, which):
     assert m["design"]["name"] == "seed_table1"
     assert m["stability"]["stable"] is True
     assert set(m["maneuvers"]) == {"A", "B"}
+    sy = m["synchronous"]
+    assert sy["current_a"] > 0.6 and sy["notch"]["current_a"] < 0.05  # the seed's 1X load
     wc = m["feedforward"]["worst_case_peak_tilt_deg"]
     assert wc["robust"] <= wc["1"] + 1e-12 and wc["1"] < wc["0.5"] < wc["none"]
 
