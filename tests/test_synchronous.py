@@ -285,3 +285,34 @@ def test_notch_study_and_plots(study):
     r.plot()
     r.plot_current()
     st.certificate.plot()
+
+
+# --------------------------------------------------------------------------------------------
+# gates
+# --------------------------------------------------------------------------------------------
+def test_synchronous_gates_of_the_seed():
+    """Default: the displacement gate only (0.3 of clearance), which the seed passes at
+    4000 rpm (72.4 um); the opt-in current gate fails it (1.23 A of 0.5 A); with the notch the
+    displacement gate fails (251 um: contact)."""
+    from amb_design.gates.synchronous import synchronous_gates
+
+    res, _ = synchronous_gates(SEED)
+    assert [(g.name, g.passed) for g in res] == [("sync_displacement", True)]
+    assert res[0].measured == pytest.approx(72.38 / 250, rel=1e-3)
+    res, _ = synchronous_gates(SEED.updated({"gates.max_sync_current_fraction": 1.0}))
+    cur = {g.name: g for g in res}["sync_current"]
+    assert not cur.passed and cur.measured == pytest.approx(1.2266 / 0.5, rel=1e-3)
+    assert "4000 rpm" in cur.where
+    res, _ = synchronous_gates(NOTCH)
+    assert not res[0].passed and res[0].measured > 1.0
+    off = SEED.updated({"gates.max_sync_displacement_fraction": False})
+    assert synchronous_gates(off)[0] == []
+
+
+def test_maneuver_plus_synchronous_adds_the_parts():
+    from amb_design.analysis.synchronous import maneuver_plus_synchronous
+
+    r = maneuver_plus_synchronous(SEED, "A", speeds=[3000 * RPM])
+    assert r["current_a"] == pytest.approx(r["sync_a"] + r["maneuver_a"], rel=1e-12)
+    assert r["sync_a"] == pytest.approx(0.6406, rel=1e-3)
+    assert 0.29 < r["maneuver_a"] < 0.31  # maneuver A at 3000 rpm, feedback alone

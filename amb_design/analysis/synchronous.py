@@ -58,6 +58,7 @@ __all__ = [
     "SyncResponse",
     "SynchronousResult",
     "displacement_zone",
+    "maneuver_axes",
     "maneuver_plus_synchronous",
     "notch_design",
     "notch_study",
@@ -591,12 +592,23 @@ def notch_study(design: Design, speeds=None, w_hi: float | None = None) -> Notch
 # --------------------------------------------------------------------------------------------
 # a maneuver on top of the synchronous load
 # --------------------------------------------------------------------------------------------
+def maneuver_axes(design: Design) -> tuple[str, ...]:
+    """The maneuver axes to run: one suffices for an x/y-symmetric design (the model's
+    rotation symmetry), else both."""
+    ki, kh, ch = design.bearings.Ki, design.bearings.Kh, design.controller.channels
+    sym = ki[0] == ki[2] and ki[1] == ki[3] and kh[0] == kh[2] and kh[1] == kh[3]
+    sym = sym and ch[0] == ch[2] and ch[1] == ch[3]
+    sym = sym and design.base.pivot_offset == (0.0, 0.0, 0.0)
+    return ("x",) if sym else ("x", "y")
+
+
 def maneuver_plus_synchronous(
-    design: Design, name: str = "A", speeds=None, axes=("x", "y"), dt: float | None = None
+    design: Design, name: str = "A", speeds=None, axes=None, dt: float | None = None
 ) -> dict:
     """Peak control current of maneuver ``name`` on top of the synchronous load, per channel:
     ``|i_sync(W)| + max_t |i_maneuver(t)|`` (exact when the sinusoid's phase is free; see the
-    module docstring), worst over ``speeds`` (rad/s; default nominal and top) and ``axes``.
+    module docstring), worst over ``speeds`` (rad/s; default nominal and top) and ``axes``
+    (default :func:`maneuver_axes`).
 
     Returns
     -------
@@ -616,6 +628,7 @@ def maneuver_plus_synchronous(
         else check_speeds(speeds)
     )
     sync = sync_response(design, sp)
+    axes = maneuver_axes(design) if axes is None else tuple(axes)
     best = {"current_a": -1.0}
     for k, w in enumerate(sp):
         for ax in axes:

@@ -266,7 +266,7 @@ def section_synchronous(ctx: Context) -> Section:
         mrows = []
         mm = {}
         for name in d.gates.maneuvers:
-            r = maneuver_plus_synchronous(d, name, axes=("x",) if _symmetric(d) else ("x", "y"))
+            r = maneuver_plus_synchronous(d, name)
             mm[name] = {k: r[k] for k in ("current_a", "sync_a", "maneuver_a", "fraction")}
             mrows.append(
                 (
@@ -311,12 +311,6 @@ def _channel(design, which: str) -> float:
 
     v = design if which == "own" else notch_design(design)
     return float(sync_response(v, [design.speed.nominal]).current_peak[0, CHANNELS.index("xu")])
-
-
-def _symmetric(d) -> bool:
-    ki, kh, ch = d.bearings.Ki, d.bearings.Kh, d.controller.channels
-    sym = ki[0] == ki[2] and ki[1] == ki[3] and kh[0] == kh[2] and kh[1] == kh[3]
-    return sym and ch[0] == ch[2] and ch[1] == ch[3] and d.base.pivot_offset == (0.0, 0.0, 0.0)
 
 
 def _runout_probe(d):
