@@ -29,7 +29,9 @@
 # * the closed-loop whirl modes (Campbell diagram) and the smallest damping ratio;
 # * maneuver A (0.1 rad/s^2 to 0.1 rad/s about x) at the nominal speed, optionally with the
 #   base-motion feedforward scaled by lambda: tilt, control currents against the linear range
-#   of the differential pair, and bearing displacement against the clearance zones.
+#   of the differential pair, and bearing displacement against the clearance zones;
+# * the synchronous (1X) load of the unbalance at the nominal speed, with and without the
+#   speed-tracking notch (its switch, gain and fraction are sliders too).
 
 # %%
 # %matplotlib inline
@@ -113,6 +115,38 @@ for name, r in (("seed kD = 0.02", result), ("tuned kD = 0.03", tuned_result)):
         f"peak current {m['peak_current_a']:.3f} A"
     )
 tuned_fig = result.plot()
+
+# %% [markdown]
+# ## The speed-tracking notch
+#
+# The app's checkbox puts the generalized notch (unbalance force rejection, `[notch]` in the
+# design file) in the loop; its gain (1/s: how fast the notch poles decay) and fraction (the
+# share of the controller's 1X action it removes) have sliders. Every number above then has the
+# filter in the loop, and the table beside them shows the 1X load at the nominal speed with and
+# without it. The seed's Table 1 unbalance (read as static, at the rotor centre) needs 0.64 A of
+# 1X current at 3000 rpm, more than the 0.5 A linear range; the notch removes the current, and
+# the rotor then whirls about its inertia axis, pushed out by the negative stiffness: a
+# displacement in ISO 14839-2 zone D. Current and displacement trade against each other.
+
+# %%
+from amb_design.analysis.synchronous import synchronous
+
+sync = synchronous(design)
+s = sync.summary()
+for label, r in (("own controller", s), ("with the notch", s["notch"])):
+    print(
+        f"{label}: {r['current_a']:.3g} A ({r['current_fraction']:.2f} of the range), "
+        f"{r['displacement_um']:.1f} um, zone {r['zone']} at {r['speed_rpm']:.0f} rpm"
+    )
+sync_fig = sync.plot()
+
+# %%
+notched, notched_result = tuning_update(design, {"notch": 1.0}, maneuver=None)
+w = notched_result.worst
+print(
+    f"with the notch: worst |S| {w['peak']:.3f} (zone {w['zone']}), min damping "
+    f"{notched_result.min_damping:.3f}"
+)
 
 # %% [markdown]
 # ## Writing the tuned design, and checking it

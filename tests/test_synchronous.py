@@ -316,3 +316,32 @@ def test_maneuver_plus_synchronous_adds_the_parts():
     assert r["current_a"] == pytest.approx(r["sync_a"] + r["maneuver_a"], rel=1e-12)
     assert r["sync_a"] == pytest.approx(0.6406, rel=1e-3)
     assert 0.29 < r["maneuver_a"] < 0.31  # maneuver A at 3000 rpm, feedback alone
+
+
+# --------------------------------------------------------------------------------------------
+# tuning: the notch's switch and sliders
+# --------------------------------------------------------------------------------------------
+def test_tuning_values_switch_the_notch():
+    from amb_design.errors import InputError
+    from amb_design.tuning import tuned_design, tuning_values
+
+    v = tuning_values(SEED)
+    assert (v["notch"], v["notch_gain"], v["notch_fraction"]) == (0.0, 10.0, 1.0)
+    d = tuned_design(SEED, {"notch": 1.0, "notch_gain": 5.0})
+    assert d.notch.enable and d.notch.gain == 5.0
+    with pytest.raises(InputError, match=r"values\.notch: expected 0 or 1"):
+        tuned_design(SEED, {"notch": 0.5})
+
+
+def test_tuning_update_with_the_notch():
+    """The app's step with the notch switched on: every view of the tuned design has the
+    filter in its loop (its states in the family), and the app's 1X table shows both loops.
+    (The checkbox itself is driven in tests/test_tuning.py's app test: it is in TUNING_KEYS.)"""
+    from amb_design.tuning import tuning_update
+    from amb_design.tuning.app import synchronous_html
+
+    d, r = tuning_update(SEED, {"notch": 1.0}, speeds=[0.0, 3000 * RPM], maneuver=None)
+    assert d.notch.enable and "notch1x_xu_1" in closed_loop_family(d).states
+    assert r.zone == "A" and bool(r.stable.all())
+    html = synchronous_html(d)
+    assert "1X load at 3000 rpm" in html and html.count("<tr>") == 3

@@ -14,7 +14,7 @@ from ..errors import InputError
 from .design_io import tuned_design, tuning_values, write_tuned_design
 from .view import TuningResult, evaluate
 
-__all__ = ["tuning_app", "tuning_update"]
+__all__ = ["synchronous_html", "tuning_app", "tuning_update"]
 
 
 def tuning_update(
@@ -66,7 +66,27 @@ def _slider_ranges(values: dict[str, float], design: Design) -> dict[str, tuple]
         "N": around(values["N"], floor=1.0),
         "speed_rpm": (design.speed.min_rpm, design.speed.max_rpm, 10.0),
         "lam": (0.0, 1.5, 0.05),
+        "notch_gain": (0.5, max(50.0, values["notch_gain"]), 0.5),
+        "notch_fraction": (0.05, 1.0, 0.05),
     }
+
+
+def synchronous_html(design: Design) -> str:
+    """The synchronous load at the nominal speed, with the design's controller (its notch if
+    enabled) and with the notch added: an HTML table for the app."""
+    from ..analysis.synchronous import synchronous
+
+    s = synchronous(design, [design.speed.nominal]).summary()
+    rows = "".join(
+        f"<tr><td>{lab}</td><td>{r['current_a']:.3g}</td><td>{r['current_fraction']:.2f}</td>"
+        f"<td>{r['displacement_um']:.1f}</td><td>{r['zone']}</td></tr>"
+        for lab, r in (("this design", s), ("with the notch", s["notch"]))
+    )
+    return (
+        f"<b>1X load at {s['speed_rpm']:.0f} rpm</b> (unbalance and runout)<table><tr><th></th>"
+        "<th>current (A)</th><th>of range</th><th>displacement (um)</th><th>ISO 14839-2</th>"
+        f"</tr>{rows}</table>"
+    )
 
 
 def tuning_app(
@@ -76,9 +96,11 @@ def tuning_app(
     lam: float | None = None,
     speeds=None,
 ):
-    """An ipywidgets app: sliders for kP, kI, kD, N, rotor speed and lambda; the sensitivity
-    peak and zone per channel, the Campbell diagram and the maneuver A response with its
-    limits, re-evaluated on each change; a button that writes the tuned design to TOML.
+    """An ipywidgets app: sliders for kP, kI, kD, N, rotor speed and lambda, and the
+    speed-tracking notch (on/off, gain, fraction); the sensitivity peak and zone per channel,
+    the Campbell diagram and the maneuver A response with its limits (all with the notch in
+    the loop when it is on), and the 1X load with and without the notch, re-evaluated on each
+    change; a button that writes the tuned design to TOML.
 
     Parameters
     ----------
@@ -127,6 +149,8 @@ def tuning_app(
         "N": "N (rad/s)",
         "speed_rpm": "speed (rpm)",
         "lam": "lambda",
+        "notch_gain": "notch gain (1/s)",
+        "notch_fraction": "notch fraction",
     }
     style = {"description_width": "90px"}
     layout = W.Layout(width="420px")
@@ -144,6 +168,9 @@ def tuning_app(
             style=style,
             layout=layout,
         )
+    sliders["notch"] = W.Checkbox(
+        value=bool(vals["notch"]), description="speed-tracking notch", style=style, layout=layout
+    )
     table = W.HTML()
     # the dashboard is a PNG in an Image widget, not a display() into an Output widget: a
     # headless runner (nbclient, nbconvert --execute) mimics a front end for Output widgets by
@@ -156,14 +183,14 @@ def tuning_app(
     state: dict = {}
 
     def update(values=None):
-        v = {k: s.value for k, s in sliders.items()} if values is None else dict(values)
+        v = {k: float(s.value) for k, s in sliders.items()} if values is None else dict(values)
         try:
             d, r = tuning_update(base, v, speeds=speeds)
         except Exception as exc:  # shown in the app, never swallowed silently
             status.value = f"<span style='color:#c62828'>{type(exc).__name__}: {exc}</span>"
             return None
         state["design"], state["result"] = d, r
-        table.value = r._repr_html_()
+        table.value = r._repr_html_() + synchronous_html(d)
         status.value = ""
         fig = r.plot()
         plot_out.value = figure_bytes(fig, "png", dpi=80)

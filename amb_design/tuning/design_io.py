@@ -20,12 +20,18 @@ TUNING_KEYS = {
     "N": "controller.N",
     "speed_rpm": "speed.nominal_rpm",
     "lam": "feedforward.lambda",
+    "notch": "notch.enable",
+    "notch_gain": "notch.gain",
+    "notch_fraction": "notch.fraction",
 }
+#: Values that are switches (0 or 1 in the value mapping, a boolean in the design).
+_SWITCHES = ("notch",)
 
 
 def tuning_values(design: Design) -> dict[str, float]:
     """The slider values of a design: kP, kI (1/s), kD (s), N (rad/s) of channel xu,
-    speed_rpm (nominal, rpm) and lam (feedforward lambda).
+    speed_rpm (nominal, rpm), lam (feedforward lambda), and the speed-tracking notch: notch
+    (1.0 enabled, 0.0 not), notch_gain (1/s), notch_fraction.
 
     Examples
     --------
@@ -42,6 +48,9 @@ def tuning_values(design: Design) -> dict[str, float]:
         "N": float(g.N),
         "speed_rpm": float(design.speed.nominal_rpm),
         "lam": float(design.feedforward.lam),
+        "notch": float(design.notch.enable),
+        "notch_gain": float(design.notch.gain),
+        "notch_fraction": float(design.notch.fraction),
     }
 
 
@@ -66,7 +75,8 @@ def tuned_design(design: Design, values: Mapping[str, float]) -> Design:
     ----------
     design : Design
     values : mapping
-        Any of ``kP``, ``kI`` (1/s), ``kD`` (s), ``N`` (rad/s), ``speed_rpm`` (rpm), ``lam``.
+        Any of ``kP``, ``kI`` (1/s), ``kD`` (s), ``N`` (rad/s), ``speed_rpm`` (rpm), ``lam``,
+        ``notch`` (0 or 1), ``notch_gain`` (1/s), ``notch_fraction``.
         The gains set every channel's shared gain (``controller.kP`` ...); per-channel
         overrides in the design file, if any, still win.
 
@@ -76,6 +86,11 @@ def tuned_design(design: Design, values: Mapping[str, float]) -> Design:
         Re-validated by :meth:`Design.updated` (a bad value raises ``DesignError``).
     """
     vals = _check_values(values)
+    for k in _SWITCHES:
+        if k in vals:
+            if vals[k] not in (0.0, 1.0):
+                raise InputError(f"values.{k}", f"expected 0 or 1 (off or on); got {vals[k]!r}")
+            vals[k] = bool(vals[k])
     return design.updated({TUNING_KEYS[k]: v for k, v in vals.items()})
 
 
