@@ -10,7 +10,7 @@ frequency responses modal or Schur; :mod:`~amb_design.model.propagate`: time pro
     eigen, Eigen, factorize, Responses, family_responses, direct_response, participation,
     simulate_lti, discretize, propagate_segments
 Synchronous (nX) response and stability over speed bands
-    solve_at, family_synchronous, family_certificate, FamilyCertificate
+    solve_at, pencil_solve, family_synchronous, family_certificate, FamilyCertificate
 Speed-tracking notch (:mod:`~amb_design.model.notch`)
     notch_schedule, free_rotor_criticals
 Grids and searches (:mod:`~amb_design.model.search`: the one frequency-grid policy, the root
@@ -35,6 +35,7 @@ from .engine import (
     family_responses,
     family_synchronous,
     participation,
+    pencil_solve,
     solve_at,
 )
 from .family import ClosedLoopFamily, FamilyCertificate, closed_loop_family, family_certificate
@@ -80,6 +81,7 @@ __all__ = [
     "mechanical_model",
     "notch_schedule",
     "participation",
+    "pencil_solve",
     "plant_at",
     "propagate_segments",
     "refine_peaks",

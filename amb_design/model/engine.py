@@ -32,6 +32,7 @@ import numpy as np
 import scipy.linalg as sla
 
 from ..errors import InputError
+from .blas import blas1
 
 __all__ = [
     "EIG_COND_LIMIT",
@@ -43,6 +44,8 @@ __all__ = [
     "factorize",
     "modal_condition",
     "participation",
+    "pencil_qz",
+    "pencil_solve",
     "solve_at",
 ]
 
@@ -472,10 +475,81 @@ def solve_at(A, B, C, D, x, U) -> np.ndarray:
     return Y[:, :, 0] if vec else Y
 
 
+def pencil_solve(A0, A1, B0, B1, C, D, speeds, harmonic, U, qz=None) -> np.ndarray:
+    """``C X + D U`` with ``(j n W I - A0 - W A1) X = (B0 + W B1) U`` at many speeds W of one
+    affine family, from one complex QZ decomposition.
+
+    At ``x = j n W`` the matrix is the pencil ``W E - A0`` with ``E = j n I - A1``; the
+    generalized Schur form ``A0 = Q S_A Z^H``, ``E = Q S_E Z^H`` (both triangular, unitary
+    ``Q, Z``: backward stable) turns each speed into one triangular solve
+    ``(W S_E - S_A) y = Q^H (B0 + W B1) U``, ``X = Z y``: O(n^2) per speed, vectorized over the
+    speeds (the ``E`` of a speed-tracking notch is singular, which QZ does not mind). A speed
+    where ``W S_E - S_A`` has a zero diagonal entry has a closed-loop pole on ``j n W``: no
+    steady state (inf or nan there).
+
+    Parameters
+    ----------
+    A0, A1 : ndarray (n, n)
+    B0, B1 : ndarray (n, m)
+    C : ndarray (p, n)
+    D : ndarray (p, m)
+    speeds : ndarray (S,)
+        rad/s.
+    harmonic : int
+    U : ndarray (S, m, r) complex
+    qz : tuple, optional
+        ``(S_A, S_E, Q, Z)`` of ``(A0, j n I - A1)`` already computed (:func:`pencil_qz`).
+
+    Returns
+    -------
+    ndarray (S, p, r) complex
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> A0, A1 = np.array([[-1.0]]), np.array([[0.0]])
+    >>> B0, B1, C, D = np.ones((1, 1)), np.zeros((1, 1)), np.ones((1, 1)), np.zeros((1, 1))
+    >>> Y = pencil_solve(A0, A1, B0, B1, C, D, np.array([1.0]), 1, np.ones((1, 1, 1)))
+    >>> complex(np.round(Y[0, 0, 0], 12))
+    (0.5-0.5j)
+    """
+    sp = np.asarray(speeds, float)
+    U = np.asarray(U, complex)
+    S, r = sp.size, U.shape[2]
+    SA, SE, Q, Z = pencil_qz(A0, A1, harmonic) if qz is None else qz
+    n = SA.shape[0]
+    Qh = Q.conj().T
+    QB0, QB1, CZ = Qh @ B0, Qh @ B1, C @ Z
+    # right-hand sides, state-major: (n, S*r) so each step of the back substitution is a gemv
+    rhs = np.matmul(QB0[None], U) + sp[:, None, None] * np.matmul(QB1[None], U)  # (S, n, r)
+    rhs = np.ascontiguousarray(rhs.transpose(1, 0, 2).reshape(n, S * r))
+    w = np.repeat(sp, r)
+    y = np.empty_like(rhs)
+    P = np.stack([-SE, SA], axis=1)  # row a: [-S_E[a], S_A[a]], one product per step
+    with np.errstate(divide="ignore", invalid="ignore"):
+        inv = 1.0 / (w[None, :] * np.diag(SE)[:, None] - np.diag(SA)[:, None])  # (n, S r)
+        y[n - 1] = rhs[n - 1] * inv[n - 1]
+        for a in range(n - 2, -1, -1):
+            t = P[a, :, a + 1 :] @ y[a + 1 :]  # (2, S r)
+            y[a] = (rhs[a] + w * t[0] + t[1]) * inv[a]
+    Y = (CZ @ y).reshape(CZ.shape[0], S, r).transpose(1, 0, 2)
+    return Y + np.matmul(D[None], U)
+
+
+def pencil_qz(A0, A1, harmonic: int = 1):
+    """Complex QZ ``(S_A, S_E, Q, Z)`` of the synchronous pencil ``(A0, j n I - A1)``:
+    ``A0 = Q S_A Z^H``, ``j n I - A1 = Q S_E Z^H`` (see :func:`pencil_solve`)."""
+    n = A0.shape[0]
+    E = 1j * harmonic * np.eye(n) - A1
+    return sla.qz(np.asarray(A0, complex), E, output="complex")
+
+
+@blas1
 def family_synchronous(fam, speeds, inputs: Sequence[str], outputs: Sequence[str], U, harmonic=1):
     """Steady-state response of a :class:`~amb_design.model.family.ClosedLoopFamily` to inputs
-    at ``harmonic`` times the rotor speed, at every speed: :func:`solve_at` of the balanced loop
-    at ``x = j n W`` (continuous) or ``exp(j n W Ts)`` (sampled, the loop's own z).
+    at ``harmonic`` times the rotor speed, at every speed, on the balanced loop: continuous,
+    :func:`pencil_solve` per affine speed band (one QZ, then one triangular solve per speed);
+    sampled, :func:`solve_at` at the loop's own ``z = exp(j n W Ts)`` (one LU per speed).
 
     Parameters
     ----------
@@ -497,10 +571,37 @@ def family_synchronous(fam, speeds, inputs: Sequence[str], outputs: Sequence[str
     sp = np.atleast_1d(np.asarray(speeds, float))
     ii, oo = fam.input_index(list(inputs)), fam.output_index(list(outputs))
     T = fam.scale
-    A = fam.A_stack(sp)
-    B = fam.B_stack(sp)[:, :, ii] / T[None, :, None]
     C = (fam.C * T[None, :])[oo]
     D = fam.D[np.ix_(oo, ii)]
-    w = harmonic * sp
-    x = np.exp(1j * w * fam.dt) if fam.dt else 1j * w
-    return solve_at(A, B, C, D, x, U)
+    if fam.dt:
+        A = fam.A_stack(sp)
+        B = fam.B_stack(sp)[:, :, ii] / T[None, :, None]
+        return solve_at(A, B, C, D, np.exp(1j * harmonic * sp * fam.dt), U)
+    U = np.asarray(U, complex)
+    vec = U.ndim == 2
+    U = U[:, :, None] if vec else U
+    S = T[None, :] / T[:, None]
+    parts = [(-np.inf, np.inf, fam.A0, fam.A1, fam.B0, fam.B1)] if fam.bands == () else fam.bands
+    his = np.array([b[1] for b in parts[:-1]])
+    k = np.searchsorted(his, sp, side="right")
+    out = np.empty((sp.size, len(oo), U.shape[2]), complex)
+    for j in np.unique(k):
+        sel = k == j
+        _, _, A0, A1, B0, B1 = parts[j]
+        key = ("qz", int(j), int(harmonic))
+        qz = fam._pencils.get(key)
+        if qz is None:  # the family is immutable: its factorizations can be kept
+            qz = fam._pencils[key] = pencil_qz(A0 * S, A1 * S, harmonic)
+        out[sel] = pencil_solve(
+            None,
+            None,
+            B0[:, ii] / T[:, None],
+            B1[:, ii] / T[:, None],
+            C,
+            D,
+            sp[sel],
+            harmonic,
+            U[sel],
+            qz=qz,
+        )
+    return out[:, :, 0] if vec else out

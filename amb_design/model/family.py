@@ -98,6 +98,7 @@ class ClosedLoopFamily:
     _closer: object = field(default=None, repr=False)
     bands: tuple = ()
     notch: object = None
+    _pencils: dict = field(default_factory=dict, repr=False)
 
     # ---- matrices -----------------------------------------------------------------------------
     @property
