@@ -42,6 +42,7 @@ import numpy as np
 from IPython.display import display
 
 import amb_design as amb
+from amb_design.analysis.synchronous import synchronous
 from amb_design.gates.__main__ import main as gates_main
 from amb_design.report import report_analysis
 from amb_design.tuning import evaluate, tuning_app, tuning_update, write_tuned_design
@@ -129,8 +130,6 @@ tuned_fig = result.plot()
 # displacement in ISO 14839-2 zone D. Current and displacement trade against each other.
 
 # %%
-from amb_design.analysis.synchronous import synchronous
-
 sync = synchronous(design)
 s = sync.summary()
 for label, r in (("own controller", s), ("with the notch", s["notch"])):
