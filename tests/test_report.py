@@ -42,6 +42,7 @@ FIGURES = [
     "synchronous_displacement",
     "synchronous_current",
     "notch_campbell",
+    "notch_schedule",
     "feedforward_tradeoff",
     "reproduction",
 ]

@@ -345,3 +345,34 @@ def test_tuning_update_with_the_notch():
     assert r.zone == "A" and bool(r.stable.all())
     html = synchronous_html(d)
     assert "1X load at 3000 rpm" in html and html.count("<tr>") == 3
+
+
+def test_second_harmonic_runout_and_notch_against_python_control():
+    """2X runout on xu with a 1X+2X notch: the engine's response at j 2W equals python-control's
+    evaluation of amb.closed_loop at 2jW, and the 2X current is nulled."""
+    d = SEED.updated(
+        {
+            "rotor.unbalance_mass": 0.0,
+            "runout.xu.harmonics": [2],
+            "runout.xu.amplitude_um": [5.0],
+            "notch.harmonics": [1, 2],
+        }
+    )
+    W = 3000 * RPM
+    u = np.array([[5e-6]])
+    outs = ["i_xu", "i_xd", "sensor_xu"]
+    scale = None
+    for design in (d, notch_design(d)):
+        fam = closed_loop_family(design)
+        Y = family_synchronous(fam, [W], ["d_sensor_xu"], outs, u, harmonic=2)[0]
+        cl = amb.closed_loop(design, W)
+        H = cl(2j * W)
+        ref = H[[cl.output_labels.index(o) for o in outs], cl.input_labels.index("d_sensor_xu")]
+        ref = ref * 5e-6
+        scale = np.abs(ref) if scale is None else scale  # the own loop's amplitudes
+        # 1e-9 of the own loop's amplitude per output: two direct solves of the same system
+        np.testing.assert_allclose(Y, ref, rtol=0, atol=1e-9 * scale.max())
+        assert np.all(np.abs(Y - ref) <= 1e-9 * scale)
+    r = sync_response(notch_design(d), [W])
+    assert r.harmonics == (1, 2) and r.current_peak.max() < 1e-12
+    assert sync_response(d, [W]).current_peak[0, 0] > 1e-3

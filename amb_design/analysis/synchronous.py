@@ -479,6 +479,14 @@ class NotchStudy:
     notch_poles : ndarray (S, K) complex
         Eigenvalues (s, rad/s) in which the notch states take more than half the
         participation, at ``campbell_notch.speeds``.
+    margins_own, margins_notch : dict
+        Smallest loop-at-a-time margins over the speeds and channels (loops broken at the
+        sensors): ``disk_margin``, ``gain_margin_db``, ``phase_margin_deg``.
+    phase_speeds : ndarray (P,)
+        Speeds (rad/s) of the phase schedule, from the switch-on speed to 1.5 x the top.
+    phase_exact, phase_table : ndarray (P, 4*H)
+        Phases (deg) of the eigenvalues of the exact rotation ``-M^-1`` and of the table's
+        interpolated ``T(W)``: for one channel this is the textbook ``theta = -arg S(jW)``.
     """
 
     schedule: object
@@ -488,6 +496,31 @@ class NotchStudy:
     campbell_own: object
     campbell_notch: object
     notch_poles: np.ndarray
+    margins_own: dict = field(default_factory=dict)
+    margins_notch: dict = field(default_factory=dict)
+    phase_speeds: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    phase_exact: np.ndarray = field(default_factory=lambda: np.zeros((0, 4)))
+    phase_table: np.ndarray = field(default_factory=lambda: np.zeros((0, 4)))
+
+    def plot_schedule(self, ax=None):
+        """The phase schedule: eigen-phases of the exact rotation (dots) and of the table
+        (lines) vs speed (rpm), breakpoints marked. Returns the Figure."""
+        from .modes import _axes
+
+        fig, ax = _axes(ax)
+        rpm = self.phase_speeds / RPM
+        ax.plot(rpm, self.phase_table, "-", color="C0", lw=1.0)
+        ax.plot(rpm, self.phase_exact, ".", color="k", ms=2.5)
+        for w in self.schedule.breakpoints:
+            ax.axvline(w / RPM, color="0.6", lw=0.6, ls=":")
+        ax.plot([], [], "-", color="C0", label="table T(W), linear between breakpoints")
+        ax.plot([], [], ".", color="k", label="exact -M(jW)^-1")
+        ax.set_xlabel("speed (rpm)")
+        ax.set_ylabel("phase of the rotation's eigenvalues (deg)")
+        ax.set_title("notch phase schedule (the classic theta = -arg S(jW), in matrix form)")
+        ax.grid(True, alpha=0.3)
+        ax.legend(fontsize="small")
+        return fig
 
     def plot(self, ax=None):
         """Campbell diagram without (solid) and with (dashed) the notch, the notch poles as
@@ -557,19 +590,24 @@ def notch_study(design: Design, speeds=None, w_hi: float | None = None) -> Notch
     cert = family_certificate(fam_n, 0.0, top)
 
     def worst(d, fam):
-        lm = loop_metrics(fam, sp, "sensor", margins=False, disk=False)
+        lm = loop_metrics(fam, sp, "sensor", margins=True, disk=True)
         k, j = np.unravel_index(int(np.argmax(lm.peak)), lm.peak.shape)
         pk = float(lm.peak[k, j])
+        mg = {
+            "disk_margin": float(np.min(lm.disk_margin)),
+            "gain_margin_db": float(np.min(lm.gain_margin_db)),
+            "phase_margin_deg": float(np.min(np.abs(lm.phase_margin_deg))),
+        }
         return {
             "peak": pk,
             "zone": iso_zone(pk, tuple(d.limits.sensitivity_zones)),
             "channel": CHANNELS[j],
             "speed_rpm": float(sp[k] / RPM),
             "freq_hz": float(lm.peak_omega[k, j] / (2 * np.pi)),
-        }
+        }, mg
 
     fam_o = closed_loop_family(base)
-    s_own, s_n = worst(base, fam_o), worst(nd, fam_n)
+    (s_own, m_own), (s_n, m_n) = worst(base, fam_o), worst(nd, fam_n)
     cb_o = campbell(base, sp, family=fam_o)
     cb_n = campbell(nd, sp, family=fam_n)
     from ..model import participation
@@ -580,13 +618,36 @@ def notch_study(design: Design, speeds=None, w_hi: float | None = None) -> Notch
     lam, V = np.linalg.eig(A)
     P = participation(V)[:, idx, :].sum(axis=1)
     s = fam_n.to_s(lam)
-    keep = (P > 0.5) & (s.imag > 0)
+    keep = (P > 0.5) & (s.imag > 1e-6 * np.maximum(np.abs(s), 1.0))  # oscillating ones
     K = int(keep.sum(axis=1).max(initial=0))
     poles = np.full((sp.size, K), np.nan + 0j)
     for k in range(sp.size):
         v = s[k][keep[k]]
         poles[k, : v.size] = v
-    return NotchStudy(fam_n.notch, cert, s_own, s_n, cb_o, cb_n, poles)
+    sch = fam_n.notch
+    ps, pe, pt = _phases(nd, sch, max(top, design.speed.max) * 1.5)
+    return NotchStudy(fam_n.notch, cert, s_own, s_n, cb_o, cb_n, poles, m_own, m_n, ps, pe, pt)
+
+
+def _phases(design: Design, sch, hi: float, n: int = 121):
+    """Eigen-phases (deg) of the exact and the tabulated rotation, on ``n`` speeds from the
+    switch-on speed to ``hi`` (rad/s)."""
+    from ..model.chain import notch_loop_map
+    from ..model.notch import exact_rotation
+
+    ws = np.linspace(sch.on_speed, max(hi, 1.01 * sch.on_speed), n)
+    M, Ts = notch_loop_map(design.notch_basis or design)
+    ex, tb = [], []
+    for k, h in enumerate(sch.harmonics):
+        z0 = np.exp(1j * h * ws * Ts) if Ts else np.ones(ws.size, complex)
+        ex.append(np.angle(np.linalg.eigvals(exact_rotation(M(ws, h), z0, sch.schedule)), deg=True))
+        T = np.stack([sch.band_at(w).T(w)[k] for w in ws])
+        tb.append(np.angle(np.linalg.eigvals(T), deg=True))
+    return (
+        ws,
+        np.sort(np.concatenate(ex, axis=1), axis=1),
+        np.sort(np.concatenate(tb, axis=1), axis=1),
+    )
 
 
 # --------------------------------------------------------------------------------------------

@@ -28,7 +28,13 @@ from .blocks import Block, connect
 from .engine import balancing_scale
 from .plant import plant_at
 
-__all__ = ["closed_loop", "controller_block", "counts_per_metre", "notch_schedule"]
+__all__ = [
+    "closed_loop",
+    "controller_block",
+    "counts_per_metre",
+    "notch_loop_map",
+    "notch_schedule",
+]
 
 _FEEDBACK_OUTPUTS = (
     "x",
@@ -474,7 +480,7 @@ def closed_loop(design: Design, speed: float, controller: ct.LTI | None = None) 
 # --------------------------------------------------------------------------------------------
 # the speed-tracking notch's schedule: the loop it closes around (amb_design.model.notch)
 # --------------------------------------------------------------------------------------------
-def _notch_loop_map(design: Design, controller):
+def notch_loop_map(design: Design, controller: ct.LTI | None = None):
     """``M(speeds, h)``: the map from the filter output to its input with the notch absent,
     (S, 4, 4) complex, at ``j h W`` (continuous) or ``e^{j h W Ts}`` (sampled)."""
     nt = design.notch
@@ -545,7 +551,7 @@ def notch_schedule(design: Design, controller: ct.LTI | None = None):
     hit = _SCHEDULES.get(key)
     if hit is not None and hit[0] is basis and hit[1] is controller and hit[2] == design.notch:
         return hit[3]
-    M, Ts = _notch_loop_map(basis, controller)
+    M, Ts = notch_loop_map(basis, controller)
     out = build_schedule(design, M, Ts)
     _SCHEDULES[key] = (basis, controller, design.notch, out)
     while len(_SCHEDULES) > 8:

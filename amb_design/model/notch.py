@@ -78,6 +78,7 @@ __all__ = [
     "NotchBand",
     "NotchSchedule",
     "build_schedule",
+    "exact_rotation",
     "free_rotor_criticals",
     "notch_block",
     "notch_state_names",
@@ -271,8 +272,10 @@ def free_rotor_criticals(design: Design, harmonic: int = 1) -> np.ndarray:
     return np.unique(np.round(w, 9))
 
 
-def _exact_T(M: np.ndarray, z0: np.ndarray, schedule: str) -> np.ndarray:
-    """The rotation that cancels ``M`` (S, 4, 4): ``-z0 M^-1`` or its diagonal rule."""
+def exact_rotation(M: np.ndarray, z0: np.ndarray, schedule: str = "inverse") -> np.ndarray:
+    """The rotation that cancels ``M`` (S, 4, 4): ``-z0 M^-1`` (``"inverse"``) or the
+    per-channel rule ``-z0/M_cc`` (``"diagonal"``); ``z0`` (S,) is 1 (continuous) or
+    ``e^{j n W Ts}`` (sampled)."""
     if schedule == "diagonal":
         d = np.einsum("sii->si", M)
         out = np.zeros_like(M)
@@ -319,7 +322,7 @@ def build_schedule(design: Design, M, Ts: float) -> NotchSchedule:
         out = np.empty((speeds.size, H, 4, 4), complex)
         for k, h in enumerate(hs):
             z0 = np.exp(1j * h * speeds * Ts) if Ts else np.ones(speeds.size, complex)
-            out[:, k] = _exact_T(M(speeds, h), z0, nt.schedule)
+            out[:, k] = exact_rotation(M(speeds, h), z0, nt.schedule)
         return out
 
     if nt.schedule_speeds:

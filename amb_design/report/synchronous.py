@@ -253,14 +253,28 @@ def section_synchronous(ctx: Context) -> Section:
             + f". Worst ISO 14839-3 sensitivity over the range: {so['peak']:.3f} (zone "
             f"{so['zone']}, {so['channel']}, {so['freq_hz']:.1f} Hz, {so['speed_rpm']:.0f} rpm) "
             f"without, {sn['peak']:.3f} (zone {sn['zone']}, {sn['channel']}, "
-            f"{sn['freq_hz']:.1f} Hz, {sn['speed_rpm']:.0f} rpm) with the notch. The notch's "
-            "own poles sit near the 1X line and move the whirl modes (figure).</p>"
+            f"{sn['freq_hz']:.1f} Hz, {sn['speed_rpm']:.0f} rpm) with the notch. Smallest "
+            "loop-at-a-time margins (loops broken at the sensors) without / with: disk "
+            f"{st.margins_own['disk_margin']:.3f} / {st.margins_notch['disk_margin']:.3f}, gain "
+            f"{st.margins_own['gain_margin_db']:.1f} / {st.margins_notch['gain_margin_db']:.1f} "
+            f"dB, phase {st.margins_own['phase_margin_deg']:.1f} / "
+            f"{st.margins_notch['phase_margin_deg']:.1f} deg. The notch's own poles sit near the "
+            "1X line and move the whirl modes (figure).</p>"
         )
+        m["notch"]["margins"] = dict(st.margins_notch)
+        m["margins_own"] = dict(st.margins_own)
         figs.append(
             Figure(
                 "notch_campbell",
                 "Whirl modes without and with the notch, and the notch's poles",
                 lambda: st.plot(),
+            )
+        )
+        figs.append(
+            Figure(
+                "notch_schedule",
+                "The notch's phase schedule: eigen-phases of the exact rotation and of its table",
+                lambda: st.plot_schedule(),
             )
         )
         mrows = []
