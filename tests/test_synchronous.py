@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 import amb_design as amb
+from amb_design.analysis import speed_stability
 from amb_design.analysis.synchronous import (
     displacement_zone,
     notch_design,
@@ -19,7 +20,6 @@ from amb_design.analysis.synchronous import (
 )
 from amb_design.design import CHANNELS, RPM
 from amb_design.model import closed_loop_family, family_synchronous, simulate_lti
-from amb_design.model.family import family_certificate
 from amb_design.model.notch import free_rotor_criticals
 
 SEED = amb.load_design()
@@ -231,17 +231,22 @@ def test_seed_with_notch_is_certified_stable_to_6000_rpm(study, fams):
     """The exact certificate, band by band, from standstill (notch off below its switch-on
     speed) to 6000 rpm (the schedule held above the range's 4000 rpm top)."""
     c = study.certificate
-    assert c.stable and c.bound == "exact" and c.w_hi == 6000 * RPM
-    assert len(c.pieces) == len(fams["notch"].bands)  # (-inf, on) met from 0
-    assert c.pieces[0][1] == pytest.approx(study.schedule.on_speed)
+    assert c.stable and c.proved and c.bound == "exact" and c.speed_max == 6000 * RPM
+    assert c.n_bands == len(fams["notch"].bands)  # (-inf, on) met from 0
+    # the band edges are interval edges of the one joined certificate (exact equality: the
+    # edge is copied, not computed)
+    edges = c.raw.interval_edges
+    assert np.any(edges == fams["notch"].bands[0][1])
+    assert fams["notch"].bands[0][1] == pytest.approx(study.schedule.on_speed)
 
 
 def test_certificate_finds_an_unstable_notch():
     """A gain twice the default destabilizes the first band (measured near 610 rpm): the
     certificate says so, exactly, where the default gain is certified."""
     d = notch_design(SEED, gain=20.0, on_rpm=610.0, schedule_rpm=[610.0, 1284.0])
-    c = family_certificate(closed_loop_family(d), 0.0, 1284 * RPM)
-    assert not c.stable and c.first_unstable_speed is not None
+    c = speed_stability(d, speed_min=0.0, speed_max=1284 * RPM)
+    assert not c.stable and c.proved and c.first_unstable_speed is not None
+    assert c.n_bands > 1 and c.unstable_intervals
 
 
 # --------------------------------------------------------------------------------------------

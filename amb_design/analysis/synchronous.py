@@ -471,8 +471,9 @@ class NotchStudy:
     Attributes
     ----------
     schedule : NotchSchedule
-    certificate : FamilyCertificate
-        Stability with the notch over ``[0, w_hi]``.
+    certificate : SpeedStability
+        Stability with the notch over ``[0, w_hi]``: :func:`amb_design.analysis.speed_stability`
+        (the one certificate path; band by band, ``n_bands``).
     sensitivity_own, sensitivity_notch : dict
         Worst ISO 14839-3 peak over the speeds ({peak, zone, channel, speed_rpm, freq_hz}).
     campbell_own, campbell_notch : CampbellResult
@@ -573,9 +574,9 @@ def notch_study(design: Design, speeds=None, w_hi: float | None = None) -> Notch
     w_hi : float, optional
         Top of the certified range (rad/s).
     """
-    from ..model.family import family_certificate
     from .loopmetrics import loop_metrics
     from .modes import campbell
+    from .stability import speed_stability
     from .zones import iso_zone
 
     sp = (
@@ -587,7 +588,7 @@ def notch_study(design: Design, speeds=None, w_hi: float | None = None) -> Notch
     base = design.updated({"notch.enable": False}) if design.notch.enable else design
     fam_n = closed_loop_family(nd)
     top = design.speed.max if w_hi is None else float(w_hi)
-    cert = family_certificate(fam_n, 0.0, top)
+    cert = speed_stability(nd, family=fam_n, speed_min=0.0, speed_max=top)
 
     def worst(d, fam):
         lm = loop_metrics(fam, sp, "sensor", margins=True, disk=True)

@@ -9,8 +9,8 @@ The engine (:mod:`~amb_design.model.engine`: eigen-decomposition with the one co
 frequency responses modal or Schur; :mod:`~amb_design.model.propagate`: time propagation)
     eigen, Eigen, factorize, Responses, family_responses, direct_response, participation,
     simulate_lti, discretize, propagate_segments
-Synchronous (nX) response and stability over speed bands
-    solve_at, pencil_solve, family_synchronous, family_certificate, FamilyCertificate
+Synchronous (nX) response over speed bands (stability: :func:`amb_design.analysis.speed_stability`)
+    solve_at, pencil_solve, family_synchronous
 Speed-tracking notch (:mod:`~amb_design.model.notch`)
     notch_schedule, free_rotor_criticals
 Grids and searches (:mod:`~amb_design.model.search`: the one frequency-grid policy, the root
@@ -38,7 +38,7 @@ from .engine import (
     pencil_solve,
     solve_at,
 )
-from .family import ClosedLoopFamily, FamilyCertificate, closed_loop_family, family_certificate
+from .family import ClosedLoopFamily, closed_loop_family
 from .notch import free_rotor_criticals
 from .plant import MechanicalModel, bearing_transform, mechanical_model, plant_at, sensor_transform
 from .propagate import discretize, propagate_segments, simulate_lti
@@ -57,7 +57,6 @@ __all__ = [
     "EIG_COND_LIMIT",
     "ClosedLoopFamily",
     "Eigen",
-    "FamilyCertificate",
     "MechanicalModel",
     "Responses",
     "bearing_transform",
@@ -71,7 +70,6 @@ __all__ = [
     "discretize",
     "eigen",
     "factorize",
-    "family_certificate",
     "family_responses",
     "family_synchronous",
     "free_rotor_criticals",

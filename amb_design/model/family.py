@@ -11,7 +11,11 @@ Speed-tracking notch (``notch.enable``, :mod:`amb_design.model.notch`). Its rota
 breakpoints and linear in speed between them, and it is switched on and off at set speeds, so
 the continuous family is *piecewise* affine: ``A(Omega) = A0_k + Omega*A1_k`` on band k
 (:meth:`ClosedLoopFamily.affine_bands`); ``A0``/``A1`` are then None and :meth:`at` picks the
-band. :func:`family_certificate` certifies stability band by band.
+band. The one stability verdict, :func:`amb_design.analysis.speed_stability`, certifies such a
+family band by band (:func:`amb_design.model.exact.banded_speed_certificate`); every other
+view reads the matrices through :meth:`at`, :meth:`A_stack`, :meth:`B_stack` or
+:meth:`affine_bands`, which know the bands. To make ``B``, ``C`` or ``D`` speed dependent too,
+extend the band tuple (``C``, ``D`` are one pair for all bands today).
 
 Balancing. The seed loop is badly scaled (state rows from 1 to 1e10 when the controller works in
 ADC counts). The family carries one diagonal, power-of-two similarity ``T``
@@ -41,7 +45,7 @@ from ..errors import InputError
 from .chain import assemble, assemble_bands, notch_schedule, sampled_closer
 from .engine import balancing_scale
 
-__all__ = ["ClosedLoopFamily", "FamilyCertificate", "closed_loop_family", "family_certificate"]
+__all__ = ["ClosedLoopFamily", "closed_loop_family"]
 
 MECH_STATES = ("x", "beta", "y", "alpha", "x_dot", "beta_dot", "y_dot", "alpha_dot")
 POS_STATES = ("x", "beta", "y", "alpha")
@@ -99,6 +103,7 @@ class ClosedLoopFamily:
     bands: tuple = ()
     notch: object = None
     _pencils: dict = field(default_factory=dict, repr=False)
+    _derived: dict = field(default_factory=dict, repr=False)
 
     # ---- matrices -----------------------------------------------------------------------------
     @property
@@ -216,6 +221,53 @@ class ClosedLoopFamily:
         b = self.design.base
         return b.model == "coupled" and b.attitude_bandwidth == 0.0
 
+    @property
+    def channel_images(self) -> tuple[int, ...]:
+        """For each channel (xu, xd, yu, yd), the channel whose loop is the same by the
+        design's rotation symmetry about the spin axis: ``(0, 1, 0, 1)`` when the design is
+        x/y symmetric (Ki, Kh and the controller gains equal in x and y, no pivot offset, the
+        design's own controller), else ``(0, 1, 2, 3)``.
+
+        A rotation of the frame by 90 degrees about the spin axis maps the x loops onto the y
+        loops; when it maps the closed loop onto itself, ``S_yu = S_xu`` and ``S_yd = S_xd``
+        exactly. The structural condition is confirmed on the matrices: the diagonal
+        sensitivities of x and y agree to 1e-9 at three frequencies at the balancing speed.
+        """
+        cached = self._derived.get("channel_images")
+        if cached is not None:
+            return cached
+        d = self.design
+        ki, kh, ch = d.bearings.Ki, d.bearings.Kh, d.controller.channels
+        sym = ki[0] == ki[2] and ki[1] == ki[3] and kh[0] == kh[2] and kh[1] == kh[3]
+        sym = sym and ch[0] == ch[2] and ch[1] == ch[3] and self.controller is None
+        sym = sym and tuple(d.base.pivot_offset) == (0.0, 0.0, 0.0)
+        if sym:
+            sym = self._symmetric_on_matrices()
+        out = (0, 1, 0, 1) if sym else (0, 1, 2, 3)
+        self._derived["channel_images"] = out
+        return out
+
+    def _symmetric_on_matrices(self) -> bool:
+        names = [f"d_sensor_{c}" for c in ("xu", "xd", "yu", "yd")]
+        outs = [f"sensor_{c}" for c in ("xu", "xd", "yu", "yd")]
+        if not (set(names) <= set(self.inputs) and set(outs) <= set(self.outputs)):
+            return False
+        A, B, C, D = self.select(self.speed_ref, names, outs)
+        n = A.shape[0]
+        w = np.array([1.0, 100.0, 3000.0])
+        if self.dt:
+            w = np.minimum(w, 0.5 * np.pi / self.dt)
+        x = np.exp(1j * w * self.dt) if self.dt else 1j * w
+        try:
+            X = np.linalg.solve(x[:, None, None] * np.eye(n) - A, np.broadcast_to(B, (3, *B.shape)))
+        except np.linalg.LinAlgError:
+            return False
+        H = np.einsum("pn,fnm->fpm", C, X) + D
+        diag = np.abs(np.diagonal(H, axis1=1, axis2=2))
+        return bool(
+            np.all(np.abs(diag[:, 2:] - diag[:, :2]) <= 1e-9 * np.maximum(diag[:, :2], 1e-300))
+        )
+
     def to_s(self, eig: np.ndarray) -> np.ndarray:
         """Continuous-equivalent eigenvalues s (rad/s): identity, or log(z)/Ts if sampled."""
         if not self.dt:
@@ -326,107 +378,3 @@ def closed_loop_family(
         while len(_memo) > _MEMO_SIZE:
             _memo.popitem(last=False)
     return fam
-
-
-# --------------------------------------------------------------------------------------------
-# stability over a speed range, band by band
-# --------------------------------------------------------------------------------------------
-@dataclass(frozen=True)
-class FamilyCertificate:
-    """Stability of a family over ``[w_lo, w_hi]``, one certificate per speed band.
-
-    Attributes
-    ----------
-    w_lo, w_hi : float
-        The range (rad/s).
-    pieces : tuple of (float, float, object)
-        ``(lo, hi, result)`` per band met: a :class:`~amb_design.model.exact.SpeedCertificate`
-        (continuous) or :class:`~amb_design.model.exact.SampledSpeedSearch` (sampled).
-    stable : bool
-        Every piece stable (for a sampled loop: no instability found).
-    first_unstable_speed : float or None
-        Lowest unstable speed found (rad/s).
-    bound : str
-        ``"exact"`` (continuous: every speed of the range) or ``"lower bound"`` (sampled: a
-        search, an instability found is certain, none found is not a proof).
-    """
-
-    w_lo: float
-    w_hi: float
-    pieces: tuple
-    stable: bool
-    first_unstable_speed: float | None
-    bound: str
-
-    def plot(self, ax=None):
-        """Unstable-eigenvalue count (continuous) or spectral radius (sampled) per band vs
-        speed (rpm), band edges dotted. Returns the axes."""
-        import matplotlib.pyplot as plt
-
-        if ax is None:
-            _, ax = plt.subplots()
-        for lo, _hi, r in self.pieces:
-            r.plot(ax=ax)
-            ax.axvline(lo / RPM, color="0.6", lw=0.6, ls=":")
-        ax.set_title(
-            ("stable" if self.stable else "UNSTABLE")
-            + f" {self.w_lo / RPM:.0f}-{self.w_hi / RPM:.0f} rpm ({self.bound}, "
-            f"{len(self.pieces)} band(s))"
-        )
-        if ax.get_legend() is not None:
-            ax.get_legend().remove()
-        return ax
-
-
-def family_certificate(fam: ClosedLoopFamily, w_lo: float, w_hi: float) -> FamilyCertificate:
-    """Certify a family's stability over ``[w_lo, w_hi]`` (rad/s), band by band.
-
-    Continuous: :func:`amb_design.model.exact.speed_certificate` on each band's affine parts
-    (exact over the whole continuous range); sampled:
-    :func:`amb_design.model.exact.sampled_speed_search` on each band (a lower bound).
-
-    Examples
-    --------
-    >>> import amb_design as amb
-    >>> from amb_design.model.family import family_certificate
-    >>> c = family_certificate(amb.closed_loop_family(amb.load_design()), 0.0, 6000 * amb.RPM)
-    >>> c.stable, c.bound
-    (True, 'exact')
-    """
-    from .exact import sampled_speed_search, speed_certificate
-
-    lo, hi = float(w_lo), float(w_hi)
-    if not hi > lo:
-        raise InputError("w_hi", f"expected a speed above w_lo = {lo:g} rad/s; got {hi:g}")
-    if fam.sampled:
-        edges = [(-np.inf, np.inf, None, None)]
-        if fam.notch is not None:
-            edges = [(b.lo, b.hi, None, None) for b in fam.notch.bands]
-    else:
-        edges = fam.affine_bands()
-    pieces = []
-    for a, b, A0, A1 in edges:
-        a2, b2 = max(a, lo), min(b, hi)
-        if not b2 > a2:
-            continue
-        if fam.sampled:
-            r = sampled_speed_search(lambda w: fam.at(w)[0], a2, b2, n_grid=101)
-        else:
-            r = speed_certificate(A0, A1, a2, b2)
-        pieces.append((a2, b2, r))
-    if fam.sampled:
-        bad = [r.first_unstable_speed for _, _, r in pieces if r.unstable_found]
-    else:
-        bad = [
-            r.first_unstable_speed if r.first_unstable_speed is not None else r.w_lo
-            for _, _, r in pieces
-            if not r.stable
-        ]
-    return FamilyCertificate(
-        lo,
-        hi,
-        tuple(pieces),
-        not bad,
-        float(min(bad)) if bad else None,
-        "lower bound" if fam.sampled else "exact",
-    )

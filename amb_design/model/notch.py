@@ -47,7 +47,8 @@ The phase schedule (the classic condition, in matrix form)
     ``T(W)`` is exact at breakpoints and linear in ``W`` between them (a lookup table a DSP
     interpolates), held constant above the last; so on each band the loop is affine in ``W``
     and the exact speed certificate applies band by band
-    (:func:`amb_design.model.family.family_certificate`; the schedule:
+    (:func:`amb_design.analysis.speed_stability`, via
+    :func:`amb_design.model.exact.banded_speed_certificate`; the schedule:
     :func:`amb_design.model.chain.notch_schedule`). The default breakpoints are
     adaptive: starting from the switch-on speed and the top of the design's range, a band is
     halved until ``|mu - 1| <= 0.5`` for every first-order factor ``mu`` of

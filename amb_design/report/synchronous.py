@@ -243,9 +243,9 @@ def section_synchronous(ctx: Context) -> Section:
             f"{sch.on_speed / RPM:.0f} rpm (1.5 times the free-rotor critical speed "
             + ", ".join(f"{w / RPM:.0f}" for w in sch.criticals)
             + f" rpm, or 10 % of the top speed). Stability with the notch from 0 to "
-            f"{c.w_hi / RPM:.0f} rpm: "
+            f"{c.speed_max / RPM:.0f} rpm: "
             + (
-                f"<span class='pass'>stable</span> ({c.bound}, {len(c.pieces)} speed bands)"
+                f"<span class='pass'>stable</span> ({c.bound}, {c.n_bands} speed bands)"
                 if c.stable
                 else f"<span class='fail'>UNSTABLE</span> from {_rpm_text(c.first_unstable_speed)}"
                 f" rpm ({c.bound})"
