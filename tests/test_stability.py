@@ -117,3 +117,43 @@ def test_an_attitude_loop_keeps_the_base_stable(seed):
     d = seed.updated({"base.model": "coupled", "base.attitude_bandwidth_hz": 0.5})
     st = speed_stability(d)
     assert st.stable and st.n_rigid == 0
+
+
+# --------------------------------------------------------------------------------------------
+# piecewise-affine families (the speed-tracking notch): the certificate band by band
+# --------------------------------------------------------------------------------------------
+def test_banded_certificate_finds_a_jump_at_a_band_edge_and_a_crossing_inside():
+    """Analytic: band 1 (W < 500) is a stable focus (damping -2); band 2 has damping
+    -1 + 1e-3 W: stable on [500, 1000), the pair crosses at W = 1000 (frequency 10 rad/s);
+    band 3 (from 1500) jumps to damping +1: two growing eigenvalues from 1500 on. No pencil
+    sees a jump; the band edges must."""
+    from amb_design.model.exact import banded_speed_certificate, speed_certificate
+
+    R = np.array([[0.0, 10.0], [-10.0, 0.0]])
+    Z = np.zeros((2, 2))
+    bands = [
+        (-np.inf, 500.0, R - 2 * np.eye(2), Z),
+        (500.0, 1500.0, R - np.eye(2), 1e-3 * np.eye(2)),
+        (1500.0, np.inf, R + np.eye(2), Z),
+    ]
+    c = banded_speed_certificate(bands, 0.0, 2000.0)
+    assert not c.stable and c.bound == "exact"
+    # 1e-9: the certificate's Newton-refined crossing of an exactly linear damping
+    assert c.first_unstable_speed == pytest.approx(1000.0, rel=1e-9)
+    assert c.crossing_frequencies[0] == pytest.approx(10.0, rel=1e-9)
+    iv = c.unstable_intervals
+    assert iv[-1][1] == 2000.0 and iv[-1][2] == 2
+    assert any(a == 1500.0 for a, _, _ in iv)  # the band edge is an interval edge, exactly
+    # one band: the same object as the affine certificate
+    one = banded_speed_certificate(bands[:1], 0.0, 400.0)
+    ref = speed_certificate(bands[0][2], bands[0][3], 0.0, 400.0)
+    assert one.stable and ref.stable and np.array_equal(one.interval_edges, ref.interval_edges)
+
+
+def test_banded_certificate_refuses_a_gap():
+    from amb_design.errors import InputError
+    from amb_design.model.exact import banded_speed_certificate
+
+    A = -np.eye(2)
+    with pytest.raises(InputError, match="bands"):
+        banded_speed_certificate([(-np.inf, 1.0, A, A * 0), (2.0, np.inf, A, A * 0)], 0.0, 3.0)

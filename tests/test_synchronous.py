@@ -240,6 +240,18 @@ def test_seed_with_notch_is_certified_stable_to_6000_rpm(study, fams):
     assert fams["notch"].bands[0][1] == pytest.approx(study.schedule.on_speed)
 
 
+def test_notch_certificate_agrees_with_a_dense_eigenvalue_grid(study, fams):
+    """Second method: the closed-loop eigenvalues on 241 speeds over 0-6000 rpm (every band
+    edge and both sides of it included) are all in the open left half-plane, as the
+    certificate says."""
+    fam = fams["notch"]
+    edges = [b[1] for b in fam.bands[:-1] if b[1] < 6000 * RPM]
+    sp = np.union1d(np.linspace(0, 6000 * RPM, 241), [e * (1 + k * 1e-9) for e in edges
+                                                       for k in (-1, 0, 1)])  # fmt: skip
+    g = np.linalg.eigvals(fam.A_stack(sp)).real.max(axis=1)
+    assert np.all(g < 0)
+
+
 def test_certificate_finds_an_unstable_notch():
     """A gain twice the default destabilizes the first band (measured near 610 rpm): the
     certificate says so, exactly, where the default gain is certified."""
@@ -247,6 +259,15 @@ def test_certificate_finds_an_unstable_notch():
     c = speed_stability(d, speed_min=0.0, speed_max=1284 * RPM)
     assert not c.stable and c.proved and c.first_unstable_speed is not None
     assert c.n_bands > 1 and c.unstable_intervals
+    # second method: the eigenvalues just below and just above the first unstable speed
+    # (1e-5 relative: far above the certificate's 1e-9 merge tolerance, far below the width
+    # of the unstable stretch)
+    fam = closed_loop_family(d)
+    w = c.first_unstable_speed
+    below, above = (np.linalg.eigvals(fam.at(w * f)[0]).real.max() for f in (1 - 1e-5, 1 + 1e-5))
+    assert below < 0 < above
+    a, b, _ = c.unstable_intervals[0]
+    assert a == w and b > w * (1 + 1e-5)
 
 
 # --------------------------------------------------------------------------------------------
