@@ -178,6 +178,17 @@ def section_synchronous(ctx: Context) -> Section:
             f"against {nom['displacement_um']:.1f} um (zone {own_z}) without it. The notch trades "
             "current for displacement; the alternatives at the nominal speed:</p>"
         )
+    if res.notch is not None:
+        over = res.notch.displacement_peak > d.bearings.clearance
+        if np.any(over):
+            w0 = float(res.notch.speeds[int(np.flatnonzero(over)[0])])
+            body += (
+                f"<p class='fail'>With the notch the 1X orbit exceeds the "
+                f"{d.bearings.clearance * 1e6:.0f} um backup clearance from {w0 / RPM:.0f} rpm "
+                f"(largest {res.notch.displacement_peak.max() * 1e6:.1f} um on the speeds "
+                "evaluated): the rotor would touch down. A linear model says nothing beyond "
+                "that point.</p>"
+            )
     trows, bound = _tradeoff(ctx, d.speed.nominal)
     body += table(
         ["loop", "current (A)", "of range", "displacement (um)", "zone", "stable here"],
