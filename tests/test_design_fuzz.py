@@ -67,8 +67,9 @@ def _set(raw, path, value):
 def _delete(raw, path):
     node = raw
     for p in path[:-1]:
-        node = node[p]
-    node.pop(path[-1], None)
+        node = node.get(p) if isinstance(node, dict) else None
+    if isinstance(node, dict):  # an earlier mutation may have replaced a table by a value
+        node.pop(path[-1], None)
 
 
 mutation = st.one_of(

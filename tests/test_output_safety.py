@@ -298,6 +298,7 @@ def _wait_for_hidden(parent: Path, proc: subprocess.Popen, timeout: float = 60.0
             raise AssertionError(f"finished before it was signalled: {proc.communicate()}")
         time.sleep(0.01)
     proc.kill()
+    proc.communicate()  # reap it: a live child would warn (ResourceWarning) in a later test
     raise AssertionError("no hidden folder appeared")
 
 

@@ -198,10 +198,11 @@ def test_the_report_opens_with_the_verdict_and_shows_the_box(full_report):
     text = (full_report / "index.html").read_text()
     first = text.index("<section")
     assert text[first:].startswith('<section id="verdict">')
-    assert '<p class="verdict pass">PASS: all 19 gates pass</p>' in text
+    # 20: main's 19 and the synchronous displacement gate (on by default)
+    assert '<p class="verdict pass">PASS: all 20 gates pass</p>' in text
     assert text.index('id="verdict"') < text.index('id="summary"')
     m = json.loads((full_report / "metrics.json").read_text())
-    assert m["gates"]["passed"] is True and len(m["gates"]["gates"]) == 19
+    assert m["gates"]["passed"] is True and len(m["gates"]["gates"]) == 20
     summary = text[text.index('id="summary"') :].split("</pre>")[0]
     assert "VERDICT        PASS" in summary
     assert "box (search)   worst |S| 3.081 (zone B)" in summary

@@ -335,7 +335,8 @@ class TuningResult:
                 f"\npeak tilt {ms['peak_tilt_deg']:.3g} deg",
                 fontsize="medium",
             )
-            a2.legend(fontsize="small")
+            # an explicit place: "best" searches 220 000 points, >1 s on a loaded machine
+            a2.legend(fontsize="small", loc="upper right")
             a2.grid(True, alpha=0.3)
             for j, c in enumerate(self.channels):
                 a3.plot(m.t, m.current[:, j], lw=1, label=f"i_{c}")
@@ -350,7 +351,7 @@ class TuningResult:
                 f"(zone A/B {ms['displacement_limit_um']:.0f} um)",
                 fontsize="medium",
             )
-            a3.legend(fontsize="small", ncol=4)
+            a3.legend(fontsize="small", ncol=4, loc="upper right")
             a3.grid(True, alpha=0.3)
         else:
             for a in (a2, a3):
