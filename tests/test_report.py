@@ -21,6 +21,7 @@ SECTION_IDS = [
     "margins",
     "maneuvers",
     "envelope",
+    "synchronous",
     "feedforward",
     "reproduction",
     "sign-off",
@@ -39,6 +40,10 @@ FIGURES = [
     "maneuver_A",
     "maneuver_B",
     "envelope",
+    "synchronous_displacement",
+    "synchronous_current",
+    "notch_campbell",
+    "notch_schedule",
     "feedforward_tradeoff",
     "reproduction",
 ]
@@ -84,6 +89,8 @@ def test_metrics_validate_against_the_shipped_schema(request, which):
     assert m["design"]["name"] == "seed_table1"
     assert m["stability"]["stable"] is True
     assert set(m["maneuvers"]) == {"A", "B"}
+    sy = m["synchronous"]
+    assert sy["current_a"] > 0.6 and sy["notch"]["current_a"] < 0.05  # the seed's 1X load
     wc = m["feedforward"]["worst_case_peak_tilt_deg"]
     assert wc["robust"] <= wc["1"] + 1e-12 and wc["1"] < wc["0.5"] < wc["none"]
 
@@ -206,10 +213,11 @@ def test_the_report_opens_with_the_verdict_and_shows_the_box(full_report):
     text = (full_report / "index.html").read_text()
     first = text.index("<section")
     assert text[first:].startswith('<section id="verdict">')
-    assert '<p class="verdict pass">PASS: all 19 gates pass</p>' in text
+    # 20: main's 19 and the synchronous displacement gate (on by default)
+    assert '<p class="verdict pass">PASS: all 20 gates pass</p>' in text
     assert text.index('id="verdict"') < text.index('id="summary"')
     m = json.loads((full_report / "metrics.json").read_text())
-    assert m["gates"]["passed"] is True and len(m["gates"]["gates"]) == 19
+    assert m["gates"]["passed"] is True and len(m["gates"]["gates"]) == 20
     summary = text[text.index('id="summary"') :].split("</pre>")[0]
     assert "VERDICT        PASS" in summary
     assert "box (search)   worst |S| 3.081 (zone B)" in summary

@@ -204,10 +204,7 @@ def loop_metrics(
     stable = growth <= 0
     T = fam.scale
     ii, oo = fam.input_index(list(ins)), fam.output_index(list(outs))
-    if fam.A0 is not None:
-        Bf = fam.B0[None] + speeds[:, None, None] * fam.B1[None]
-    else:
-        Bf = np.stack([fam.at(w)[1] for w in speeds])
+    Bf = fam.B_stack(speeds)  # affine, banded (notch) or rebuilt per speed (sampled)
     Bb, Cb, Db = Bf[:, :, ii] / T[None, :, None], (fam.C * T[None, :])[oo], fam.D[np.ix_(oo, ii)]
     res = factorize(A, Bb, Cb, Db, fam.dt, eig=e)
     nan = np.full((S, J), np.nan)

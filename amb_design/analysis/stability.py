@@ -7,7 +7,10 @@ gates, the report and :func:`~amb_design.analysis.first_unstable_speed` read it)
   :func:`amb_design.model.exact.speed_certificate` on the family ``A(W) = A0 + W A1`` - every
   speed where an eigenvalue reaches the imaginary axis (generalized eigenvalues of the n x n
   and the bialternate pencils), then one eigenvalue count inside each interval between them.
-  ``proved = True``: stable means stable at EVERY speed of the closed range.
+  ``proved = True``: stable means stable at EVERY speed of the closed range. With the
+  speed-tracking notch the family is piecewise affine (``ClosedLoopFamily.affine_bands``):
+  :func:`amb_design.model.exact.banded_speed_certificate` certifies each band on its closed
+  interval, the same proof band by band (``n_bands`` says how many).
 * a sampled design (not affine in speed): :func:`amb_design.model.exact.sampled_speed_search`
   - the spectral radius on a dense grid, every sign change of ``rho - 1`` and every local
   maximum refined. ``proved = False``: an instability found is certain, none found is a
@@ -34,7 +37,7 @@ from ..design import RPM, Design
 from ..errors import InputError, SolverFailure
 from ..model import ClosedLoopFamily, closed_loop_family, participation
 from ..model.blas import blas1
-from ..model.exact import sampled_speed_search, speed_certificate
+from ..model.exact import banded_speed_certificate, sampled_speed_search
 from ..model.family import BASE_STATES
 from .rigid import rigid_body
 
@@ -187,6 +190,8 @@ class SpeedStability:
     raw : SpeedCertificate or SampledSpeedSearch
         The underlying result.
     elapsed_s : float
+    n_bands : int
+        Speed bands of a piecewise-affine family met by the range (1 without the notch).
     """
 
     speed_min: float
@@ -206,6 +211,7 @@ class SpeedStability:
     nutation: NutationMode | None
     raw: object
     elapsed_s: float
+    n_bands: int = 1
 
     @property
     def statement(self) -> str:
@@ -303,7 +309,8 @@ def speed_stability(
     if fam.sampled:
         return _sampled(design, fam, lo, hi, n_grid, t0)
     try:
-        cert = speed_certificate(fam.A0, fam.A1, lo, hi)
+        bands = fam.affine_bands()
+        cert = banded_speed_certificate(bands, lo, hi)
     except SolverFailure as exc:
         return _continuous_search(design, fam, lo, hi, n_grid, t0, str(exc))
     cs, cf = cert.crossing_speeds, cert.crossing_frequencies
@@ -359,6 +366,7 @@ def speed_stability(
         nutation=nutation_mode(design, worst or hi or None, family=fam) if hi or worst else None,
         raw=cert,
         elapsed_s=time.perf_counter() - t0,
+        n_bands=sum(1 for a, b, *_ in bands if min(b, hi) > max(a, lo)),
     )
 
 

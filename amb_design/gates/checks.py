@@ -25,6 +25,7 @@ import numpy as np
 
 from ..design import RPM, Design
 from .results import ZONES, GateResult, gate
+from .synchronous import synchronous_gates
 
 __all__ = ["GATE_PLOT_FREQS", "GATE_SPEEDS", "GROUPS", "gate_analysis"]
 
@@ -621,4 +622,5 @@ GROUPS = [
     ("maneuvers", maneuver_gates),
     ("feedforward", feedforward_gates),
     ("feedforward", feedforward_envelope_gates),
+    ("synchronous", synchronous_gates),
 ]

@@ -25,6 +25,7 @@ import scipy.signal as ss
 from ..design import CHANNELS, Design
 from ..errors import InputError
 from .blocks import Block, connect
+from .engine import balancing_scale
 from .plant import plant_at
 
 __all__ = [
@@ -33,6 +34,8 @@ __all__ = [
     "controller_block",
     "counts_per_metre",
     "discretize_filter",
+    "notch_loop_map",
+    "notch_schedule",
     "sampled_closer",
 ]
 
@@ -181,8 +184,10 @@ def _delay_block(T: float, order: int, names_in, names_out) -> Block:
 
 
 def _wire_to_amplifier(design: Design, blocks: list, wiring: dict, source: dict) -> None:
-    """Wire each channel's controller signal ``source[c] = (signal, gain)`` to the amplifier
-    input, through the continuous Padé delay block when ``controller.delay > 0``."""
+    """Wire each channel's controller signal ``source[c] = (signal, gain)`` (or a dict of
+    ``{signal: gain}`` terms) to the amplifier input, through the continuous Padé delay block
+    when ``controller.delay > 0``."""
+    source = {c: (v if isinstance(v, dict) else {v[0]: v[1]}) for c, v in source.items()}
     if design.controller.delay > 0:
         blocks.append(
             _delay_block(
@@ -192,12 +197,12 @@ def _wire_to_amplifier(design: Design, blocks: list, wiring: dict, source: dict)
                 [f"dl_out_{c}" for c in CHANNELS],
             )
         )
-        for c, (sig, g) in source.items():
-            wiring[f"dl_in_{c}"] = {sig: g}
+        for c, terms in source.items():
+            wiring[f"dl_in_{c}"] = dict(terms)
             wiring[f"ua_{c}"] = {f"dl_out_{c}": 1.0}
     else:
-        for c, (sig, g) in source.items():
-            wiring[f"ua_{c}"] = {sig: g}
+        for c, terms in source.items():
+            wiring[f"ua_{c}"] = dict(terms)
 
 
 def _mech_block(design: Design, speed: float) -> Block:
@@ -309,7 +314,7 @@ class SampledLoop:
         Names of the closed loop's signals (as :func:`closed_loop`).
     """
 
-    def __init__(self, design: Design, controller: ct.LTI | None):
+    def __init__(self, design: Design, controller: ct.LTI | None, notch=None):
         from .propagate import discretize
 
         self._discretize = discretize
@@ -352,9 +357,17 @@ class SampledLoop:
             for c in CHANNELS:
                 dwiring[f"sh_in_{c}"] = {f"v_{c}": -1.0}
                 dwiring[f"pc_hold_{c}"] = {f"sh_out_{c}": 1.0, f"d_amp_{c}": 1.0}
+            ctrl_out = "sh_in_{c}"
         else:
             for c in CHANNELS:
                 dwiring[f"pc_hold_{c}"] = {f"v_{c}": -1.0, f"d_amp_{c}": 1.0}
+            ctrl_out = "pc_hold_{c}"
+        if notch is not None:
+            from .notch import wire_notch
+
+            src = {c: dwiring[ctrl_out.format(c=c)] for c in CHANNELS}
+            for c, terms in wire_notch(design, dwiring, "po_sensor_{c}", cpm, src).items():
+                dwiring[ctrl_out.format(c=c)] = terms
         # the closure with the plant's (Phi, Gam) zero: the controller and shift-register rows,
         # the outputs, and the map from the loop's state and inputs to the plant's inputs
         plant0 = Block(
@@ -368,7 +381,19 @@ class SampledLoop:
         )
         # amp_in seen by the loop includes d_amp (held): the amp_in output of the plant block
         # already carries hold_*, which is u + d_amp here.
-        con = connect([plant0, ctrl, *extra], dwiring, exo, ["po_" + o for o in outputs])
+        self._notch = notch
+        if notch is not None:
+            # the speed-tracking notch's block depends on the speed's band: connected per call
+            self._design, self._plant0 = design, plant0
+            self._blocks, self._wiring, self._exo = [ctrl, *extra], dwiring, exo
+            self._d_out = ["po_" + o for o in outputs]
+            from .notch import notch_block
+
+            self._notch_block = notch_block
+            blocks = [plant0, ctrl, *extra, notch_block(design, notch.band_at(0.0), 0.0, self.Ts)]
+        else:
+            blocks = [plant0, ctrl, *extra]
+        con = connect(blocks, dwiring, exo, ["po_" + o for o in outputs])
         self._n, self._m = n, m
         self._A, self._B, self.C, self.D = con.A, con.B, con.C, con.D
         self._U, self._V = con.U[:m], con.V[:m]  # the plant block's inputs come first
@@ -403,6 +428,12 @@ class SampledLoop:
         -------
         (A (..., N, N), B (..., N, len(inputs)))
         """
+        if self._notch is not None:
+            raise InputError(
+                "notch.enable",
+                "the batched closure does not model the speed-tracking notch (its block "
+                "changes with the speed's band); call the loop with a speed instead",
+            )
         n = self._n
         hi = list(self.held_inputs) if held_inputs is None else list(held_inputs)
         rows = [self.held_inputs.index(h) for h in hi]
@@ -428,16 +459,25 @@ class SampledLoop:
 
     def __call__(self, speed: float):
         Phi, Gam, _ = self._discretize(*self.held(speed), self.Ts, "zoh")
-        A, B = self.close(Phi, Gam)
-        return A, B, self.C, self.D, self.inputs, self.outputs, self.states, self.Ts
+        if self._notch is None:
+            A, B = self.close(Phi, Gam)
+            return A, B, self.C, self.D, self.inputs, self.outputs, self.states, self.Ts
+        p0 = self._plant0
+        plant_d = Block(Phi, Gam, p0.C, p0.D, p0.inputs, p0.outputs, p0.states)
+        nb = self._notch_block(self._design, self._notch.band_at(speed), speed, self.Ts)
+        con = connect([plant_d, *self._blocks, nb], self._wiring, self._exo, self._d_out)
+        outs = tuple(o[3:] for o in con.outputs)
+        return con.A, con.B, con.C, con.D, con.inputs, outs, con.states, self.Ts
 
 
-def sampled_closer(design: Design, controller: ct.LTI | None) -> SampledLoop:
+def sampled_closer(design: Design, controller: ct.LTI | None, notch=None) -> SampledLoop:
     """A sampled design's loop, :class:`SampledLoop`: called with a speed it gives
     ``(A, B, C, D, inputs, outputs, states, Ts)`` of the exact discrete loop. The continuous
     part is affine in speed (assembled once, at speeds 0 and 1); each call only takes the
-    matrix exponential of the hold and closes the loop."""
-    return SampledLoop(design, controller)
+    matrix exponential of the hold and closes the loop. ``notch`` (a
+    :class:`~amb_design.model.notch.NotchSchedule`) adds the discrete speed-tracking notch of
+    its band at each speed."""
+    return SampledLoop(design, controller, notch)
 
 
 def discretize_filter(design: Design, A, B, C, D):
@@ -452,22 +492,41 @@ def discretize_filter(design: Design, A, B, C, D):
     return Ad, Bd, Cd, Dd
 
 
-def assemble(design: Design, speed: float, controller: ct.LTI | None):
+def assemble(design: Design, speed: float, controller: ct.LTI | None, notch=None):
     """Return (A, B, C, D, inputs, outputs, states, dt) of the closed loop at ``speed`` (rad/s).
 
     Continuous: the interconnection of the blocks; sampled: the exact zero-order-hold
     equivalent of the continuous part, then closed through the discrete controller
-    (:func:`sampled_closer`).
+    (:func:`sampled_closer`). ``notch``: a :class:`~amb_design.model.notch.NotchBand`
+    (continuous; its rotation ``T0 + speed T1`` is used as is, so two assemblies give the
+    band's affine parts) or a :class:`~amb_design.model.notch.NotchSchedule` (sampled); None
+    for the loop without the speed-tracking notch.
     """
     if design.controller.sampled:
-        return sampled_closer(design, controller)(speed)
-    mech, ctrl, amp, outb, amp_in_blk, _, exo, outputs, _, wiring = _parts(
+        return sampled_closer(design, controller, notch)(speed)
+    return assemble_bands(design, speed, controller, [notch])[0]
+
+
+def assemble_bands(design: Design, speed: float, controller: ct.LTI | None, bands) -> list:
+    """:func:`assemble` (continuous) once per notch band of ``bands`` (None for no notch),
+    building the plant and controller blocks once."""
+    mech, ctrl, amp, outb, amp_in_blk, _, exo, outputs, cpm, wiring0 = _parts(
         design, speed, controller
     )
-    blocks = [mech, amp, outb, ctrl, amp_in_blk]
-    _wire_to_amplifier(design, blocks, wiring, {c: (f"v_{c}", -1.0) for c in CHANNELS})
-    con = connect(blocks, wiring, exo, outputs)
-    return con.A, con.B, con.C, con.D, con.inputs, con.outputs, con.states, 0.0
+    out = []
+    for notch in bands:
+        wiring = {k: dict(v) for k, v in wiring0.items()}
+        blocks = [mech, amp, outb, ctrl, amp_in_blk]
+        source = {c: {f"v_{c}": -1.0} for c in CHANNELS}
+        if notch is not None:
+            from .notch import notch_block, wire_notch
+
+            blocks.append(notch_block(design, notch, speed))
+            source = wire_notch(design, wiring, "sensor_{c}", cpm, source)
+        _wire_to_amplifier(design, blocks, wiring, source)
+        con = connect(blocks, wiring, exo, outputs)
+        out.append((con.A, con.B, con.C, con.D, con.inputs, con.outputs, con.states, 0.0))
+    return out
 
 
 def closed_loop(design: Design, speed: float, controller: ct.LTI | None = None) -> ct.StateSpace:
@@ -495,6 +554,8 @@ def closed_loop(design: Design, speed: float, controller: ct.LTI | None = None) 
         ``d_sensor``); control currents ``i_*`` (A, without bias); amplifier inputs
         ``amp_in_*`` (counts); bearing forces ``F_*`` (N); bearing torques ``M_beta, M_alpha``
         (N m); and for the coupled base ``theta_x, theta_y, thetadot_x, thetadot_y``.
+        With ``notch.enable`` the speed-tracking notch of the band holding ``speed`` is in the
+        loop (states ``notch1x_xu_1`` ...; :mod:`amb_design.model.notch`).
 
     Examples
     --------
@@ -505,7 +566,12 @@ def closed_loop(design: Design, speed: float, controller: ct.LTI | None = None) 
     (20, True)
     >>> G = cl["beta", "thetadot_x"]          # tilt response to a base rate
     """
-    A, B, C, D, inputs, outputs, states, dt = assemble(design, speed, controller)
+    notch = None
+    if design.notch.enable:
+        notch = notch_schedule(design, controller)
+        if not design.controller.sampled:
+            notch = notch.band_at(speed)
+    A, B, C, D, inputs, outputs, states, dt = assemble(design, speed, controller, notch)
     return ct.ss(
         A,
         B,
@@ -517,3 +583,90 @@ def closed_loop(design: Design, speed: float, controller: ct.LTI | None = None) 
         states=list(states),
         name="closed_loop",
     )
+
+
+# --------------------------------------------------------------------------------------------
+# the speed-tracking notch's schedule: the loop it closes around (amb_design.model.notch)
+# --------------------------------------------------------------------------------------------
+def notch_loop_map(design: Design, controller: ct.LTI | None = None):
+    """``M(speeds, h)``: the map from the filter output to its input with the notch absent,
+    (S, 4, 4) complex, at ``j h W`` (continuous) or ``e^{j h W Ts}`` (sampled)."""
+    nt = design.notch
+    cpm = counts_per_metre(design)
+    sampled = design.controller.sampled
+    if sampled:
+        closer = sampled_closer(design, controller)
+        A0 = None
+        *_, ins, outs, _, Ts = closer(0.0)
+    else:
+        A0, B0, C, D, ins, outs, _, _ = assemble(design, 0.0, controller)
+        A1, B1, *_ = assemble(design, 1.0, controller)
+        A1, B1 = A1 - A0, B1 - B0
+        Ts = 0.0
+    inj = "d_sensor_{c}" if nt.placement == "series" else "d_amp_{c}"
+    ii = [list(ins).index(inj.format(c=c)) for c in CHANNELS]
+    oo = [list(outs).index(f"sensor_{c}") for c in CHANNELS]
+
+    def M(speeds, h):
+        speeds = np.atleast_1d(np.asarray(speeds, float))
+        out = np.empty((speeds.size, 4, 4), complex)
+        for k, w in enumerate(speeds):
+            if A0 is None:
+                A, B, C_, D_, *_ = closer(float(w))
+                x = np.exp(1j * h * w * Ts)
+            else:
+                A, B, C_, D_ = A0 + w * A1, B0 + w * B1, C, D
+                x = 1j * h * w
+            Tb = balancing_scale(A)
+            Ab = A * (Tb[None, :] / Tb[:, None])
+            X = np.linalg.solve(x * np.eye(A.shape[0]) - Ab, B[:, ii] / Tb[:, None])
+            G = (C_[oo] * Tb[None, :]) @ X + D_[np.ix_(oo, ii)]
+            if nt.placement == "series":
+                out[k] = -(nt.fraction * G + (1.0 - nt.fraction) * np.eye(4))
+            else:
+                out[k] = -cpm * G
+        return out
+
+    return M, Ts
+
+
+def notch_schedule(design: Design, controller: ct.LTI | None = None):
+    """The speed-tracking notch of ``design`` over speed: switch-on speed, breakpoints, bands
+    (:class:`~amb_design.model.notch.NotchSchedule`; the method is in
+    :mod:`amb_design.model.notch`).
+
+    Parameters
+    ----------
+    design : Design
+        ``design.notch`` gives the filter; the loop it closes around is the design's (or
+        ``controller``'s) without the notch, or its ``notch_basis``'s (the nominal design of
+        a :meth:`~amb_design.Design.with_params` variant: the table stays the nominal one).
+    controller : control.LTI, optional
+        Replaces the design's PID (as :func:`closed_loop`).
+
+    Examples
+    --------
+    >>> import amb_design as amb
+    >>> from amb_design.model.chain import notch_schedule
+    >>> s = notch_schedule(amb.load_design().updated({"notch.enable": True}))
+    >>> round(s.on_speed / amb.RPM), len(s.bands) > 2
+    (609, True)
+    """
+    from .notch import build_schedule
+
+    basis = design.notch_basis or design
+    key = (id(basis), id(controller))
+    hit = _SCHEDULES.get(key)
+    if hit is not None and hit[0] is basis and hit[1] is controller and hit[2] == design.notch:
+        return hit[3]
+    M, Ts = notch_loop_map(basis, controller)
+    out = build_schedule(design, M, Ts)
+    _SCHEDULES[key] = (basis, controller, design.notch, out)
+    while len(_SCHEDULES) > 8:
+        _SCHEDULES.pop(next(iter(_SCHEDULES)))
+    return out
+
+
+#: The last few schedules, keyed by the (immutable) basis design and controller objects: the
+#: uncertainty box's designs share their nominal design's table (``Design.notch_basis``).
+_SCHEDULES: dict = {}

@@ -7,6 +7,16 @@ assemble`. Sampled design (``controller.Ts > 0``): the hold makes the loop ``exp
 not affine; :meth:`ClosedLoopFamily.at` rebuilds the exact discrete equivalent at each speed
 (memoized per speed: the same speed always gives the same matrices).
 
+Speed-tracking notch (``notch.enable``, :mod:`amb_design.model.notch`). Its rotation is exact at
+breakpoints and linear in speed between them, and it is switched on and off at set speeds, so
+the continuous family is *piecewise* affine: ``A(Omega) = A0_k + Omega*A1_k`` on band k
+(:meth:`ClosedLoopFamily.affine_bands`); ``A0``/``A1`` are then None and :meth:`at` picks the
+band. The one stability verdict, :func:`amb_design.analysis.speed_stability`, certifies such a
+family band by band (:func:`amb_design.model.exact.banded_speed_certificate`); every other
+view reads the matrices through :meth:`at`, :meth:`A_stack`, :meth:`B_stack` or
+:meth:`affine_bands`, which know the bands. To make ``B``, ``C`` or ``D`` speed dependent too,
+extend the band tuple (``C``, ``D`` are one pair for all bands today).
+
 Balancing. The seed loop is badly scaled (state rows from 1 to 1e10 when the controller works in
 ADC counts). The family carries one diagonal, power-of-two similarity ``T``
 (:func:`~amb_design.model.engine.balancing_scale` of ``|A(speed_ref)| + |A(0)|``) applied at every
@@ -32,7 +42,7 @@ import numpy as np
 
 from ..design import RPM, Design
 from ..errors import InputError
-from .chain import assemble, sampled_closer
+from .chain import assemble, assemble_bands, notch_schedule, sampled_closer
 from .engine import balancing_scale
 
 __all__ = ["ClosedLoopFamily", "closed_loop_family"]
@@ -59,13 +69,19 @@ class ClosedLoopFamily:
     inputs, outputs, states : tuple of str
         Signal and state names, as :func:`amb_design.closed_loop`.
     A0, A1, B0, B1 : ndarray or None
-        Affine parts (continuous designs); None for a sampled design.
+        Affine parts (continuous designs); None for a sampled design and for a continuous one
+        with the speed-tracking notch (piecewise affine: see ``bands``).
     C, D : ndarray
         Output matrices (speed independent).
     scale : ndarray
         Balancing scale ``T``: state ``i`` of the balanced system is ``x_i / T_i``.
     speed_ref : float
         Speed (rad/s) at which the scale was computed.
+    bands : tuple
+        Continuous design with the notch: ``(lo, hi, A0, A1, B0, B1)`` per speed band
+        ``[lo, hi)`` (rad/s), covering the real line; empty otherwise.
+    notch : NotchSchedule or None
+        The notch resolved over speed (:func:`amb_design.model.chain.notch_schedule`).
     """
 
     design: Design
@@ -84,6 +100,9 @@ class ClosedLoopFamily:
     speed_ref: float
     _rebuilt: dict = field(default_factory=dict, repr=False)
     _closer: object = field(default=None, repr=False)
+    bands: tuple = ()
+    notch: object = None
+    _pencils: dict = field(default_factory=dict, repr=False)
     _derived: dict = field(default_factory=dict, repr=False)
 
     # ---- matrices -----------------------------------------------------------------------------
@@ -100,6 +119,9 @@ class ClosedLoopFamily:
         """
         if self.A0 is not None:
             return self.A0 + speed * self.A1, self.B0 + speed * self.B1, self.C, self.D
+        if self.bands:
+            _, _, A0, A1, B0, B1 = self.bands[self._band(speed)]
+            return A0 + speed * A1, B0 + speed * B1, self.C, self.D
         key = float(speed)
         m = self._rebuilt.get(key)
         if m is None:
@@ -115,14 +137,63 @@ class ClosedLoopFamily:
         T = self.scale
         return A * (T[None, :] / T[:, None]), B / T[:, None], C * T[None, :], D
 
+    def _band(self, speed) -> int:
+        his = [b[1] for b in self.bands[:-1]]
+        return int(np.searchsorted(his, float(speed), side="right"))
+
+    def _stack(self, speeds, which: int) -> np.ndarray:
+        """``A`` (which = 0) or ``B`` (which = 1) at every speed, unbalanced."""
+        sp = np.atleast_1d(np.asarray(speeds, float))
+        if self.A0 is not None:
+            P0, P1 = (self.A0, self.A1) if which == 0 else (self.B0, self.B1)
+            return P0[None] + sp[:, None, None] * P1[None]
+        if self.bands:
+            his = np.array([b[1] for b in self.bands[:-1]])
+            k = np.searchsorted(his, sp, side="right")
+            n = self.A0b.shape[0]
+            out = np.empty((sp.size, n, n if which == 0 else self.B0b.shape[1]))
+            for j in np.unique(k):
+                sel = k == j
+                b = self.bands[j]
+                P0, P1 = (b[2], b[3]) if which == 0 else (b[4], b[5])
+                out[sel] = P0[None] + sp[sel, None, None] * P1[None]
+            return out
+        return np.stack([self.at(w)[which] for w in sp])
+
+    @property
+    def A0b(self) -> np.ndarray:
+        """``A`` at speed 0 (any kind of family)."""
+        return self.at(0.0)[0]
+
+    @property
+    def B0b(self) -> np.ndarray:
+        """``B`` at speed 0 (any kind of family)."""
+        return self.at(0.0)[1]
+
     def A_stack(self, speeds: Sequence[float]) -> np.ndarray:
         """Balanced ``A`` at every speed, shape (len(speeds), n, n)."""
         T = self.scale
         S = T[None, :] / T[:, None]
+        return self._stack(speeds, 0) * S[None]
+
+    def B_stack(self, speeds: Sequence[float]) -> np.ndarray:
+        """``B`` at every speed (not balanced), shape (len(speeds), n, m)."""
+        return self._stack(speeds, 1)
+
+    def affine_bands(self) -> list[tuple[float, float, np.ndarray, np.ndarray]]:
+        """``(lo, hi, A0, A1)`` per speed band of a continuous family (one band
+        ``(-inf, inf)`` without the notch): ``A = A0 + W A1`` on ``[lo, hi)``.
+
+        Raises
+        ------
+        InputError
+            For a sampled family (not affine in speed).
+        """
         if self.A0 is not None:
-            sp = np.asarray(speeds, float)
-            return (self.A0 * S)[None] + sp[:, None, None] * (self.A1 * S)[None]
-        return np.stack([self.at(w)[0] * S for w in speeds])
+            return [(-np.inf, np.inf, self.A0, self.A1)]
+        if self.bands:
+            return [(b[0], b[1], b[2], b[3]) for b in self.bands]
+        raise InputError("family", "a sampled loop is not affine in speed")
 
     @property
     def sampled_loop(self):
@@ -259,17 +330,33 @@ def closed_loop_family(
             return hit[1]
     ref = default_speed_ref(design) if speed_ref is None else float(speed_ref)
     sampled = design.controller.sampled
-    closer = sampled_closer(design, controller) if sampled else None
+    schedule = None
+    bands = ()
+    if design.notch.enable:
+        schedule = notch_schedule(design, controller)
+    closer = sampled_closer(design, controller, schedule) if sampled else None
     if sampled:
         A0, B0, C, D, ins, outs, st, dt = closer(0.0)
         A1 = B1 = None
         Aref = closer(ref)[0]
+    elif schedule is not None:
+        bands = []
+        at0 = assemble_bands(design, 0.0, controller, schedule.bands)
+        at1 = assemble_bands(design, 1.0, controller, schedule.bands)
+        for b, m0, m1 in zip(schedule.bands, at0, at1, strict=True):
+            A0, B0, C, D, ins, outs, st, dt = m0
+            bands.append((b.lo, b.hi, A0, m1[0] - A0, B0, m1[1] - B0))
+        bands = tuple(bands)
+        k = int(np.searchsorted([b[1] for b in bands[:-1]], ref, side="right"))
+        Aref = bands[k][2] + ref * bands[k][3]
+        A0 = bands[int(np.searchsorted([b[1] for b in bands[:-1]], 0.0, side="right"))][2]
     else:
         A0, B0, C, D, ins, outs, st, dt = assemble(design, 0.0, controller)
         A1_, B1_, *_ = assemble(design, 1.0, controller)
         A1, B1 = A1_ - A0, B1_ - B0
         Aref = A0 + ref * A1
     scale = balancing_scale(np.abs(Aref) + np.abs(A0))
+    affine = not sampled and not bands
     fam = ClosedLoopFamily(
         design,
         controller,
@@ -277,16 +364,18 @@ def closed_loop_family(
         tuple(ins),
         tuple(outs),
         tuple(st),
-        None if sampled else A0,
-        A1,
-        None if sampled else B0,
-        B1,
+        A0 if affine else None,
+        A1 if affine else None,
+        B0 if affine else None,
+        B1 if affine else None,
         C,
         D,
         scale,
         ref,
         {},
         closer,
+        bands,
+        schedule,
     )
     if sampled:
         fam._rebuilt[0.0] = (A0, B0, C, D)

@@ -20,6 +20,8 @@ Speed (continuous loop, ``A(W) = A0 + W A1``)
     ``n x n`` pencil ``(A0, -A1)`` (a real eigenvalue through 0) and the bialternate pencil
     ``(2 A0 (.) I, -2 A1 (.) I)`` of size ``n(n-1)/2`` (a pair ``+-jw``), then one eigenvalue
     count inside each interval between consecutive candidates. A certificate, not a sample.
+    :func:`banded_speed_certificate` - the same, band by band, for a loop that is piecewise
+    affine in speed (the speed-tracking notch).
 Speed (sampled loop)
     :func:`sampled_speed_search` - the spectral radius on a grid, every sign change of
     ``rho - 1`` and every local maximum refined. A search: an instability found is certain,
@@ -66,7 +68,13 @@ from .hinf import (
 from .margins import GainMargins, PhaseMargins, gain_margins, loop_from_sensitivity, phase_margins
 from .multiloop import MultiloopDiskMargin, multiloop_disk_margin
 from .pencils import bialternate_sum
-from .speed import SampledSpeedSearch, SpeedCertificate, sampled_speed_search, speed_certificate
+from .speed import (
+    SampledSpeedSearch,
+    SpeedCertificate,
+    banded_speed_certificate,
+    sampled_speed_search,
+    speed_certificate,
+)
 
 __all__ = [
     "DiskMargin",
@@ -76,6 +84,7 @@ __all__ = [
     "PhaseMargins",
     "SampledSpeedSearch",
     "SpeedCertificate",
+    "banded_speed_certificate",
     "bialternate_sum",
     "bilinear_to_continuous",
     "disk_margin",

@@ -3,6 +3,7 @@ and the labelled search of a sampled one."""
 
 from __future__ import annotations
 
+import itertools
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -25,7 +26,13 @@ from .pencils import (
     _real_candidates,
 )
 
-__all__ = ["SampledSpeedSearch", "SpeedCertificate", "sampled_speed_search", "speed_certificate"]
+__all__ = [
+    "SampledSpeedSearch",
+    "SpeedCertificate",
+    "banded_speed_certificate",
+    "sampled_speed_search",
+    "speed_certificate",
+]
 
 # ============================================================================================
 # 1. stability over a continuous speed range
@@ -242,6 +249,85 @@ def speed_certificate(
             "(2A0(.)I, -2A1(.)I) in the range, then one eigenvalue count inside each interval "
             "between consecutive candidates"
             + (f"; {k} structural zero eigenvalue(s) deflated" if k else "")
+        ),
+        bound="exact",
+        elapsed_s=time.perf_counter() - t0,
+    )
+
+
+def banded_speed_certificate(bands, w_lo: float, w_hi: float, **kw) -> SpeedCertificate:
+    """Certify a loop that is *piecewise* affine in speed over ``[w_lo, w_hi]``.
+
+    ``bands`` is a sequence of ``(lo, hi, A0, A1)``: ``A(W) = A0 + W A1`` on ``[lo, hi)``,
+    the bands increasing and covering the range (the speed-tracking notch switched on at a
+    speed, its rotation linear between breakpoints). :func:`speed_certificate` runs on each
+    band met, on the CLOSED interval ``[max(lo, w_lo), min(hi, w_hi)]`` with that band's
+    affine parts (at an inner band edge the matrix may jump; both one-sided limits are
+    certified, so the matrix actually used at the edge is covered). The results are joined
+    into one certificate: crossings and intervals of every band in order, the interval edges
+    include the band edges. A single band is :func:`speed_certificate` itself (same result).
+
+    Parameters
+    ----------
+    bands : sequence of (float, float, ndarray, ndarray)
+    w_lo, w_hi : float
+        Speed range (rad/s).
+    **kw
+        Passed to :func:`speed_certificate`.
+
+    Returns
+    -------
+    SpeedCertificate
+        ``method`` names the bands.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from amb_design.model.exact import banded_speed_certificate
+    >>> A0 = np.array([[-1.0, 10.0], [-10.0, -1.0]])
+    >>> bands = [(-np.inf, 500.0, A0, np.zeros((2, 2))),        # constant below 500 rad/s
+    ...          (500.0, np.inf, A0, np.eye(2) * 1e-3)]         # unstable above 1000 rad/s
+    >>> c = banded_speed_certificate(bands, 0.0, 2000.0)
+    >>> c.stable, round(c.first_unstable_speed, 9), c.interval_edges[:2].tolist()
+    (False, 1000.0, [0.0, 500.0])
+    """
+    t0 = time.perf_counter()
+    lo, hi = _range(w_lo, w_hi)
+    pieces = []
+    for a, b, A0, A1 in bands:
+        a2, b2 = max(float(a), lo), min(float(b), hi)
+        if b2 > a2:
+            pieces.append(speed_certificate(A0, A1, a2, b2, **kw))
+    if not pieces:
+        raise InputError("bands", f"expected bands covering [{lo:g}, {hi:g}] rad/s; none met")
+    if (
+        pieces[0].w_lo != lo
+        or pieces[-1].w_hi != hi
+        or any(p.w_hi != q.w_lo for p, q in itertools.pairwise(pieces))
+    ):
+        raise InputError("bands", f"expected bands covering [{lo:g}, {hi:g}] rad/s without gaps")
+    if len(pieces) == 1:
+        return pieces[0]
+    first = [p.first_unstable_speed for p in pieces if p.first_unstable_speed is not None]
+    cat = np.concatenate
+    return SpeedCertificate(
+        w_lo=lo,
+        w_hi=hi,
+        stable=all(p.stable for p in pieces),
+        first_unstable_speed=min(first) if first else None,
+        crossing_speeds=cat([p.crossing_speeds for p in pieces]),
+        crossing_frequencies=cat([p.crossing_frequencies for p in pieces]),
+        crossing_changes=cat([p.crossing_changes for p in pieces]),
+        interval_edges=cat([pieces[0].interval_edges[:1]] + [p.interval_edges[1:] for p in pieces]),
+        interval_unstable=cat([p.interval_unstable for p in pieces]),
+        n_candidates=sum(p.n_candidates for p in pieces),
+        n_deflated=max(p.n_deflated for p in pieces),
+        decision_margin=min(p.decision_margin for p in pieces),
+        method=(
+            f"piecewise affine in speed, {len(pieces)} bands (edges "
+            + ", ".join(f"{p.w_hi:.6g}" for p in pieces[:-1])
+            + " rad/s), each certified on its closed interval: "
+            + pieces[0].method
         ),
         bound="exact",
         elapsed_s=time.perf_counter() - t0,
