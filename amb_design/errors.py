@@ -6,7 +6,7 @@ offending field where there is one.
 
 from __future__ import annotations
 
-__all__ = ["DesignError", "InputError", "LimitError", "SolverFailure"]
+__all__ = ["DesignError", "InputError", "LimitError", "SolverFailure", "SpeedWarning"]
 
 
 class DesignError(ValueError):
@@ -22,7 +22,11 @@ class DesignError(ValueError):
 
     def __init__(self, field: str, message: str):
         self.field = field
+        self.message = message
         super().__init__(f"{field}: {message}" if field else message)
+
+    def __reduce__(self):  # picklable (the report's worker process sends errors back)
+        return (type(self), (self.field, self.message))
 
 
 class InputError(ValueError):
@@ -30,7 +34,11 @@ class InputError(ValueError):
 
     def __init__(self, field: str, message: str):
         self.field = field
+        self.message = message
         super().__init__(f"{field}: {message}" if field else message)
+
+    def __reduce__(self):
+        return (type(self), (self.field, self.message))
 
 
 class SolverFailure(RuntimeError):
@@ -40,6 +48,16 @@ class SolverFailure(RuntimeError):
         self.status = status
         super().__init__(message)
 
+    def __reduce__(self):
+        return (type(self), (self.args[0] if self.args else "", self.status))
+
 
 class LimitError(ValueError):
     """Requested limits cannot be met (e.g. an infeasible current limit in the lambda design)."""
+
+
+class SpeedWarning(UserWarning):
+    """A rotor speed far above the design's range: most likely rpm passed where rad/s is
+    expected (``speed=3000`` instead of ``speed=3000 * amb.RPM``). Raised as a warning, not an
+    error: a study may go there on purpose (filter it with ``warnings.simplefilter("ignore",
+    amb.SpeedWarning)``)."""

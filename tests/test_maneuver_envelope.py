@@ -40,6 +40,35 @@ def test_envelope_brackets_direct_simulation(design, kind):
         assert not _ok(design, 0.1, 1.01 * v)
 
 
+@pytest.mark.parametrize(
+    ("changes", "axis", "M"),
+    [({}, "x", 8000), ({}, "both", 5000), ({"controller.Ts": 125e-6}, "x", 9000)],
+    ids=["continuous_x", "continuous_both", "sampled_x"],
+)
+def test_superposition_equals_a_direct_simulation(design, changes, axis, M):
+    """The envelope's peaks (six shifted copies of one step response, no new run) are the
+    peaks of simulate() of the same maneuver: two independent paths (closed form per mode /
+    the sampled recurrence against the full profile's modal recurrence) agree to rounding."""
+    from amb_design.maneuver import current_limit
+    from amb_design.maneuver.envelope import TAIL, _Basis, _grid_step, _superposed_peaks
+
+    d = design.updated(changes)
+    hold, w = 5.0, 0.15
+    h = _grid_step(d, W3000, None, hold)
+    K, tail = round(hold / h), round(TAIL / h)
+    n = 4 * M + 2 * K + tail + 1
+    basis = _Basis(d, W3000, h, n)
+    pd, pi = _superposed_peaks(basis.get(axis, n), M, K, tail)
+    a = w / (M * h)  # the acceleration on the grid
+    p = rate_profile(a, w, start=4.0, reverse=4.0 + M * h + K * h, axis=axis)
+    r = simulate(d, p, speed=W3000, dt=h)
+    # 1e-9: the two paths differ by rounding only (cancellation in six shifted copies of
+    # responses that grow linearly in time costs a few digits of the 16)
+    assert a * pd == pytest.approx(r.radial.max(), rel=1e-9)
+    assert a * pi == pytest.approx(np.abs(r.current).max(), rel=1e-9)
+    assert a * pi < 10 * current_limit(d)  # a meaningful size, not a vanishing response
+
+
 def test_envelope_shape(design):
     speeds = np.array([0.0, 3000.0, 6000.0]) * amb.RPM
     env = maneuver_envelope(design, speeds=speeds, kind="rate", axes=("x", "both"))
@@ -50,6 +79,9 @@ def test_envelope_shape(design):
     # a combined maneuver can only be worse than a single-axis one
     assert np.all(env.allowed["both"] <= env.allowed["x"] * (1 + 1e-3))
     json.dumps(env.to_dict())
+    # one run per speed and axis x/y (lengthened at most once for the cap), no run per trial
+    assert env.n_runs <= 2 * 2 * speeds.size
+    assert env.n_evaluations > env.n_runs
     fig = env.plot()
     assert fig.axes
     import matplotlib.pyplot as plt

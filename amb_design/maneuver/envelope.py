@@ -4,22 +4,40 @@ For each rotor speed, the largest peak base rate (at a fixed angular acceleratio
 angular acceleration (at a fixed peak rate) of the seed-shaped maneuver that keeps the radial
 bearing displacement and the coil currents inside their limits.
 
-Method (exact for the linear model). The response to a rate ramp from 0 to 1 rad/s over one
-grid step, ``y1``, is simulated once per speed and axis (rate FOH, acceleration ZOH: exact). A
-ramp of duration ``T = M*dt`` is the sum of ``M`` such steps scaled by ``1/M``, so its response
-is a moving sum of ``y1``; the whole maneuver (ramp up, reversal ramp of ``2T``, final ramp) is
-three shifted ramp responses times the peak rate. Every candidate (rate, acceleration) then
-costs a few cumulative sums, and the limit is found by a bracketing root finder (Illinois) on
-the exact peaks. The only
-approximation is that ``T`` is rounded to the grid (relative error ``<= dt/(2T)`` in the
-acceleration). A combined maneuver (``"both"``) is the sum of the x and y responses
-(superposition).
+Method: exact superposition of linear responses. The seed-shaped maneuver (ramp of the rate to
+``w`` in ``T``, hold, reversal to ``-w`` in ``2T``, hold, ramp back to zero in ``T``) has a
+piecewise-constant acceleration, so it is the sum of six shifted acceleration steps of size
+``+-a = +-w/T``:
+
+    a(t) = a [u(t) - u(t-T) - u(t-T-H) + u(t-3T-H) + u(t-3T-2H) - u(t-4T-2H)]
+
+(``H`` the hold). For the linear closed loop the response is the same sum of shifted copies of
+one *basis* response per axis, ``S(t)``: the response of the bearing displacements and control
+currents to a unit acceleration step (rate ``t``, acceleration 1 from ``t = 0``). ``S`` is
+simulated once per speed and axis with the engine's modal recurrence
+(:func:`amb_design.model.simulate_lti`: rate FOH, acceleration ZOH, both exact for these
+inputs; a sampled design runs its own discrete loop with the rate held at its mean over each
+period, as :func:`~amb_design.maneuver.simulate` does), long enough for the longest maneuver the
+search visits. Every candidate rate (or acceleration) then gets its peaks from a weighted sum of
+six shifted copies of ``S`` (no new simulation), and the limit is found by a bracketing root
+finder (Illinois, :func:`amb_design.model.illinois`) on those exact peaks. A combined maneuver
+(``"both"``) uses ``S_x + S_y``.
+
+What is exact and what is rounded: the shifts are whole grid steps, so the ramp time is rounded
+to the grid (``T = M dt``; the peak rate ``w`` is kept, the acceleration becomes ``w / (M dt)``,
+a relative change ``<= dt / (2T)``), the hold to the nearest grid step; the peaks are those at
+the grid points (the default step puts 40 samples in a period of the fastest lightly damped
+mode, :func:`~amb_design.maneuver.default_dt`). At those grid points the peaks are what
+:func:`~amb_design.maneuver.simulate` gives for the same maneuver, to rounding
+(``tests/test_maneuver_envelope.py`` compares them).
 
 Where it is not linear: the limits themselves. The peak responses scale linearly with the rate
 at fixed ramp time, but the allowed rate depends on the ramp time through the dynamics, hence
 the search. The current limit is affine in the control current (coil = bias +- control); with
 ``min(i0, max_current - i0)`` it becomes a bound on the control current magnitude. Past that
 bound a real amplifier saturates (``simulate(..., nonlinear=True)``) and nothing here applies.
+The centripetal input of a pivot offset (``base.pivot_offset``) is quadratic in the rate and is
+not part of the envelope (the method string says so when the design has one).
 """
 
 from __future__ import annotations
@@ -30,9 +48,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .._repr import short_repr
 from ..design import CHANNELS, RPM, Design
-from ..errors import InputError
-from ..model import closed_loop_family, illinois, simulate_lti
+from ..errors import InputError, SolverFailure
+from ..model import closed_loop_family, illinois, simulate_lti, speed_checked
+from ..model.propagate import accel_step_response
 from .limits import current_limit
 from .profiles import maneuver_A, maneuver_B
 from .response import default_dt, simulate
@@ -41,8 +61,16 @@ __all__ = ["ManeuverEnvelope", "maneuver_envelope", "maneuver_peaks"]
 
 _KINDS = ("rate", "accel")
 _AX = ("x", "y", "both")
+#: The six acceleration steps of the seed-shaped maneuver: offset (in ramp lengths M and holds K)
+#: and sign. Ramp up over M, hold K, reversal over 2M, hold K, ramp back over M.
+_STEPS = ((0, 0, 1.0), (1, 0, -1.0), (1, 1, -1.0), (3, 1, 1.0), (3, 2, 1.0), (4, 2, -1.0))
+#: Longest ramp the search visits (s): ramps up to 10 s (kind "rate": the default cap).
+T_MAX = 10.0
+#: Length of the run after the maneuver ends (s), as :func:`~amb_design.maneuver.simulate`.
+TAIL = 4.0
 
 
+@short_repr
 @dataclass(frozen=True)
 class ManeuverEnvelope:
     """Allowed maneuver amplitude per rotor speed and axis.
@@ -59,9 +87,11 @@ class ManeuverEnvelope:
         Per axis, the allowed value (rad/s or rad/s^2). ``inf`` where no limit is reached up to
         the search cap (``cap``).
     limiting : dict of str to list of str
-        Per axis and speed, which limit binds (``"displacement"`` or ``"current"``, or ``"cap"``).
+        Per axis and speed, which limit binds (``"displacement"`` or ``"current"``), or
+        ``"cap"``: no limit is reached up to the search cap (the allowed value is above it).
     accel, peak_rate : float
-        The fixed acceleration (kind "rate") or peak rate (kind "accel") of the maneuver.
+        The fixed acceleration (rad/s^2, kind "rate") or peak rate (rad/s, kind "accel") of the
+        maneuver.
     displacement_limit, current_limit : float
         Radial displacement (m) and control-current magnitude (A) allowed.
     cap : float
@@ -71,6 +101,10 @@ class ManeuverEnvelope:
     at_nominal : dict of str to float
         The allowed value at the nominal speed, per axis (computed there exactly).
     method : str
+    n_runs : int
+        Basis simulations run (one per speed and axis x/y, plus any lengthening).
+    n_evaluations : int
+        Candidate maneuvers whose peaks were evaluated (each a weighted sum, no simulation).
     """
 
     speeds: np.ndarray
@@ -86,6 +120,8 @@ class ManeuverEnvelope:
     nominal_speed: float
     at_nominal: dict
     method: str
+    n_runs: int = 0
+    n_evaluations: int = 0
 
     @property
     def unit(self) -> str:
@@ -109,36 +145,74 @@ class ManeuverEnvelope:
             "displacement_limit_m": self.displacement_limit,
             "current_limit_a": self.current_limit,
             "cap": self.cap,
+            "cap_unit": self.unit,
             "nominal_speed_rpm": self.nominal_speed / RPM,
             "at_nominal": {a: f(v) for a, v in self.at_nominal.items()},
             "method": self.method,
         }
 
-    def plot(self, ax=None):
-        """Allowed rate (deg/s) or acceleration (deg/s^2) vs rotor speed (rpm)."""
+    def plot(self, ax=None, deg: bool = False):
+        """Allowed peak rate (or acceleration) vs rotor speed (rpm), log scale.
+
+        Parameters
+        ----------
+        ax : matplotlib Axes, optional
+        deg : bool
+            Plot in deg/s (deg/s^2) instead of rad/s (rad/s^2).
+
+        Speeds where no limit is reached up to the search cap are drawn as open triangles at
+        the cap, labelled so; the marker says which limit binds (circle: current, square:
+        displacement).
+        """
         import matplotlib.pyplot as plt
+        from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter
 
         fig = plt.figure(figsize=(7, 4)) if ax is None else ax.figure
         ax = fig.add_subplot(111) if ax is None else ax
         rpm = self.speeds / RPM
-        for a in self.axes:
-            v = np.degrees(np.where(np.isfinite(self.allowed[a]), self.allowed[a], np.nan))
-            ax.plot(rpm, v, marker="o", ms=3, label=f"about {a}")
+        k = math.degrees(1.0) if deg else 1.0
+        unit = ("deg/s" if deg else "rad/s") + ("" if self.kind == "rate" else "²")
+        cap_drawn = False
+        for n, a in enumerate(self.axes):
+            col = f"C{n}"
+            v = np.asarray(self.allowed[a], float)
+            fin = np.isfinite(v)
+            ax.plot(rpm[fin], k * v[fin], color=col, lw=1.2, label=f"about {a}")
+            lim = np.array(self.limiting[a], dtype=object)
+            for why, mk in (("current", "o"), ("displacement", "s")):
+                sel = fin & (lim == why)
+                if sel.any():
+                    ax.plot(rpm[sel], k * v[sel], mk, color=col, ms=4, ls="none")
+            if (~fin).any():
+                lab = f"no limit up to the search cap ({k * self.cap:.3g} {unit})"
+                ax.plot(
+                    rpm[~fin],
+                    np.full(int((~fin).sum()), k * self.cap),
+                    "^",
+                    mfc="none",
+                    color=col,
+                    ms=6,
+                    ls="none",
+                    label=None if cap_drawn else lab,
+                )
+                cap_drawn = True
         ax.axvline(self.nominal_speed / RPM, color="grey", ls=":", lw=0.8)
         ax.set_xlabel("rotor speed (rpm)")
+        name = "peak base rate" if self.kind == "rate" else "base acceleration"
+        ax.set_ylabel(f"allowed {name} ({unit})")
         if self.kind == "rate":
-            ax.set_ylabel("allowed peak base rate (deg/s)")
-            ax.set_title(
-                f"maneuver envelope at {math.degrees(self.accel):.3g} deg/s$^2$", fontsize=9
-            )
+            fixed = f"at acceleration {k * self.accel:.3g} {'deg/s²' if deg else 'rad/s²'}"
         else:
-            ax.set_ylabel("allowed base acceleration (deg/s$^2$)")
-            ax.set_title(
-                f"maneuver envelope at peak rate {math.degrees(self.peak_rate):.3g} deg/s",
-                fontsize=9,
-            )
+            fixed = f"at peak rate {k * self.peak_rate:.3g} {'deg/s' if deg else 'rad/s'}"
+        ax.set_title(
+            f"Maneuver envelope ({fixed}; circles: current limit, squares: displacement limit)",
+            fontsize=9,
+        )
         ax.set_yscale("log")
-        ax.legend(loc="best", fontsize=8)
+        ax.yaxis.set_major_locator(LogLocator(base=10, subs=(1.0, 2.0, 5.0)))
+        ax.yaxis.set_major_formatter(FuncFormatter(lambda y, _: f"{y:g}"))
+        ax.yaxis.set_minor_formatter(NullFormatter())
+        ax.legend(loc="upper right", fontsize=8)
         ax.grid(True, which="both", alpha=0.3)
         return fig
 
@@ -149,118 +223,193 @@ class ManeuverEnvelope:
         )
 
 
-def _unit_ramp(design: Design, speed: float, axis: str, h: float, t_end: float) -> np.ndarray:
-    """Response (bearing xu, xd, yu, yd; currents) to a 0 -> 1 rad/s ramp over one step."""
-    fam = closed_loop_family(design)
-    A, B, C, D = fam.at(speed)
-    ins, outs = list(fam.inputs), list(fam.outputs)
-    dts = fam.dt
-    N = round(t_end / h) + 1
-    rate = np.ones(N)
-    rate[0] = 0.0
-    acc = np.zeros(N)
-    acc[0] = 1.0 / h
-    if design.base.model == "coupled":
-        raise InputError("design.base.model", "the envelope needs a prescribed or eq21 base")
-    names = [f"thetadot_{axis}", f"thetaddot_{axis}"]
-    cols = [ins.index(n) for n in names]
-    rows = [outs.index(o) for o in (*CHANNELS, *(f"i_{c}" for c in CHANNELS))]
-    t = np.arange(N) * h
-    return simulate_lti(
-        A,
-        B[:, cols],
-        C[rows],
-        D[np.ix_(rows, cols)],
-        t,
-        np.column_stack([rate, acc]),
-        method=["foh", "zoh"],
-        dt=dts,
-    )
+# --------------------------------------------------------------------------------------------
+# the basis and the superposition
+# --------------------------------------------------------------------------------------------
+class _Basis:
+    """Unit acceleration-step responses at one speed: bearing xu, xd, yu, yd (m) and control
+    currents (A) per rad/s^2, rows; simulated once per axis and lengthened only if a candidate
+    needs a longer run."""
+
+    def __init__(self, design: Design, speed: float, h: float, n_max: int):
+        fam = closed_loop_family(design)
+        A, B, C, D = fam.at(speed)
+        rows = fam.output_index([*CHANNELS, *(f"i_{c}" for c in CHANNELS)])
+        self._sys = {}
+        for ax in ("x", "y"):
+            cols = fam.input_index([f"thetadot_{ax}", f"thetaddot_{ax}"])
+            self._sys[ax] = (A, B[:, cols], C[rows], D[np.ix_(rows, cols)])
+        self.h, self.dt, self.n_max = h, fam.dt, n_max
+        self._S: dict[str, np.ndarray] = {}
+        self.runs = 0
+
+    def _run(self, axis: str, n: int) -> np.ndarray:
+        h = self.h
+        A, B, C, D = self._sys[axis]
+        self.runs += 1
+        if not self.dt and not np.any(D):
+            try:  # closed form per mode (exact at the grid points, as the recurrence)
+                return accel_step_response(A, B, C, h, n)
+            except SolverFailure:
+                pass  # ill-conditioned or unstable: the recurrence below copes
+        k = np.arange(n)
+        # rate = t from t = 0 (a sampled loop holds its mean over each period), acceleration 1
+        rate = (k + 0.5) * h if self.dt else k * h
+        U = np.column_stack([rate, np.ones(n)])
+        Y = simulate_lti(A, B, C, D, k * h, U, method=["foh", "zoh"], dt=self.dt)
+        return np.ascontiguousarray(Y.T)
+
+    def get(self, axis: str, n: int) -> np.ndarray:
+        """(8, >= n) responses of ``axis`` ("x", "y" or "both" = x + y)."""
+        S = self._S.get(axis)
+        if S is not None and S.shape[1] >= n:
+            return S
+        # run a quarter longer than asked (the search's next trials are close), never past the
+        # longest maneuver the search can visit
+        n_run = max(n, min(self.n_max, int(1.25 * n)))
+        if axis == "both":
+            x, y = self.get("x", n_run), self.get("y", n_run)
+            m = min(x.shape[1], y.shape[1])
+            S = x[:, :m] + y[:, :m]
+        else:
+            S = self._run(axis, n_run)
+        self._S[axis] = S
+        return S
 
 
-def _grid_step(design, speed, dt, start, hold) -> float:
+def _superposed_peaks(S: np.ndarray, M: int, K: int, tail: int, block: int = 8192):
+    """Peak radial displacement and control current of the maneuver per unit acceleration.
+
+    ``S`` (8, N) holds the unit-step responses; ``M``, ``K``, ``tail`` the ramp, hold and tail
+    lengths in grid steps. The response is the sum of the six shifted, signed copies of ``S``
+    (:data:`_STEPS`), formed ``block`` samples at a time in small buffers (they stay in cache);
+    returns (max over time and bearing planes of the radial displacement, max over time and
+    channels of |control current|), both per rad/s^2 of acceleration.
+    """
+    n = 4 * M + 2 * K + tail + 1
+    offs = [(m * M + k * K, sgn) for m, k, sgn in _STEPS]
+    buf = np.empty((8, min(block, n)))
+    sq = np.empty((2, buf.shape[1]))
+    r2 = i_max = 0.0
+    for k0 in range(0, n, block):
+        k1 = min(n, k0 + block)
+        y = buf[:, : k1 - k0]
+        y[...] = S[:, k0:k1]
+        for o, sgn in offs[1:]:
+            if o >= k1:
+                break
+            a = max(k0, o)
+            op = np.add if sgn > 0 else np.subtract
+            op(y[:, a - k0 :], S[:, a - o : k1 - o], out=y[:, a - k0 :])
+        q = sq[:, : k1 - k0]
+        np.multiply(y[0:2], y[0:2], out=q)  # xu^2, xd^2
+        q += y[2:4] * y[2:4]  # + yu^2, yd^2: radial^2 at the u and d planes
+        r2 = max(r2, float(q.max()))
+        i_max = max(i_max, float(y[4:].max()), -float(y[4:].min()))
+    return math.sqrt(r2), i_max
+
+
+def _grid_step(design: Design, speed: float, dt: float | None, hold: float) -> float:
+    """The grid step (s): ``dt``, else the default step at ``speed`` (at most 1 ms), halved
+    until the hold is a whole number of steps (a sampled design: Ts, the hold rounded)."""
+    if design.controller.sampled:
+        return float(design.controller.Ts)
     if dt is not None:
         return float(dt)
     h = min(default_dt(design, speed), 1e-3)
-    while abs(start / h - round(start / h)) > 1e-6 or abs(hold / h - round(hold / h)) > 1e-6:
+    while abs(hold / h - round(hold / h)) > 1e-6:
         h /= 2
     return h
 
 
-def _ramp(c: np.ndarray, M: int, n: int) -> np.ndarray:
-    """Response to a 0 -> 1 ramp over M steps (first n samples), from the cumsum ``c`` of y1."""
-    m = M
-    out = c[:n].copy()
-    if m < n:
-        out[m:] -= c[: n - m]
-    out /= m
-    return out
+def _largest(G, floor: float, cap: float, v0: float, rtol: float):
+    """Largest v in (floor, cap] with ``max(G(v)) <= 1``: (v, binding limit), None if even the
+    cap is allowed, (0.0, why) if nothing above the floor is.
 
-
-def _peaks(c, h, w, a, start, hold):
-    """Peak radial displacement (m) and control current (A) of the maneuver (w, a)."""
-    M = max(1, round(w / a / h))
-    ks = round(start / h)
-    kh = round(hold / h)
-    kr = ks + M + kh  # reversal start
-    k3 = kr + 2 * M + kh  # final ramp start
-    n = min(c.shape[0], k3 + M + round(4.0 / h) + 1)
-    R1, R2 = _ramp(c, M, n), _ramp(c, 2 * M, n)
-    y = np.zeros_like(R1)
-    for k, R, f in ((ks, R1, 1.0), (kr, R2, -2.0), (k3, R1, 1.0)):
-        if k < n:
-            y[k:] += f * R[: n - k]
-    y *= w
-    r2 = max(float(np.max(y[:, 0] ** 2 + y[:, 2] ** 2)), float(np.max(y[:, 1] ** 2 + y[:, 3] ** 2)))
-    return math.sqrt(r2), float(np.abs(y[:, 4:]).max())
-
-
-def _search(g, cap, floor, v0, rtol):
-    """Largest v in (floor, cap] with max(g(v)) <= 1: (v, binding limit), or None if cap is ok.
-
-    Brackets the limit from a start ``v0`` by factors of 2, then regula falsi (Illinois) on
-    ``max(g) - 1`` to ``rtol`` in v (:func:`amb_design.model.illinois`, keeping the final
-    bracket: the feasible end is what an envelope must return).
+    ``G(v)`` returns (displacement / limit, current / limit), both growing with v. Each trial
+    is the secant prediction of ``max(G) = 1`` from the last two trials (from one trial: the
+    peaks taken proportional to v), placed ``rtol / 3`` on the side of the limit not yet seen,
+    so that two trials usually bracket it to ``rtol``; when a prediction does not, Illinois
+    (:func:`amb_design.model.illinois`) on ``max(G) - 1`` to ``rtol`` in v finishes, keeping the
+    final bracket: the feasible end is what an envelope returns.
     """
+    memo: dict[float, tuple[float, float]] = {}
+
+    def g(v):
+        if v not in memo:
+            memo[v] = G(v)
+        return memo[v]
 
     def f(v):
-        gd, gi = g(v)
-        return max(gd, gi) - 1.0, ("displacement" if gd >= gi else "current")
+        return max(g(v)) - 1.0
 
+    def binding(v):
+        gd, gi = g(v)
+        return "displacement" if gd >= gi else "current"  # tie: displacement, stated
+
+    lo = hi = None  # feasible (f <= 0) and infeasible (f > 0) trials closest to the limit
+    flo = fhi = 0.0
+    pts: list[tuple[float, float]] = []
     v = min(max(v0, floor), cap)
-    fv, _ = f(v)
-    if fv <= 0:  # expand upwards; the cap (longest ramps for kind "rate") only if reached
-        lo, flo = v, fv
-        while True:
-            if lo >= cap:
-                return None
-            hi = min(2 * lo, cap)
-            fhi, _ = f(hi)
-            if fhi > 0:
-                break
-            lo, flo = hi, fhi
-    else:  # shrink downwards; the floor (longest ramps for kind "accel") only if reached
-        hi, fhi = v, fv
-        while True:
-            if hi <= floor:
-                return 0.0, "peak rate too large at any acceleration"
-            lo = max(hi / 2, floor)
-            if lo < 1e-9 * v0:
-                return 0.0, f(hi)[1]
-            flo, _ = f(lo)
-            if flo <= 0:
-                break
-            hi, fhi = lo, flo
+    if v <= floor:
+        v = floor + (cap - floor) * 1e-3
+    for _ in range(40):
+        fv = f(v)
+        pts.append((v, fv))
+        if fv <= 0 and (lo is None or v > lo):
+            lo, flo = v, fv
+        if fv > 0 and (hi is None or v < hi):
+            hi, fhi = v, fv
+        if lo is not None and lo >= cap:
+            return None
+        if hi is not None and hi <= floor:
+            return 0.0, "peak rate too large at any acceleration"
+        if lo is not None and hi is not None:
+            break
+        # predict max(G) = 1: secant through the last two trials, else proportional
+        if len(pts) >= 2 and pts[-1][1] != pts[-2][1]:
+            (v1, f1), (v2, f2) = pts[-2], pts[-1]
+            vp = v2 - f2 * (v2 - v1) / (f2 - f1)
+        else:
+            vp = v / (1.0 + fv) if fv > -1.0 else np.inf
+        side = 1.0 + rtol / 3 if hi is None else 1.0 - rtol / 3
+        vp *= side
+        # keep the step sane: within /4 and x8 (a prediction past the cap goes to the cap),
+        # strictly towards the unseen side
+        vp = min(max(vp, v / 4), 8 * v) if vp < cap else cap
+        if hi is None:
+            vp = max(vp, v * (1 + rtol / 3))
+            if v < cap <= vp or vp > cap:
+                vp = cap
+        else:
+            vp = min(vp, v * (1 - rtol / 3))
+            if vp < floor:
+                vp = floor
+            if vp < 1e-9 * v0:
+                return 0.0, binding(hi)
+        v = vp
+    else:  # pragma: no cover - 40 trials without a bracket: G does not grow with v
+        raise SolverFailure("maneuver envelope: no bracket of the limit in 40 trials")
     if hi - lo > rtol * hi:
         a, b, fa, fb = illinois(
-            lambda x: np.array([f(float(x[0]))[0]]), [lo], [hi], [flo], [fhi], rtol, 200, True
+            lambda x: np.array([f(float(x[0]))]), [lo], [hi], [flo], [fhi], rtol, 200, True
         )
         (lo, _), (hi, _) = sorted(
             ((float(a[0]), float(fa[0])), (float(b[0]), float(fb[0]))), key=lambda e: e[1] > 0
         )  # the feasible end (f <= 0) first
-    return lo, f(hi)[1]
+    return lo, binding(hi)
 
 
+def _with_nominal(grid: np.ndarray, nominal: float) -> np.ndarray:
+    """``grid`` plus ``nominal`` unless a grid point equals it within 1e-9 relative (the grid's
+    own point is then kept: 3000 rpm appears once)."""
+    grid = np.asarray(grid, float)
+    if np.any(np.isclose(grid, nominal, rtol=1e-9, atol=1e-9)):
+        return grid
+    return np.sort(np.append(grid, nominal))
+
+
+@speed_checked("speeds")
 def maneuver_envelope(
     design: Design,
     speeds: Sequence[float] | None = None,
@@ -282,7 +431,8 @@ def maneuver_envelope(
     design : Design
         A prescribed or eq21 base model.
     speeds : sequence of float, optional
-        Rotor speeds (rad/s); default 7 speeds over the design's range, plus the nominal.
+        Rotor speeds (rad/s); default 7 speeds over the design's range, plus the nominal unless
+        it is one of them.
     kind : {"rate", "accel"}
         ``"rate"``: largest peak rate at the fixed ``accel``; ``"accel"``: largest
         acceleration at the fixed ``peak_rate``.
@@ -296,8 +446,10 @@ def maneuver_envelope(
         ISO zone A/B boundary ``design.limits.displacement_zones[0]``.
     start, hold : float
         Start of the maneuver and length of each constant-rate hold (s) (5 s as in maneuver A).
+        The start does not change the peaks (the loop is at rest before it).
     dt : float, optional
-        Grid step (s); default :func:`default_dt` at each speed (at most 1 ms).
+        Grid step (s); default :func:`default_dt` at each speed (at most 1 ms); ``Ts`` for a
+        sampled design.
     cap : float, optional
         Search cap: default ``min(1 rad/s, 10 s * accel)`` (kind "rate": ramps up to 10 s) or
         10 rad/s^2 (kind "accel", searched down to ``peak_rate / 10 s``).
@@ -312,22 +464,24 @@ def maneuver_envelope(
     --------
     >>> import amb_design as amb
     >>> env = maneuver_envelope(amb.load_design(), speeds=[3000 * amb.RPM], axes=("x",))
-    >>> 0 < env.at_nominal["x"] < 1
-    True
+    >>> 0 < env.at_nominal["x"] < 1, env.n_runs
+    (True, 1)
     """
     if kind not in _KINDS:
         raise InputError("kind", f"expected one of {_KINDS}; got {kind!r}")
     bad = [a for a in axes if a not in _AX]
     if bad or not axes:
         raise InputError("axes", f"expected a non-empty subset of {_AX}; got {tuple(axes)}")
-    for nm, v in (("accel", accel), ("peak_rate", peak_rate), ("hold", hold)):
+    for nm, v in (("accel", accel), ("peak_rate", peak_rate), ("hold", hold), ("rtol", rtol)):
         if not (math.isfinite(v) and v > 0):
             raise InputError(nm, f"must be > 0; got {v!r}")
+    if not math.isfinite(start) or start < 0:
+        raise InputError("start", f"must be >= 0 s; got {start!r}")
     if design.base.model == "coupled":
         raise InputError("design.base.model", "the envelope needs a prescribed or eq21 base")
     sp = design.speed
     if speeds is None:
-        speeds = np.union1d(np.linspace(sp.min, sp.max, 7), [sp.nominal])
+        speeds = _with_nominal(np.linspace(sp.min, sp.max, 7), sp.nominal)
     speeds = np.asarray(speeds, float).ravel()
     if speeds.size == 0 or not np.all(np.isfinite(speeds)):
         raise InputError("speeds", "expected finite speeds (rad/s)")
@@ -338,49 +492,47 @@ def maneuver_envelope(
     )
     d_lim = frac * design.bearings.clearance
     i_lim = current_limit(design)
-    T_max = 10.0  # longest ramp searched (s)
     if cap is None:
-        cap = min(1.0, accel * T_max) if kind == "rate" else 10.0
+        cap = min(1.0, accel * T_MAX) if kind == "rate" else 10.0
     cap = float(cap)
-    floor = 0.0 if kind == "rate" else peak_rate / T_max
+    floor = 0.0 if kind == "rate" else peak_rate / T_MAX
     allowed = {a: np.full(speeds.size, np.inf) for a in axes}
     limiting = {a: ["cap"] * speeds.size for a in axes}
-
-    def ramp_time(v):
-        return v / accel if kind == "rate" else peak_rate / v
+    runs = evals = 0
+    guess = {a: peak_rate if kind == "rate" else accel for a in axes}
 
     for i, s in enumerate(speeds):
-        h = _grid_step(design, float(s), dt, start, hold)
-        cache: dict[str, tuple[float, np.ndarray]] = {}
-
-        def cum(axis, T, s=s, h=h, cache=cache):
-            """Cumulative unit-ramp response of ``axis``, long enough for ramp time T."""
-            need = start + 4 * T + 2 * hold + 4.0
-            if axis == "both":
-                cx, cy = cum("x", T), cum("y", T)
-                n = min(cx.shape[0], cy.shape[0])
-                if "both" not in cache or cache["both"][1].shape[0] != n:
-                    cache["both"] = (0.0, cx[:n] + cy[:n])
-                return cache["both"][1]
-            if axis not in cache or cache[axis][0] < need:
-                horizon = min(max(1.5 * need, 30.0), start + 4 * T_max + 2 * hold + 4.0)
-                horizon = max(horizon, need)
-                cache[axis] = (horizon, np.cumsum(_unit_ramp(design, s, axis, h, horizon), 0))
-            return cache[axis][1]
-
+        h = _grid_step(design, float(s), dt, hold)
+        K, tail = round(hold / h), round(TAIL / h)
+        M_max = round(T_MAX / h) + 1
+        basis = _Basis(design, float(s), h, 4 * M_max + 2 * K + tail + 1)
+        done: set[str] = set()
         for a in axes:
 
-            def g(v, a=a, h=h, cum=cum):
-                w, acc = (v, accel) if kind == "rate" else (peak_rate, v)
-                pd, pi = _peaks(cum(a, ramp_time(v)), h, w, acc, start, hold)
-                return pd / d_lim, pi / i_lim
+            def G(v, a=a, h=h, K=K, tail=tail, basis=basis):
+                nonlocal evals
+                w = v if kind == "rate" else peak_rate  # peak rate (rad/s)
+                acc = accel if kind == "rate" else v  # acceleration (rad/s^2)
+                M = max(1, round(w / acc / h))
+                S = basis.get(a, 4 * M + 2 * K + tail + 1)
+                evals += 1
+                pd, pi = _superposed_peaks(S, M, K, tail)
+                alpha = w / (M * h)  # the acceleration on the grid (ramp time rounded)
+                return alpha * pd / d_lim, alpha * pi / i_lim
 
-            found = _search(g, cap, floor, peak_rate if kind == "rate" else accel, rtol)
+            found = _largest(G, floor, cap, guess[a], rtol)
             if found is None:
                 continue
             v, why = found
             allowed[a][i] = v
             limiting[a][i] = why
+            if v > 0:
+                guess[a] = v
+                for other in axes:  # the other axes at this speed start from it too
+                    if other not in done:
+                        guess[other] = v
+            done.add(a)
+        runs += basis.runs
     k_nom = int(np.argmin(np.abs(speeds - sp.nominal)))
     if not math.isclose(speeds[k_nom], sp.nominal, rel_tol=1e-9, abs_tol=1e-9):
         nom = maneuver_envelope(
@@ -398,14 +550,22 @@ def maneuver_envelope(
             rtol,
         )
         at_nom = nom.at_nominal
+        runs += nom.n_runs
+        evals += nom.n_evaluations
     else:
         at_nom = {a: float(allowed[a][k_nom]) for a in axes}
+    offset = design.base.model == "prescribed" and any(design.base.pivot_offset)
     method = (
-        f"exact linear superposition of one-step ramp responses (default dt per speed), "
-        f"Illinois root finder to "
+        "exact superposition of six shifted unit acceleration-step responses, simulated once "
+        "per speed and axis (modal recurrence; default dt per speed), Illinois root finder to "
         f"rtol {rtol:g}; ramp time rounded to the grid; limits: radial displacement "
         f"{frac:g} x clearance = {d_lim * 1e6:.4g} um, control current {i_lim:.4g} A "
-        f"(both coils in [0, max_current])"
+        "(both coils in [0, max_current])"
+        + (
+            "; the centripetal input of the pivot offset (quadratic in the rate) is not included"
+            if offset
+            else ""
+        )
     )
     return ManeuverEnvelope(
         speeds=speeds,
@@ -421,6 +581,8 @@ def maneuver_envelope(
         nominal_speed=sp.nominal,
         at_nominal=at_nom,
         method=method,
+        n_runs=runs,
+        n_evaluations=evals,
     )
 
 

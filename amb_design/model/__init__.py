@@ -12,6 +12,8 @@ frequency responses modal or Schur; :mod:`~amb_design.model.propagate`: time pro
 Grids and searches (:mod:`~amb_design.model.search`: the one frequency-grid policy, the root
 finder, the peak refinement)
     frequency_grid, frequency_band, speed_grid, search_grid, illinois, refine_peaks
+Speeds passed in the wrong unit (rpm as rad/s)
+    warn_speed, speed_checked, SPEED_WARN_FACTOR
 BLAS threads
     single_blas_thread
 
@@ -44,9 +46,11 @@ from .search import (
     search_grid,
     speed_grid,
 )
+from .speedcheck import SPEED_WARN_FACTOR, speed_checked, warn_speed
 
 __all__ = [
     "EIG_COND_LIMIT",
+    "SPEED_WARN_FACTOR",
     "ClosedLoopFamily",
     "Eigen",
     "MechanicalModel",
@@ -75,5 +79,7 @@ __all__ = [
     "sensor_transform",
     "simulate_lti",
     "single_blas_thread",
+    "speed_checked",
     "speed_grid",
+    "warn_speed",
 ]

@@ -50,7 +50,13 @@ import scipy.signal as ss
 from ..errors import InputError, SolverFailure
 from .engine import balancing_scale, eigen
 
-__all__ = ["discretize", "modal_pairs", "propagate_segments", "simulate_lti"]
+__all__ = [
+    "accel_step_response",
+    "discretize",
+    "modal_pairs",
+    "propagate_segments",
+    "simulate_lti",
+]
 
 #: Samples per time chunk of the modal recurrence (keeps its working set in cache).
 _CHUNK = 16384
@@ -453,3 +459,101 @@ def propagate_segments(A, B, C, segments, pieces):
         z = np.exp(lam * L) * (z + c1) - c1 - c2 * L
     ys.append(np.einsum("spn,sn->sp", gam, z).real[..., None])
     return np.concatenate(ys, axis=-1), cond
+
+
+def accel_step_response(A, B, C, h: float, n: int, chunk: int = _CHUNK) -> np.ndarray:
+    """Outputs of ``x' = A x + B [r, a], y = C x`` (x(0) = 0) for a unit acceleration step:
+    rate ``r = t`` and acceleration ``a = 1`` from ``t = 0``, at ``t = k h``, ``k < n``.
+
+    Closed form per mode (the engine's modal decomposition, :func:`eigen`, after balancing):
+    ``z' = lam z + b_r t + b_a`` gives ``z = P (1 - exp(lam t)) + Q t`` with ``Q = -b_r/lam``,
+    ``P = (Q - b_a)/lam``; ``exp(lam t)`` is a cumulative product over each chunk of ``chunk``
+    samples, restarted from ``exp(lam t0)`` (no error carried across chunks). Exact at the grid
+    points, as :func:`simulate_lti` with the rate FOH and the acceleration ZOH (the basis of
+    a maneuver envelope by superposition, :mod:`amb_design.maneuver.envelope`).
+
+    Parameters
+    ----------
+    A : (N, N) ndarray
+        Continuous system matrix; every mode strictly stable.
+    B : (N, 2) ndarray
+        Columns: the rate input and the acceleration input.
+    C : (p, N) ndarray
+    h : float
+        Grid step (s).
+    n : int
+        Number of grid points.
+
+    Returns
+    -------
+    (p, n) ndarray
+
+    Raises
+    ------
+    SolverFailure
+        If the eigenvector matrix fails the conditioning rule, a mode is not strictly stable
+        or its eigenvalues are not in exact conjugate pairs (use :func:`simulate_lti`).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> y = accel_step_response([[-1.0]], [[1.0, 0.0]], [[1.0]], 0.5, 4)   # x' = -x + t
+    >>> t = 0.5 * np.arange(4)
+    >>> bool(np.allclose(y[0], t - 1 + np.exp(-t)))
+    True
+    """
+    A = np.asarray(A, float)
+    B = np.asarray(B, float).reshape(A.shape[0], 2)
+    C = np.atleast_2d(np.asarray(C, float))
+    sc = balancing_scale(A)
+    Ab = A * sc[None, :] / sc[:, None]
+    e = eigen(Ab)
+    if not bool(e.ok) or np.any(e.lam.real >= 0):
+        raise SolverFailure(
+            f"closed-form step response refused (eigenvector condition {float(e.cond):.1e}, "
+            f"largest real part {float(e.lam.real.max()):.3g} 1/s)",
+            status="ill-conditioned",
+        )
+    keep, w = modal_pairs(e.lam)
+    if keep is None:
+        raise SolverFailure("eigenvalues not in exact conjugate pairs", status="ill-conditioned")
+    lam = e.lam[keep]
+    beta = e.Vi[keep] @ (B / sc[:, None])  # (m, 2)
+    gam = (C * sc[None, :]) @ e.V[:, keep] * w[None, :]  # (p, m), pair weights folded in
+    Q = -beta[:, 0] / lam
+    P = (Q - beta[:, 1]) / lam
+    K = gam * P[None, :]  # y = Re(sum K) - Re(K exp(lam t)) + Re(gam Q) t
+    y0 = K.sum(axis=1).real
+    y1 = (gam @ Q).real
+    # modes whose whole contribution from a chunk's start on is below 1e-17 of the output's
+    # scale are left out of that chunk (fast modes die out within a few steps): a change at
+    # the rounding level only
+    kmag = np.abs(K).max(axis=0)
+    scale = float(np.abs(y0).max() + np.abs(y1).max() * n * h + kmag.sum()) or 1.0
+    cx = lam.imag != 0
+    Y = np.empty((C.shape[0], n))
+    for k0 in range(0, n, chunk):
+        L = min(n, k0 + chunk) - k0
+        t0 = k0 * h
+        live = kmag * np.exp(lam.real * t0) > 1e-17 * scale
+        c, r = live & cx, live & ~cx
+        lc, lr = lam[c], lam[r].real
+        nc, nr = lc.size, lr.size
+        E = np.empty((2 * nc + nr, L))
+        if nc:
+            Ec = np.empty((nc, L), complex)
+            Ec[:, 0] = np.exp(lc * t0)
+            Ec[:, 1:] = np.exp(lc * h)[:, None]
+            np.cumprod(Ec, axis=1, out=Ec)
+            E[:nc] = Ec.real
+            E[nc : 2 * nc] = Ec.imag
+        if nr:
+            Er = E[2 * nc :]
+            Er[:, 0] = np.exp(lr * t0)
+            Er[:, 1:] = np.exp(lr * h)[:, None]
+            np.cumprod(Er, axis=1, out=Er)
+        F = np.hstack([-K[:, c].real, K[:, c].imag, -K[:, r].real])  # -Re(K exp(lam t))
+        t = t0 + h * np.arange(L)
+        np.matmul(F, E, out=Y[:, k0 : k0 + L])
+        Y[:, k0 : k0 + L] += y0[:, None] + y1[:, None] * t[None, :]
+    return Y
