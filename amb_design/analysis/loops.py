@@ -22,6 +22,7 @@ from ..design import CHANNELS, RPM, Design
 from ..errors import InputError
 from ..model import (
     ClosedLoopFamily,
+    argworst,
     check_omega,
     check_speeds,
     closed_loop_family,
@@ -203,7 +204,7 @@ class LoopResponse:
 
     def _k(self, speed) -> int:
         if speed is None:
-            return int(np.argmax(np.max(np.abs(self.S), axis=(1, 2))))
+            return argworst(np.max(np.abs(self.S), axis=(1, 2)))
         return int(np.argmin(np.abs(self.speeds - float(speed))))
 
     def _repr_html_(self) -> str:

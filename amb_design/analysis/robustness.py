@@ -46,6 +46,7 @@ from scipy.optimize import minimize
 from ..design import CHANNELS, RPM, Design
 from ..errors import InputError
 from ..model import (
+    argworst,
     check_omega,
     check_speeds,
     closed_loop_family,
@@ -230,9 +231,10 @@ class MarginsResult:
         disk_margin, disk_gain_margin_db, disk_phase_margin_deg, and the speeds (rpm) where the
         gain, phase and disk margins are smallest}."""
         j = self.channels.index(channel)
-        kg = int(np.argmin(self.gain_margin_db[:, j]))
-        kp = int(np.argmin(np.abs(self.phase_margin_deg[:, j])))
-        kd = int(np.argmin(self.disk_margin[:, j]))
+        # the tie rule (amb_design.model.ties): the first speed among equal margins
+        kg = argworst(self.gain_margin_db[:, j], largest=False)
+        kp = argworst(np.abs(self.phase_margin_deg[:, j]), largest=False)
+        kd = argworst(self.disk_margin[:, j], largest=False)
         return {
             "gain_margin_db": _f(self.gain_margin_db[kg, j]),
             "gain_margin_speed_rpm": float(self.speeds[kg] / RPM),
@@ -267,7 +269,7 @@ class MarginsResult:
         over speeds), disk_margin_unstructured, speed_rpm, disk_gain_margin_db,
         disk_phase_margin_deg}, ``multiloop_disk_margin`` per speed, ``stable``.
         Infinite margins are None."""
-        k = int(np.argmin(self.multiloop_disk_margin))
+        k = argworst(self.multiloop_disk_margin, largest=False)
         return {
             "loop": self.loop,
             "skew": float(self.skew),

@@ -27,7 +27,7 @@ from scipy.optimize import minimize
 
 from ..design import CHANNELS, RPM, UNCERTAIN_PARAMETERS, Design
 from ..errors import DesignError, InputError
-from ..model import check_speeds, closed_loop_family, speed_grid
+from ..model import argworst, check_speeds, closed_loop_family, speed_grid
 from ..model.blas import blas1
 from .loopmetrics import loop_metrics
 from .modes import _axes
@@ -57,12 +57,13 @@ def evaluate_point(design: Design, params: Mapping[str, float], speeds) -> dict:
         return {
             "peak": np.inf,
             "channel": -1,
-            "speed": float(speeds[int(np.argmax(lm.growth))]),
+            "speed": float(speeds[argworst(lm.growth)]),
             "omega": np.nan,
             "stable": False,
             "growth": growth,
         }
-    k, j = np.unravel_index(int(np.argmax(lm.peak)), lm.peak.shape)
+    # the tie rule (amb_design.model.ties): first speed, then first channel among equal peaks
+    k, j = np.unravel_index(argworst(lm.peak), lm.peak.shape)
     return {
         "peak": float(lm.peak[k, j]),
         "channel": int(j),
@@ -315,9 +316,9 @@ def worst_case(
     cpk = np.array([c["peak"] for c in check])
     cstable = np.array([c["stable"] for c in check], bool)
     # worst found over the search
-    best_p, best_r = max(records, key=lambda pr: score(pr[1]))
+    best_p, best_r = records[argworst([score(r) for _, r in records])]
     if n_check:
-        ci = int(np.argmax(cpk))
+        ci = argworst(cpk)
         cw, cwp = float(cpk[ci]), dict(zip(names, (lo + U[ci] * span).tolist(), strict=True))
     else:
         cw, cwp = -np.inf, {}

@@ -17,7 +17,15 @@ import control as ct
 import numpy as np
 
 from ..design import CHANNELS, RPM, Design
-from ..model import check_omega, check_speeds, closed_loop_family, frequency_grid, speed_grid
+from ..model import (
+    argworst,
+    check_omega,
+    check_speeds,
+    closed_loop_family,
+    frequency_grid,
+    speed_grid,
+    worst_key,
+)
 from ..model.blas import blas1
 from .loopmetrics import LoopMetrics, loop_metrics
 from .loops import LoopResponse, loop_responses
@@ -84,7 +92,7 @@ class SensitivityResult:
     def channel_summary(self, channel: str) -> dict:
         """{peak, peak_db, freq_hz, speed_rpm, zone} of one channel, worst over speeds."""
         j = self.channels.index(channel)
-        k = int(np.argmax(self.peak[:, j]))
+        k = argworst(self.peak[:, j])  # the tie rule: first speed among equal peaks
         p = float(self.peak[k, j])
         return {
             "peak": p,
@@ -98,7 +106,7 @@ class SensitivityResult:
     def worst(self) -> dict:
         """Worst channel: {channel, peak, peak_db, freq_hz, speed_rpm, zone}."""
         rows = {c: self.channel_summary(c) for c in self.channels}
-        c = max(rows, key=lambda n: rows[n]["peak"])
+        c = worst_key(rows, key=lambda n: rows[n]["peak"])  # ties: first in CHANNELS order
         return {"channel": c, **rows[c]}
 
     @property
@@ -152,7 +160,7 @@ class SensitivityResult:
         with the zone limits. Returns the Figure."""
         fig, ax = _axes(ax)
         if speed is None:
-            k = int(np.argmax(np.where(np.isfinite(self.peak), self.peak, -1).max(axis=1)))
+            k = argworst(np.where(np.isfinite(self.peak), self.peak, -1).max(axis=1))
         else:
             k = int(np.argmin(np.abs(self.speeds - float(speed))))
         fhz = self.omega / (2 * np.pi)

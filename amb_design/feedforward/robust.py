@@ -27,6 +27,7 @@ import numpy as np
 
 from ..design import Design
 from ..errors import InputError, LimitError, SolverFailure
+from ..model.ties import argworst
 from .compensator import SensorModel, sensor_model
 from .mismatch import MismatchSet, mismatch_set
 from .response import ResponseSet, TimeGrid, scenario_responses
@@ -523,14 +524,15 @@ def _design(
     y = rs.response(g)
     tilt = [rs.index("beta"), rs.index("alpha")]
     pk = np.abs(y[:, tilt]).max(axis=(1, 2))
+    # the worst scenario under the tie rule (amb_design.model.ties): first among equal ones
     if objective == "peak":
-        wi = int(np.argmax(pk))
+        wi = argworst(pk)
     elif objective == "rms":
         w = np.gradient(rs.t) / np.ptp(rs.t)
-        wi = int(np.argmax(np.einsum("spt,t->s", y[:, tilt] ** 2, w)))
+        wi = argworst(np.einsum("spt,t->s", y[:, tilt] ** 2, w))
     else:
         cur = [j for j, o in enumerate(rs.outputs) if o.startswith("i_")]
-        wi = int(np.argmax(np.abs(y[:, cur]).max(axis=(1, 2))))
+        wi = argworst(np.abs(y[:, cur]).max(axis=(1, 2)))
     peak_cur = None
     if currents:
         cur = [j for j, o in enumerate(rs.outputs) if o.startswith("i_")]
@@ -783,7 +785,7 @@ def certify(
         **kw,
     )
     pk = np.abs(rs.Y[:, 0, :2]).max(axis=(1, 2))
-    wi = int(np.argmax(pk))
+    wi = argworst(pk)
     return Certification(
         n=len(scenarios),
         worst_peak_tilt=float(pk[wi]),

@@ -168,7 +168,9 @@ def margin_gates(design: Design) -> tuple[list[GateResult], list[str]]:
         if lim is None:
             continue
         vals = {ch: (v[key] if v.get(key) is not None else math.inf) for ch, v in mg.items()}
-        ch = min(vals, key=vals.get)
+        from ..model.ties import worst_key  # (lazy: the gates refuse bad input before SciPy)
+
+        ch = worst_key(vals, largest=False)  # ties: first in CHANNELS order
         where = f"channel {ch} (loop broken at the sensor)"
         spd = mg[ch].get(key.rsplit("_", 1)[0] + "_speed_rpm") or mg[ch].get(
             key.replace("_db", "").replace("_deg", "") + "_speed_rpm"
@@ -181,7 +183,9 @@ def margin_gates(design: Design) -> tuple[list[GateResult], list[str]]:
         where = ""
         modes = a.get("modes", [])
         if modes:
-            m = min(modes, key=lambda r: r["damping_ratio"])
+            from ..model.ties import worst_key
+
+            m = worst_key(modes, key=lambda r: r["damping_ratio"], largest=False)
             where = f"{m['label']} mode {m['freq_hz']:.1f} Hz, {m['speed_rpm']:.0f} rpm"
         out.append(
             gate(

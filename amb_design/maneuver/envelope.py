@@ -51,7 +51,7 @@ import numpy as np
 from .._repr import short_repr
 from ..design import CHANNELS, RPM, Design
 from ..errors import InputError, SolverFailure
-from ..model import closed_loop_family, illinois, simulate_lti, speed_checked
+from ..model import TIE_RTOL, closed_loop_family, illinois, simulate_lti, speed_checked
 from ..model.propagate import accel_step_response
 from .limits import current_limit
 from .profiles import maneuver_A, maneuver_B
@@ -623,7 +623,8 @@ def maneuver_peaks(
             pk = r.peaks
             for plane in ("radial_u", "radial_d"):
                 v, tt = pk[plane]
-                if abs(v) > best["peak_bearing_displacement"]:
+                # the tie rule (amb_design.model.ties): a later one must exceed by 1e-9
+                if abs(v) > best["peak_bearing_displacement"] * (1 + TIE_RTOL):
                     best.update(
                         peak_bearing_displacement=abs(v),
                         displacement_channel=f"{plane} ({name} about {ax})",
@@ -632,7 +633,7 @@ def maneuver_peaks(
                     )
             for c in CHANNELS:
                 v, tt = pk[f"i_{c}"]
-                if r.bias_current + abs(v) > best["peak_coil_current"]:
+                if r.bias_current + abs(v) > best["peak_coil_current"] * (1 + TIE_RTOL):
                     best.update(
                         peak_coil_current=r.bias_current + abs(v),
                         current_channel=f"{c} ({name} about {ax})",

@@ -36,7 +36,13 @@ import numpy as np
 
 from ..design import CHANNELS, RPM, Design
 from ..errors import InputError
-from ..model import closed_loop_family, discretize, mechanical_model, simulate_lti
+from ..model import (
+    closed_loop_family,
+    discretize,
+    mechanical_model,
+    simulate_lti,
+    worst_key,
+)
 from .limits import LimitCrossing, current_limit, find_crossings
 from .profiles import RateProfile, centripetal_acceleration
 
@@ -330,9 +336,10 @@ class ManeuverResult:
     def summary(self) -> dict:
         """Key numbers in edge units (deg, um, A, s, rpm)."""
         pk = self.peaks
-        tilt = max(("beta", "alpha"), key=lambda n: abs(pk[n][0]))
-        rad = max(("radial_u", "radial_d"), key=lambda n: abs(pk[n][0]))
-        ich = max(CHANNELS, key=lambda c: abs(pk[f"i_{c}"][0]))
+        # the tie rule (amb_design.model.ties): the first in order among equal peaks
+        tilt = worst_key(("beta", "alpha"), key=lambda n: abs(pk[n][0]))
+        rad = worst_key(("radial_u", "radial_d"), key=lambda n: abs(pk[n][0]))
+        ich = worst_key(CHANNELS, key=lambda c: abs(pk[f"i_{c}"][0]))
         st = self.steady
         return {
             "design": self.design_name,

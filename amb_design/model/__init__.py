@@ -14,6 +14,8 @@ finder, the peak refinement)
     frequency_grid, frequency_band, speed_grid, search_grid, illinois, refine_peaks
 Speeds passed in the wrong unit (rpm as rad/s)
     warn_speed, speed_checked, SPEED_WARN_FACTOR
+The tie rule of every "worst" (:mod:`~amb_design.model.ties`)
+    argworst, worst_key, TIE_RTOL
 BLAS threads
     single_blas_thread
 
@@ -47,14 +49,17 @@ from .search import (
     speed_grid,
 )
 from .speedcheck import SPEED_WARN_FACTOR, speed_checked, warn_speed
+from .ties import TIE_RTOL, argworst, worst_key
 
 __all__ = [
     "EIG_COND_LIMIT",
     "SPEED_WARN_FACTOR",
+    "TIE_RTOL",
     "ClosedLoopFamily",
     "Eigen",
     "MechanicalModel",
     "Responses",
+    "argworst",
     "bearing_transform",
     "check_omega",
     "check_speeds",
@@ -82,4 +87,5 @@ __all__ = [
     "speed_checked",
     "speed_grid",
     "warn_speed",
+    "worst_key",
 ]

@@ -42,7 +42,14 @@ import numpy as np
 from ..analysis.loopmetrics import LoopMetrics
 from ..design import CHANNELS, RPM, Design
 from ..errors import InputError
-from ..model import check_speeds, closed_loop_family, single_blas_thread, speed_grid
+from ..model import (
+    argworst,
+    check_speeds,
+    closed_loop_family,
+    single_blas_thread,
+    speed_grid,
+    worst_key,
+)
 
 __all__ = ["TuningResult", "evaluate"]
 
@@ -135,7 +142,7 @@ class TuningResult:
         if channel not in self.channels:
             raise InputError("channel", f"expected one of {self.channels}; got {channel!r}")
         j = self.channels.index(channel)
-        k = int(np.argmax(self.peak[:, j]))
+        k = argworst(self.peak[:, j])  # the tie rule (amb_design.model.ties)
         p = float(self.peak[k, j])
         out = {
             "peak": p,
@@ -158,7 +165,7 @@ class TuningResult:
     def worst(self) -> dict:
         """The worst channel: {channel, peak, freq_hz, speed_rpm, zone, ...}."""
         rows = {c: self.channel_summary(c) for c in self.channels}
-        c = max(rows, key=lambda n: rows[n]["peak"])
+        c = worst_key(rows, key=lambda n: rows[n]["peak"])
         return {"channel": c, **rows[c]}
 
     @property
