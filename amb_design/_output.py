@@ -53,6 +53,7 @@ from .errors import InputError
 
 __all__ = [
     "MARKER",
+    "METRICS_DIGITS",
     "Interrupted",
     "canonical_json",
     "decimate_lines",
@@ -154,8 +155,27 @@ def _clean(obj: Any, digits: int) -> Any:
     return float(f"{x:.{digits}g}")
 
 
-def canonical_json(obj: Any, digits: int = 10) -> str:
-    """JSON with sorted keys, floats rounded to ``digits`` significant digits, NaN/inf -> null."""
+#: Significant digits of every float in ``metrics.json``: the last-bit differences between
+#: machines (BLAS kernels, CPUs; searches converge to a tolerance, not a bit pattern) do not
+#: reach the 6th digit, so the file is the same on every machine.
+METRICS_DIGITS = 6
+
+
+def canonical_json(obj: Any, digits: int = METRICS_DIGITS) -> str:
+    """JSON with sorted keys, floats rounded to ``digits`` significant digits (default
+    :data:`METRICS_DIGITS`), NaN/inf -> null.
+
+    Examples
+    --------
+    >>> print(canonical_json({"b": 0.1 + 0.2, "a": [1, float("inf")]}), end="")
+    {
+      "a": [
+        1,
+        null
+      ],
+      "b": 0.3
+    }
+    """
     return json.dumps(_clean(obj, digits), sort_keys=True, indent=2) + "\n"
 
 

@@ -12,16 +12,63 @@ import dataclasses
 import math
 import reprlib
 
-__all__ = ["MAX_LINES", "short_repr", "short_value"]
+import numpy as np
+
+__all__ = [
+    "MAX_LINES",
+    "SUMMARY_DIGITS",
+    "deprecated_alias",
+    "round_sig",
+    "rounded",
+    "short_repr",
+    "short_value",
+]
+
+#: Significant digits of the numbers a ``summary()`` returns (edge units, for people; the
+#: fields keep the exact SI floats).
+SUMMARY_DIGITS = 6
 
 #: Lines a result's repr may take at most (one screen).
 MAX_LINES = 20
 _WIDTH = 96
 
 
+def round_sig(x, digits: int = SUMMARY_DIGITS):
+    """``x`` rounded to ``digits`` significant digits (non-finite and non-float values as they
+    are): ``3000.0000000000005`` becomes ``3000.0``.
+
+    Examples
+    --------
+    >>> round_sig(3000.0000000000005), round_sig(0.056412345678), round_sig(True)
+    (3000.0, 0.0564123, True)
+    """
+    if x is None or isinstance(x, bool | int | str | np.bool_):
+        return x
+    try:
+        f = float(x)
+    except (TypeError, ValueError):
+        return x
+    if not math.isfinite(f) or f == 0.0:
+        return f
+    return float(f"{f:.{digits}g}")
+
+
+def rounded(d: dict, digits: int = SUMMARY_DIGITS) -> dict:
+    """A summary dict with its floats rounded by :func:`round_sig` (nested dicts and lists
+    too)."""
+
+    def r(v):
+        if isinstance(v, dict):
+            return {k: r(x) for k, x in v.items()}
+        if isinstance(v, list | tuple):
+            return type(v)(r(x) for x in v)
+        return round_sig(v, digits)
+
+    return r(d)
+
+
 def short_value(v, depth: int = 0) -> str:
     """One-line summary of a field's value."""
-    import numpy as np
 
     if isinstance(v, np.ndarray):
         if v.size == 0:
@@ -68,6 +115,22 @@ def _repr(self) -> str:
         lines = [*lines[: MAX_LINES - 2], f"    ... ({cut} more fields)"]
     lines.append(")")
     return "\n".join(lines)
+
+
+def deprecated_alias(new: str, old: str, unit: str):
+    """A read-only property ``old`` returning ``self.<new>`` with a ``DeprecationWarning`` (a
+    field renamed to carry its unit in its name)."""
+    import warnings
+
+    def get(self):
+        warnings.warn(
+            f"{type(self).__name__}.{old} is deprecated: use {new} (the same value, {unit})",
+            DeprecationWarning,
+            stacklevel=2,
+        )
+        return getattr(self, new)
+
+    return property(get, doc=f"Deprecated: :attr:`{new}` ({unit}).")
 
 
 def short_repr(cls):

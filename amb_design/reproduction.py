@@ -22,6 +22,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ._repr import short_repr
 from .design import RPM, Design
 from .seed_paper import FINDINGS, PAPER_NUMBERS, PaperNumber
 
@@ -90,6 +91,7 @@ class Finding:
     evidence: dict
 
 
+@short_repr
 @dataclass(frozen=True)
 class Reproduction:
     """The reproduction of the seed's Sections 4-5."""
@@ -209,24 +211,42 @@ class Reproduction:
         )
 
     def plot(self, ax=None):
-        """Ratio ours/paper of every nonzero paper number, log scale, per base model."""
+        """Ratio ours/paper of every nonzero paper number, log scale, per base model; each row
+        named in words (section, figure, quantity)."""
         import matplotlib.pyplot as plt
 
-        fig = plt.figure(figsize=(8, 4.5)) if ax is None else ax.figure
-        ax = fig.add_subplot(111) if ax is None else ax
+        from ._plot import fix_margins, legend_below, plain_log
+
         rows = [r for r in self.rows if r.number.value != 0]
+        own = ax is None
+        fig = plt.figure(figsize=(10.0, 1.6 + 0.24 * len(rows))) if own else ax.figure
+        ax = fig.add_subplot(111) if own else ax
         y = np.arange(len(rows))
         for k, m in enumerate(MODELS):
             v = [r.ratio[m] if r.ratio[m] and r.ratio[m] > 0 else np.nan for r in rows]
-            ax.scatter(v, y + 0.15 * (k - 0.5), label=f"{m} base", s=18)
+            ax.scatter(
+                v,
+                y + 0.15 * (k - 0.5),
+                label=f"{m} base" if m != "eq21" else "Eq. (21) base",
+                s=18,
+                zorder=3,
+            )
         ax.axvline(1.0, color="k", lw=0.8)
         ax.set_xscale("log")
-        ax.set_yticks(y, [r.number.key for r in rows], fontsize=7)
-        ax.invert_yaxis()
-        ax.set_xlabel("ours / paper")
+        labels = [
+            f"\u00a7{r.number.section} Fig. {r.number.figure}: {r.number.quantity} "
+            f"({r.number.unit})"
+            for r in rows
+        ]
+        ax.set_yticks(y, labels, fontsize=7)
+        ax.set_ylim(len(rows) - 0.5, -0.5)
+        plain_log(ax.xaxis)
+        ax.set_xlabel("ratio ours / paper (-)")
+        ax.set_title("The seed paper's numbers against this toolkit (1 = agreement)", fontsize=10)
         ax.grid(True, axis="x", which="both", alpha=0.3)
-        ax.legend(fontsize=8)
-        fig.tight_layout()
+        if own:
+            fix_margins(fig, left=4.3, right=0.3, top=0.4, bottom=0.95)
+        legend_below(ax, ncol=2)
         return fig
 
 

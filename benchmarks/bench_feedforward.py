@@ -74,8 +74,8 @@ def main(argv=None) -> int:
         f"{r.iterations} iteration(s))"
     )
     print(
-        f"  lambda = {r.lam:.4f}, worst peak tilt {math.degrees(r.worst_peak_tilt):.5g} deg, "
-        f"certified {math.degrees(r.certification.worst_peak_tilt):.5g} deg"
+        f"  lambda = {r.lam:.4f}, worst peak tilt {math.degrees(r.worst_peak_tilt_rad):.5g} deg, "
+        f"certified {math.degrees(r.certification.worst_peak_tilt_rad):.5g} deg"
     )
     # brute force on a subset
     idx = [r.worst_index] + [int(i) for i in range(100, 100 + args.subset - 1)]

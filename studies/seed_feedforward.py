@@ -267,11 +267,11 @@ def main(argv=None) -> int:
         c = (
             "-"
             if r.certification is None
-            else f"{math.degrees(r.certification.worst_peak_tilt):.4g}"
+            else f"{math.degrees(r.certification.worst_peak_tilt_rad):.4g}"
         )
         out(
-            f"| {name} | {g} | {math.degrees(r.worst_peak_tilt):.4g} | {c} | "
-            f"{math.degrees(r.nominal_peak_tilt):.3g} |"
+            f"| {name} | {g} | {math.degrees(r.worst_peak_tilt_rad):.4g} | {c} | "
+            f"{math.degrees(r.nominal_peak_tilt_rad):.3g} |"
         )
     out()
     out(
@@ -280,7 +280,7 @@ def main(argv=None) -> int:
         f"{rl.solve_time * 1e3:.1f} ms. Whole job (responses of {len(sc)} scenarios, LP, "
         f"certification on {rl.certification.n}): {t_job:.2f} s."
     )
-    gain = 1 - rd.worst_peak_tilt / rl.worst_peak_tilt
+    gain = 1 - rd.worst_peak_tilt_rad / rl.worst_peak_tilt_rad
     out(
         f"Dynamic feedforward lowers the worst case by {100 * gain:.1f} % against the best "
         "scalar lambda on this set: the worst case is set by the static scale mismatch "
@@ -295,9 +295,9 @@ def main(argv=None) -> int:
     b = robust_gains(d, prof, speed=W, scenarios=scd)
     out(
         f"With only the dynamic mismatch (tau_w and gyro delay of the same set, {len(scd)} "
-        f"scenarios): best lambda {a.lam:.4f} -> {math.degrees(a.worst_peak_tilt):.3g} deg; "
-        f"dynamic 5-channel -> {math.degrees(b.worst_peak_tilt):.3g} deg "
-        f"({a.worst_peak_tilt / b.worst_peak_tilt:.2f}x lower)."
+        f"scenarios): best lambda {a.lam:.4f} -> {math.degrees(a.worst_peak_tilt_rad):.3g} deg; "
+        f"dynamic 5-channel -> {math.degrees(b.worst_peak_tilt_rad):.3g} deg "
+        f"({a.worst_peak_tilt_rad / b.worst_peak_tilt_rad:.2f}x lower)."
     )
     # grid accuracy: the worst scenario on a dense uniform grid
     from amb_design.feedforward.response import TimeGrid, scenario_responses
@@ -313,8 +313,8 @@ def main(argv=None) -> int:
     pk_f = float(np.abs(fine.Y[0, 0, :2]).max())
     out(
         f"Grid check: worst scenario's peak on a 0.1 ms / 1 ms grid {math.degrees(pk_f):.6g} "
-        f"deg vs design grid {math.degrees(rl.worst_peak_tilt):.6g} deg "
-        f"(relative {pk_f / rl.worst_peak_tilt - 1:+.2e})."
+        f"deg vs design grid {math.degrees(rl.worst_peak_tilt_rad):.6g} deg "
+        f"(relative {pk_f / rl.worst_peak_tilt_rad - 1:+.2e})."
     )
     out()
     out(f"![trade-off]({f_tr})")

@@ -118,7 +118,7 @@ def test_certified_worst_not_below_optimized_on_superset(design, prof):
     r = robust_gains(design, prof, basis=("rate", "accel"), scenarios=sc)
     sup = sc.union(mismatch_set(design, n=50, seed=7, vertices=False))
     c = certify(r, design, prof, scenarios=sup)
-    assert c.worst_peak_tilt >= r.worst * (1 - 1e-9)
+    assert c.worst_peak_tilt_rad >= r.worst * (1 - 1e-9)
     assert c.n == len(sc) + 50
 
 
@@ -126,10 +126,10 @@ def test_optimum_beats_seed_lambdas(design, prof):
     sc = mismatch_set(design, n=20, seed=8)
     r = robust_lambda(design, prof, scenarios=sc)
     c = tradeoff_curve(design, prof, [0.0, 0.5, 1.0, r.lam], scenarios=sc, robust=r)
-    assert c.worst_peak_tilt[3] == pytest.approx(r.worst, rel=1e-9)
-    assert c.worst_peak_tilt[3] <= c.worst_peak_tilt[:3].min() * (1 + 1e-9)
+    assert c.worst_peak_tilt_rad[3] == pytest.approx(r.worst, rel=1e-9)
+    assert c.worst_peak_tilt_rad[3] <= c.worst_peak_tilt_rad[:3].min() * (1 + 1e-9)
     # by linearity the nominal curve at lambda = 0.5 is half of lambda = 0 (up to the residual)
-    assert c.nominal_peak_tilt[1] == pytest.approx(0.5 * c.nominal_peak_tilt[0], rel=1e-2)
+    assert c.nominal_peak_tilt_rad[1] == pytest.approx(0.5 * c.nominal_peak_tilt_rad[0], rel=1e-2)
 
 
 def test_rms_objective(design, prof):

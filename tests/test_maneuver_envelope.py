@@ -114,8 +114,8 @@ def test_envelope_rejects(design, kw, match):
 def test_maneuver_peaks(design):
     p = maneuver_peaks(design, "A", speeds=[W3000], axes=("x",))
     r = simulate(design, rate_profile(0.1, 0.1), speed=W3000)
-    assert p["peak_bearing_displacement"] == pytest.approx(r.radial.max())
-    assert p["peak_coil_current"] == pytest.approx(
+    assert p["peak_bearing_displacement_m"] == pytest.approx(r.radial.max())
+    assert p["peak_coil_current_a"] == pytest.approx(
         design.bearings.bias_current + np.abs(r.current).max()
     )
     with pytest.raises(InputError):

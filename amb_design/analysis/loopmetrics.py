@@ -35,6 +35,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .._repr import short_repr
 from ..design import CHANNELS, Design
 from ..errors import InputError
 from ..model import ClosedLoopFamily, eigen, factorize, search_grid
@@ -84,6 +85,7 @@ def check_loop(loop) -> tuple[tuple[str, ...], tuple[str, ...]]:
     return LOOP_SIGNALS[loop]
 
 
+@short_repr
 @dataclass(frozen=True)
 class LoopMetrics:
     """Peak |S| and loop-at-a-time margins of the four channels at each speed.

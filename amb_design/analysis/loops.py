@@ -18,6 +18,7 @@ from dataclasses import dataclass
 import control as ct
 import numpy as np
 
+from .._repr import short_repr
 from ..design import CHANNELS, RPM, Design
 from ..errors import InputError
 from ..model import (
@@ -32,6 +33,7 @@ from ..model import (
     speed_grid,
 )
 from ..model.blas import blas1
+from ..model.speedcheck import speed_checked
 from .loopmetrics import AMP_IN, AMP_OUT, SENSOR_IN, SENSOR_OUT, check_loop
 from .modes import _axes
 
@@ -108,6 +110,7 @@ def frequency_responses(
     return res.grid(omega)
 
 
+@speed_checked()
 def loop_system(
     design: Design,
     speed: float,
@@ -157,6 +160,7 @@ def loop_system(
     return ct.ss(A - b @ c, b, -c, np.zeros((1, 1)), fam.dt if fam.dt else 0)
 
 
+@short_repr
 @dataclass(frozen=True)
 class LoopResponse:
     """Per-channel loop responses over speed and frequency (see :func:`loop_responses`).
@@ -227,49 +231,85 @@ class LoopResponse:
         }
 
     def plot(self, ax=None, speed: float | None = None):
-        """|S| of each channel and sigma_max(S) vs frequency at one speed (default: the speed
-        of the largest peak). Returns the Figure."""
-        fig, ax = _axes(ax)
+        """|S| (dB) of each channel and sigma_max(S) vs frequency (Hz) at one speed (default:
+        the speed of the largest peak); coinciding channels drawn once. Returns the Figure."""
+        from .._plot import LINESTYLES, coinciding, fix_margins, joined, legend_right, plain_log
+
+        fig, ax, own = _axes(ax, (8.0, 4.4))
         k = self._k(speed)
-        for j, c in enumerate(self.channels):
-            ax.semilogx(self.freq_hz, 20 * np.log10(np.abs(self.S[k, :, j])), label=f"S {c}")
+        curves = [20 * np.log10(np.abs(self.S[k, :, j])) for j in range(len(self.channels))]
+        for n, (names, c) in enumerate(coinciding(self.channels, curves)):
+            ax.semilogx(self.freq_hz, c, label=f"|S| {joined(names)}", ls=LINESTYLES[n % 4])
         ax.semilogx(self.freq_hz, 20 * np.log10(self.sigma_max[k]), "k--", label="sigma_max(S)")
+        plain_log(ax.xaxis)
         ax.set_xlabel("frequency (Hz)")
         ax.set_ylabel("magnitude (dB)")
-        ax.set_title(f"sensitivity at {self.speeds[k] / RPM:.0f} rpm")
+        ax.set_title(f"Sensitivity at {self.speeds[k] / RPM:.0f} rpm", fontsize=10)
         ax.grid(True, which="both", alpha=0.3)
-        ax.legend(fontsize="small")
+        legend_right(ax)
+        if own:
+            fix_margins(fig, right=2.0)
         return fig
 
+    def _loop(self, loop: str, k: int, j: int) -> np.ndarray:
+        return (self.L if loop == "sensor" else self.Li)[k, :, j]
+
     def plot_bode(
-        self, axes=None, channel: str = "xu", speed: float | None = None, loop: str = "sensor"
+        self,
+        axes=None,
+        channel: str | None = "xu",
+        speed: float | None = None,
+        loop: str = "sensor",
     ):
-        """Bode plot (magnitude and phase) of the loop of one channel at one speed.
+        """Bode plot (magnitude in dB, phase in deg, frequency in Hz) of the loop of one channel
+        (``channel=None``: every channel, coinciding ones drawn once and labelled
+        ``xu = xd = yu = yd``) at one speed.
 
         Parameters
         ----------
         axes : pair of Axes, optional
             (magnitude, phase); a new two-panel Figure if None.
         """
-        j = _check_channel(channel)
+        from .._plot import LINESTYLES, coinciding, fix_margins, joined, legend_right, plain_log
+
         _check_loop(loop)
-        if axes is None:
+        chans = list(self.channels) if channel is None else [self.channels[_check_channel(channel)]]
+        own = axes is None
+        if own:
             from matplotlib.figure import Figure
 
-            fig = Figure(figsize=(7, 6))
+            fig = Figure(figsize=(8.0, 5.8))
             axes = fig.subplots(2, 1, sharex=True)
         fig = axes[0].figure
         k = self._k(speed)
-        Lk = (self.L if loop == "sensor" else self.Li)[k, :, j]
-        axes[0].semilogx(self.freq_hz, 20 * np.log10(np.abs(Lk)))
+        curves = [self._loop(loop, k, self.channels.index(c)) for c in chans]
+        groups = coinciding(chans, [np.concatenate([c.real, c.imag]) for c in curves])
+        for n, (names, _) in enumerate(groups):
+            Lk = curves[chans.index(names[0])]
+            lab = joined(names)
+            ls = LINESTYLES[n % 4]
+            axes[0].semilogx(
+                self.freq_hz, 20 * np.log10(np.abs(Lk)), color=f"C{n}", ls=ls, label=lab
+            )
+            axes[1].semilogx(
+                self.freq_hz, np.degrees(np.unwrap(np.angle(Lk))), color=f"C{n}", ls=ls
+            )
         axes[0].axhline(0, color="k", lw=0.8)
         axes[0].set_ylabel("|L| (dB)")
-        axes[0].set_title(f"loop {channel} broken at {loop}, {self.speeds[k] / RPM:.0f} rpm")
-        axes[1].semilogx(self.freq_hz, np.degrees(np.unwrap(np.angle(Lk))))
-        axes[1].set_ylabel("phase (deg)")
+        where = "sensor" if loop == "sensor" else "amplifier input"
+        axes[0].set_title(
+            f"Loop gain L broken at the {where} (other loops closed), "
+            f"{self.speeds[k] / RPM:.0f} rpm",
+            fontsize=10,
+        )
+        axes[1].set_ylabel("phase of L (deg)")
         axes[1].set_xlabel("frequency (Hz)")
         for a in axes:
+            plain_log(a.xaxis)
             a.grid(True, which="both", alpha=0.3)
+        legend_right(axes[0], title="channel")
+        if own:
+            fix_margins(fig, right=1.9, hspace=0.12)
         return fig
 
     def plot_nyquist(
@@ -279,38 +319,86 @@ class LoopResponse:
         speed: float | None = None,
         loop: str = "sensor",
         radius: float = 5.0,
+        label: str | None = None,
     ):
         """Nyquist plot of one channel's loop (positive and mirrored negative frequencies).
 
-        Points farther than ``radius`` from the origin are drawn on that circle.
+        Points farther than ``radius`` from the origin are drawn on the circle ``|L| =
+        radius`` (clipped; the figure says so and draws the circle).
         """
+        from .._plot import fix_margins, legend_below
+
         j = _check_channel(channel)
         _check_loop(loop)
-        fig, ax = _axes(ax)
+        fig, ax, own = _axes(ax, (6.0, 6.4))
         k = self._k(speed)
-        Lk = (self.L if loop == "sensor" else self.Li)[k, :, j]
+        Lk = self._loop(loop, k, j)
         mag = np.abs(Lk)
+        clipped = bool(np.any(mag > radius))
         Lc = np.where(mag > radius, Lk / np.maximum(mag, 1e-300) * radius, Lk)
-        ax.plot(Lc.real, Lc.imag, "C0-", label="w > 0")
-        ax.plot(Lc.real, -Lc.imag, "C0--", lw=0.8, label="w < 0")
-        ax.plot([-1], [0], "r+", ms=10)
         t = np.linspace(0, 2 * np.pi, 200)
+        if clipped:
+            ax.plot(
+                radius * np.cos(t),
+                radius * np.sin(t),
+                color="0.75",
+                lw=0.6,
+                label=f"|L| = {radius:g} (points beyond drawn on it)",
+            )
+        ax.plot(Lc.real, Lc.imag, "C0-", label="\u03c9 > 0")
+        ax.plot(Lc.real, -Lc.imag, "C0--", lw=0.8, label="\u03c9 < 0")
+        ax.plot([-1], [0], "r+", ms=10)
+        smax = np.abs(self.S[k, :, j]).max()
         ax.plot(
-            -1 + np.cos(t) / np.abs(self.S[k, :, j]).max(),
-            np.sin(t) / np.abs(self.S[k, :, j]).max(),
+            -1 + np.cos(t) / smax,
+            np.sin(t) / smax,
             "r:",
             lw=0.8,
-            label="1/max|S|",
+            label=f"distance 1/max|S| = {1 / smax:.3g} from -1",
         )
         ax.set_aspect("equal", adjustable="datalim")
-        ax.set_xlabel("Re L")
-        ax.set_ylabel("Im L")
-        ax.set_title(f"Nyquist {channel} ({loop}), {self.speeds[k] / RPM:.0f} rpm")
+        ax.set_xlabel("Re L (-)")
+        ax.set_ylabel("Im L (-)")
+        where = "sensor" if loop == "sensor" else "amplifier input"
+        name = label or channel
+        ax.set_title(
+            f"Nyquist, loop {name} broken at the {where}, {self.speeds[k] / RPM:.0f} rpm"
+            + (f"\nclipped to |L| \u2264 {radius:g}" if clipped else ""),
+            fontsize=9,
+        )
         ax.grid(True, alpha=0.3)
-        ax.legend(fontsize="small")
+        if own:
+            fix_margins(fig, bottom=1.35, top=0.6)
+        legend_below(ax, ncol=2)
+        return fig
+
+    def plot_nyquist_channels(
+        self, speed: float | None = None, loop: str = "sensor", radius: float = 5.0
+    ):
+        """Nyquist plots of every channel's loop, one panel per group of coinciding loops
+        (all four in one panel, labelled ``xu = xd = yu = yd``, for a symmetric design)."""
+        from matplotlib.figure import Figure
+
+        from .._plot import coinciding, fix_margins, joined
+
+        _check_loop(loop)
+        k = self._k(speed)
+        curves = [self._loop(loop, k, j) for j in range(len(self.channels))]
+        groups = coinciding(self.channels, [np.concatenate([c.real, c.imag]) for c in curves])
+        n = len(groups)
+        cols = 1 if n == 1 else 2
+        rows = -(-n // cols)
+        fig = Figure(figsize=(6.0 if cols == 1 else 10.0, 6.4 if rows == 1 else 5.4 * rows))
+        axes = np.atleast_1d(fig.subplots(rows, cols)).ravel()
+        fix_margins(fig, bottom=1.35, top=0.6, hspace=0.55, wspace=0.3)
+        for ax, (names, _) in zip(axes, groups, strict=False):
+            self.plot_nyquist(ax, names[0], speed, loop, radius, label=joined(names))
+        for ax in axes[n:]:
+            ax.set_visible(False)
         return fig
 
 
+@speed_checked()
 @blas1
 def loop_responses(
     design: Design,
@@ -386,6 +474,7 @@ class _LoopAccumulator:
         return LoopResponse(self.speeds, self.omega, self.S, self.Si, self.smax, self.dt)
 
 
+@short_repr
 @dataclass(frozen=True)
 class NyquistResult:
     """Nyquist count of one channel's loop at one speed (see :func:`nyquist_stability`).
@@ -438,6 +527,7 @@ def _at(r, x) -> np.ndarray:
     return r.evaluate(0, x)[:, 0, 0]
 
 
+@speed_checked()
 @blas1
 def nyquist_stability(
     design: Design,

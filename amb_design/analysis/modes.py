@@ -27,6 +27,7 @@ import control as ct
 import numpy as np
 from scipy.optimize import linear_sum_assignment
 
+from .._repr import short_repr
 from ..design import RPM, Design
 from ..errors import InputError
 from ..model import (
@@ -40,6 +41,7 @@ from ..model import (
 )
 from ..model.blas import blas1
 from ..model.family import BASE_STATES, MECH_STATES, POS_STATES
+from ..model.speedcheck import speed_checked
 
 __all__ = ["CampbellResult", "campbell", "eigen_sweep", "first_unstable_speed", "max_growth"]
 
@@ -47,6 +49,7 @@ WHIRL_THRESHOLD = 0.2  # |whirl ratio| below this is tagged "mixed"
 _CLUSTER_RTOL = 1e-7
 
 
+@short_repr
 @dataclass(frozen=True)
 class EigenSweep:
     """All closed-loop eigenvalues over speed, tracked (internal building block).
@@ -315,6 +318,7 @@ def _whirl_tag(r: float) -> str:
     return "mixed"
 
 
+@short_repr
 @dataclass(frozen=True)
 class CampbellResult:
     """Whirl modes over speed (see :func:`campbell`).
@@ -444,60 +448,141 @@ class CampbellResult:
         )
 
     # ---- plots ------------------------------------------------------------------------------
-    def plot(self, ax=None):
-        """Campbell diagram: damped frequency (Hz) vs speed (rpm), with the 1x line.
+    def _groups(self, values: np.ndarray):
+        """Modes whose curves coincide (:func:`amb_design._plot.coinciding`), drawn once."""
+        from .._plot import coinciding
 
-        Forward whirl is drawn solid, backward dashed; unstable points are marked red.
-        Returns the Figure.
-        """
-        fig, ax = _axes(ax)
-        rpm = self.speeds_rpm
-        colors = [f"C{j}" for j in range(len(self.labels))]
+        return [
+            ([self.labels.index(n) for n in names], names)
+            for names, _ in coinciding(self.labels, [values[:, j] for j in range(values.shape[1])])
+        ]
+
+    def crossings_1x(self) -> list[tuple[str, float, float]]:
+        """(mode, speed rpm, frequency Hz) where a mode's damped frequency crosses the 1x line
+        (rotor speed in Hz), linearly interpolated between the speeds of the diagram (a
+        plotting aid: the speeds are a grid)."""
+        out = []
+        one_x = np.abs(self.speeds) / (2 * np.pi)
         for j, lab in enumerate(self.labels):
-            style = "-" if "forward" in lab else "--" if "backward" in lab else ":"
-            ax.plot(rpm, self.freq_hz[:, j], style, color=colors[j], label=lab)
-            bad = self.eigenvalues[:, j].real > 0
+            d = self.freq_hz[:, j] - one_x
+            for k in np.flatnonzero(np.signbit(d[:-1]) != np.signbit(d[1:])):
+                t = d[k] / (d[k] - d[k + 1]) if d[k] != d[k + 1] else 0.0
+                rpm = float(self.speeds_rpm[k] + t * (self.speeds_rpm[k + 1] - self.speeds_rpm[k]))
+                hz = float(self.freq_hz[k, j] + t * (self.freq_hz[k + 1, j] - self.freq_hz[k, j]))
+                if rpm > 0:
+                    out.append((lab, rpm, hz))
+        return out
+
+    def plot(self, ax=None):
+        """Campbell diagram: damped natural frequency Im(s)/(2 pi) (Hz) vs speed (rpm), with the
+        1x line and its crossings marked.
+
+        Forward whirl solid, backward dashed (drawn over the forward one, so a backward branch
+        under a forward one stays visible); modes that coincide within
+        :data:`amb_design._plot.COINCIDE_RTOL` are drawn once, labelled ``forward = backward``;
+        unstable points red. Returns the Figure.
+        """
+        from .._plot import fix_margins, joined, legend_right
+
+        fig, ax, own = _axes(ax, (8.0, 4.4))
+        rpm = self.speeds_rpm
+        f = self.freq_hz
+        for idx, names in self._groups(f):
+            j = idx[0]
+            lab = joined(names)
+            back = len(idx) == 1 and "backward" in lab
+            style = "--" if back else ("-" if "forward" in lab or len(idx) > 1 else ":")
+            ax.plot(
+                rpm,
+                f[:, j],
+                style,
+                color=f"C{j}",
+                label=lab,
+                lw=1.6 if back else 1.3,
+                zorder=3 if back else 2,
+            )
+            bad = (self.eigenvalues[:, idx].real > 0).any(axis=1)
             if bad.any():
-                ax.plot(rpm[bad], self.freq_hz[bad, j], "o", color="red", ms=4)
-        ax.plot(rpm, np.abs(self.speeds) / (2 * np.pi), "k-", lw=0.8, label="1x")
-        ax.set_xlabel("speed (rpm)")
+                ax.plot(rpm[bad], f[bad, j], "o", color="red", ms=4, zorder=4)
+        ax.plot(rpm, np.abs(self.speeds) / (2 * np.pi), "k-", lw=0.8, label="1x (rotor speed)")
+        cx = self.crossings_1x()
+        if cx:
+            ax.plot(
+                [c[1] for c in cx],
+                [c[2] for c in cx],
+                "o",
+                mfc="white",
+                mec="k",
+                ms=6,
+                zorder=5,
+                label="1x crossing",
+            )
+            for _, r, hz in cx:
+                ax.annotate(
+                    f"{r:.0f} rpm, {hz:.1f} Hz",
+                    (r, hz),
+                    xytext=(10, -24),
+                    textcoords="offset points",
+                    bbox={"boxstyle": "round,pad=0.2", "fc": "white", "ec": "0.7", "lw": 0.5},
+                    arrowprops={"arrowstyle": "-", "color": "0.5", "lw": 0.5},
+                    fontsize=7.5,
+                )
+        ax.set_xlabel("rotor speed (rpm)")
         ax.set_ylabel("damped natural frequency (Hz)")
-        ax.set_title("Campbell diagram (closed loop)")
+        ax.set_title("Campbell diagram: closed-loop whirl modes, Im(s)/2\u03c0", fontsize=10)
+        ax.set_ylim(bottom=0)
         ax.grid(True, alpha=0.3)
-        ax.legend(fontsize="small")
+        legend_right(ax)
+        if own:
+            fix_margins(fig, right=2.2)
         return fig
 
     def plot_damping(self, ax=None):
-        """Damping ratio of each whirl mode vs speed (rpm). Returns the Figure."""
-        fig, ax = _axes(ax)
-        for j, lab in enumerate(self.labels):
-            ax.plot(self.speeds_rpm, self.damping_ratio[:, j], label=lab)
+        """Damping ratio -Re(s)/|s| of each whirl mode vs speed (rpm); coinciding modes drawn
+        once. Returns the Figure."""
+        from .._plot import fix_margins, joined, legend_right
+
+        fig, ax, own = _axes(ax, (8.0, 4.4))
+        zt = self.damping_ratio
+        for idx, names in self._groups(zt):
+            j = idx[0]
+            lab = joined(names)
+            back = len(idx) == 1 and "backward" in lab
+            ax.plot(
+                self.speeds_rpm,
+                zt[:, j],
+                "--" if back else "-",
+                color=f"C{j}",
+                label=lab,
+                zorder=3 if back else 2,
+            )
         ax.axhline(0.0, color="k", lw=0.8)
-        ax.set_xlabel("speed (rpm)")
-        ax.set_ylabel("damping ratio")
+        ax.set_xlabel("rotor speed (rpm)")
+        ax.set_ylabel("damping ratio (-)")
+        ax.set_title("Damping ratio of the closed-loop whirl modes", fontsize=10)
         ax.grid(True, alpha=0.3)
-        ax.legend(fontsize="small")
+        legend_right(ax)
+        if own:
+            fix_margins(fig, right=2.2)
         return fig
 
     def plot_root_locus(self, ax=None, all_poles: bool = False):
-        """Root locus over speed: whirl-mode poles in the s-plane, coloured by speed (rpm).
+        """Root locus over speed: whirl-mode poles s/(2 pi) in Hz (as the Campbell diagram),
+        coloured by speed (rpm).
 
         Parameters
         ----------
         all_poles : bool
             Also draw every other closed-loop pole (grey).
         """
-        fig, ax = _axes(ax)
+        from .._plot import fix_margins
+
+        fig, ax, own = _axes(ax, (8.0, 4.6))
         S = self.speeds_rpm
-        ev = self.eigenvalues
+        ev = self.eigenvalues / (2 * np.pi)
         if all_poles:
-            ax.plot(
-                self.all_eigenvalues.real.ravel(),
-                self.all_eigenvalues.imag.ravel(),
-                ".",
-                color="0.8",
-                ms=2,
-            )
+            alle = self.all_eigenvalues / (2 * np.pi)
+            ax.plot(alle.real.ravel(), alle.imag.ravel(), ".", color="0.8", ms=2)
         for j in range(ev.shape[1]):
             ax.plot(ev[:, j].real, ev[:, j].imag, "-", color="0.6", lw=0.6)
             ax.plot(ev[:, j].real, -ev[:, j].imag, "-", color="0.6", lw=0.6)
@@ -507,23 +592,42 @@ class CampbellResult:
         ax.scatter(
             ev.real.ravel(), -ev.imag.ravel(), c=np.repeat(S, ev.shape[1]), s=8, cmap="viridis"
         )
-        fig.colorbar(sc, ax=ax, label="speed (rpm)")
+        fig.colorbar(sc, ax=ax, label="rotor speed (rpm)", pad=0.02)
+        from .._plot import joined
+
+        both = np.concatenate([ev.real, ev.imag], axis=0)
+        for idx, names in self._groups(both):
+            z = ev[-1, idx[0]]
+            z = complex(z.real, abs(z.imag))
+            ax.annotate(
+                joined(names),
+                (z.real, z.imag),
+                xytext=(-4, 6),
+                textcoords="offset points",
+                ha="right",
+                fontsize=7.5,
+                color="0.2",
+            )
         ax.axvline(0.0, color="k", lw=0.8)
-        ax.set_xlabel("Re s (1/s)")
-        ax.set_ylabel("Im s (rad/s)")
-        ax.set_title("closed-loop poles over speed")
+        ax.set_xlabel("Re(s)/2\u03c0 (Hz)")
+        ax.set_ylabel("Im(s)/2\u03c0 (Hz)")
+        ax.set_title("Root locus over rotor speed: closed-loop whirl-mode poles", fontsize=10)
         ax.grid(True, alpha=0.3)
+        if own:
+            fix_margins(fig, right=0.3)
         return fig
 
 
-def _axes(ax):
+def _axes(ax, size=None):
+    """(figure, axes) to draw on; a new Figure when ``ax`` is None. With ``size`` (inches),
+    also whether the figure is ours (the caller then sets its margins)."""
     if ax is None:
         from matplotlib.figure import Figure
 
-        fig = Figure(figsize=(7, 4.5))
+        fig = Figure(figsize=size or (7, 4.5))
         ax = fig.add_subplot(111)
-        return fig, ax
-    return ax.figure, ax
+        return (fig, ax, True) if size else (fig, ax)
+    return (ax.figure, ax, False) if size else (ax.figure, ax)
 
 
 def _label(wr: np.ndarray, tilt: np.ndarray) -> str:
@@ -531,6 +635,7 @@ def _label(wr: np.ndarray, tilt: np.ndarray) -> str:
     return f"{_whirl_tag(float(np.median(wr)))} {kind}"
 
 
+@speed_checked()
 @blas1
 def campbell(
     design: Design,

@@ -7,10 +7,12 @@ from dataclasses import dataclass
 
 import control as ct
 
+from .._repr import short_repr
 from ..design import Design
 from ..model import check_omega, check_speeds, closed_loop_family, frequency_grid, speed_grid
 from ..model.blas import blas1
 from ..model.engine import family_responses
+from ..model.speedcheck import speed_checked
 from .loopmetrics import AMP_IN, AMP_OUT, SENSOR_IN, SENSOR_OUT, loop_metrics
 from .loops import LoopResponse, loops_from
 from .modes import CampbellResult, campbell
@@ -24,6 +26,7 @@ __all__ = ["AnalysisResult", "analyze"]
 SCHEMA_VERSION = 1
 
 
+@short_repr
 @dataclass(frozen=True)
 class AnalysisResult:
     """Everything :func:`analyze` computed.
@@ -112,6 +115,7 @@ class AnalysisResult:
         return fig
 
 
+@speed_checked()
 @blas1
 def analyze(
     design: Design,

@@ -43,6 +43,7 @@ import control as ct
 import numpy as np
 from scipy.optimize import minimize
 
+from .._repr import short_repr
 from ..design import CHANNELS, RPM, Design
 from ..errors import InputError
 from ..model import (
@@ -55,8 +56,8 @@ from ..model import (
     speed_grid,
 )
 from ..model.blas import blas1
+from ..model.speedcheck import speed_checked
 from .loopmetrics import LoopMetrics, check_loop, disk_gain_phase, loop_metrics
-from .modes import _axes
 
 __all__ = ["MarginsResult", "disk_gain_phase", "margins", "margins_result", "mu_lower_bound"]
 
@@ -181,6 +182,7 @@ def multiloop_bound(Mg: np.ndarray, max_polish: int = 20):
     return per_speed, un_max, np.argmax(ub, axis=1)
 
 
+@short_repr
 @dataclass(frozen=True)
 class MarginsResult:
     """Margins over speed (see :func:`margins`).
@@ -309,21 +311,53 @@ class MarginsResult:
         )
 
     def plot(self, ax=None):
-        """Gain margin (dB), phase margin (deg) and disk margin (x100) vs speed, per channel."""
-        fig, ax = _axes(ax)
+        """Gain margin (dB), phase margin (deg) and disk margin (-) vs speed (rpm), one panel
+        each (``ax``: three Axes, or None for a new Figure); coinciding channels drawn once and
+        labelled ``xu = xd = yu = yd``; the multiloop disk margin (all four loops at once, its
+        lower bound) in the disk panel."""
+        from .._plot import LINESTYLES, coinciding, fix_margins, joined, legend_right
+
+        own = ax is None
+        if own:
+            from matplotlib.figure import Figure
+
+            fig = Figure(figsize=(8.0, 7.2))
+            axes = fig.subplots(3, 1, sharex=True)
+        else:
+            axes = list(ax)
+            if len(axes) != 3:
+                raise InputError("ax", f"expected three Axes (GM, PM, disk); got {len(axes)}")
+            fig = axes[0].figure
         rpm = self.speeds / RPM
-        for j, c in enumerate(self.channels):
-            ax.plot(rpm, self.gain_margin_db[:, j], "-", color=f"C{j}", label=f"GM dB {c}")
-            ax.plot(
-                rpm, np.abs(self.phase_margin_deg[:, j]), "--", color=f"C{j}", label=f"PM deg {c}"
-            )
-            ax.plot(rpm, 100 * self.disk_margin[:, j], ":", color=f"C{j}", label=f"100 disk {c}")
-        ax.plot(rpm, 100 * self.multiloop_disk_margin, "k-.", label="100 disk multiloop")
-        ax.set_xlabel("speed (rpm)")
-        ax.set_ylabel("margin")
-        ax.set_title(f"margins, loops broken at {self.loop}")
-        ax.grid(True, alpha=0.3)
-        ax.legend(fontsize="x-small", ncol=2)
+        rows = (
+            (self.gain_margin_db, "gain margin (dB)"),
+            (np.abs(self.phase_margin_deg), "phase margin (deg)"),
+            (self.disk_margin, "disk margin (-)"),
+        )
+        for n, (a, (vals, ylabel)) in enumerate(zip(axes, rows, strict=True)):
+            v = np.where(np.isfinite(vals), vals, np.nan)
+            groups = coinciding(self.channels, [v[:, j] for j in range(v.shape[1])])
+            for g, (names, c) in enumerate(groups):
+                j = self.channels.index(names[0])
+                a.plot(rpm, c, color=f"C{j}", ls=LINESTYLES[g % 4], label=joined(names))
+            a.set_ylabel(ylabel)
+            a.grid(True, alpha=0.3)
+            lo, hi = a.get_ylim()
+            span = (1.0, 2.0, 0.05)[n]
+            if hi - lo < span:  # a nearly flat margin: show it flat, not magnified
+                mid = 0.5 * (lo + hi)
+                a.set_ylim(mid - span / 2, mid + span / 2)
+        ml = np.where(np.isfinite(self.multiloop_disk_margin), self.multiloop_disk_margin, np.nan)
+        axes[2].plot(rpm, ml, "k-.", label="multiloop\n(all loops at once,\nlower bound)")
+        axes[2].set_xlabel("rotor speed (rpm)")
+        where = "sensor" if self.loop == "sensor" else "amplifier input"
+        axes[0].set_title(
+            f"Loop-at-a-time margins vs rotor speed, loops broken at the {where}", fontsize=10
+        )
+        legend_right(axes[0], title="channel")
+        legend_right(axes[2])
+        if own:
+            fix_margins(fig, right=1.9, hspace=0.15)
         return fig
 
 
@@ -332,6 +366,7 @@ def _f(x) -> float | None:
     return x if np.isfinite(x) else None
 
 
+@speed_checked()
 @blas1
 def margins(
     design: Design,

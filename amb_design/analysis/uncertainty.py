@@ -25,15 +25,17 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import minimize
 
+from .._repr import short_repr
 from ..design import CHANNELS, RPM, UNCERTAIN_PARAMETERS, Design
 from ..errors import DesignError, InputError
 from ..model import argworst, check_speeds, closed_loop_family, speed_grid
 from ..model.blas import blas1
+from ..model.speedcheck import speed_checked
 from .loopmetrics import loop_metrics
 from .modes import _axes
 from .zones import iso_zone
 
-__all__ = ["WorstCaseResult", "evaluate_point", "worst_case"]
+__all__ = ["WorstCaseResult", "evaluate_point", "format_params", "worst_case"]
 
 UNSTABLE_SCORE = 1e6
 
@@ -74,6 +76,7 @@ def evaluate_point(design: Design, params: Mapping[str, float], speeds) -> dict:
     }
 
 
+@short_repr
 @dataclass(frozen=True)
 class WorstCaseResult:
     """Worst case of the sensitivity peak over a parameter box (see :func:`worst_case`).
@@ -176,39 +179,66 @@ class WorstCaseResult:
 
     @property
     def statement(self) -> str:
-        """One sentence for a report."""
+        """One sentence for a report (parameters formatted by :func:`format_params`)."""
         if not np.isfinite(self.worst_peak):
             return (
-                f"unstable inside the box (worst found at {self.worst_params}); "
+                f"unstable inside the box (worst found at {format_params(self.worst_params)}); "
                 f"{self.stable_fraction:.1%} of {self.n_check} sampled points stable"
             )
         zone = iso_zone(self.worst_peak, self.limits)
         return (
-            f"worst found |S| = {self.worst_peak:.3f} (zone {zone})"
-            f" at {self.worst_params}; checked on {self.n_check} random points "
-            f"(worst {self.check_worst_peak:.3f}); all stable: {self.all_stable}"
+            f"worst found |S| = {self.worst_peak:.3f} (zone {zone}) at "
+            f"{format_params(self.worst_params)}; checked on {self.n_check} random points "
+            f"(worst {self.check_worst_peak:.3f}); all stable: {'yes' if self.all_stable else 'no'}"
         )
 
     def _repr_html_(self) -> str:
         return f"<b>Worst case</b> {self.statement}"
 
     def plot(self, ax=None):
-        """Histogram of the sampled peaks with the nominal and worst-found peaks marked."""
-        fig, ax = _axes(ax)
+        """Histogram of the sampled peaks with the nominal and worst-found peaks marked, the ISO
+        zones shaded and labelled."""
+        from .._plot import fix_margins, legend_right, shade_zones
+
+        fig, ax, own = _axes(ax, (8.0, 4.2))
         p = self.check_peaks[np.isfinite(self.check_peaks)]
         if p.size:
-            ax.hist(p, bins=30, color="0.7")
-        ax.axvline(self.nominal_peak, color="C0", label="nominal")
+            cnt, *_ = ax.hist(p, bins=30, color="0.45", zorder=2, label=f"{p.size} random points")
+            ax.set_ylim(0, 1.2 * max(float(cnt.max()), 1.0))  # room for the zone labels
+        ax.axvline(self.nominal_peak, color="C0", lw=1.6, label="nominal", zorder=3)
         if np.isfinite(self.worst_peak):
-            ax.axvline(self.worst_peak, color="C3", label="worst found")
-        for lim in self.limits:
-            ax.axvline(lim, color="r", ls=":", lw=0.8)
-        ax.set_xlabel("peak |S|")
-        ax.set_ylabel(f"count (of {self.n_check} sampled)")
-        ax.legend(fontsize="small")
+            ax.axvline(self.worst_peak, color="C3", lw=1.6, label="worst found (search)", zorder=3)
+        lo = min([self.nominal_peak, *(p.tolist() or [self.nominal_peak])])
+        ax.set_xlim(max(0.0, 0.9 * lo), None)
+        shade_zones(ax, self.limits, orientation="vertical", top=self.limits[-1] * 1.08)
+        ax.set_xlabel("peak |S| over channels, speeds and frequencies (-)")
+        ax.set_ylabel("number of points")
+        ax.set_title(
+            f"Sensitivity peaks over the uncertainty box ({self.n_check} random points)",
+            fontsize=10,
+        )
+        ax.grid(True, axis="y", alpha=0.3)
+        legend_right(ax)
+        if own:
+            fix_margins(fig, right=2.0)
         return fig
 
 
+def format_params(params: Mapping[str, float]) -> str:
+    """Parameters of a box point in words: factors as ``Ki x0.9``, the delay in us.
+
+    Examples
+    --------
+    >>> format_params({"Ki": 0.9, "delay": 5e-05})
+    'Ki x0.9, delay 50 us'
+    """
+    parts = []
+    for k, v in params.items():
+        parts.append(f"delay {v * 1e6:.4g} us" if k == "delay" else f"{k} x{v:.4g}")
+    return ", ".join(parts)
+
+
+@speed_checked()
 @blas1
 def worst_case(
     design: Design,

@@ -16,6 +16,7 @@ from dataclasses import dataclass
 import control as ct
 import numpy as np
 
+from .._repr import short_repr
 from ..design import CHANNELS, RPM, Design
 from ..model import (
     argworst,
@@ -27,6 +28,7 @@ from ..model import (
     worst_key,
 )
 from ..model.blas import blas1
+from ..model.speedcheck import speed_checked
 from .loopmetrics import LoopMetrics, loop_metrics
 from .loops import LoopResponse, loop_responses
 from .modes import _axes
@@ -54,6 +56,7 @@ def _db(x):
         return 20.0 * np.log10(x)
 
 
+@short_repr
 @dataclass(frozen=True)
 class SensitivityResult:
     """Peak sensitivity per channel over speed (see :func:`sensitivity`).
@@ -156,45 +159,86 @@ class SensitivityResult:
 
     # ---- plots ------------------------------------------------------------------------------
     def plot(self, ax=None, speed: float | None = None):
-        """|S_c(j w)| (absolute, log axes) of every channel at the worst speed (or ``speed``),
-        with the zone limits. Returns the Figure."""
-        fig, ax = _axes(ax)
+        """|S_c(j w)| (absolute, log axes, frequency in Hz) of every channel at the worst speed
+        (or ``speed``), the other speeds in grey, the ISO zones shaded and labelled;
+        coinciding channels drawn once. Returns the Figure."""
+        from .._plot import (
+            LINESTYLES,
+            coinciding,
+            fix_margins,
+            joined,
+            legend_right,
+            plain_log,
+            shade_zones,
+        )
+
+        fig, ax, own = _axes(ax, (8.0, 4.6))
         if speed is None:
             k = argworst(np.where(np.isfinite(self.peak), self.peak, -1).max(axis=1))
         else:
             k = int(np.argmin(np.abs(self.speeds - float(speed))))
         fhz = self.omega / (2 * np.pi)
         for kk in range(self.speeds.size):
-            ax.loglog(fhz, self.magnitude[kk, :, 0], color="0.85", lw=0.5)
-        for j, c in enumerate(self.channels):
-            ax.loglog(fhz, self.magnitude[k, :, j], label=f"|S| {c}", lw=1.2)
-        for lim, z in zip(self.limits, "ABC", strict=True):
-            ax.axhline(lim, color="r", ls=":", lw=0.8)
-            ax.text(
-                fhz[0], lim, f" {z}/{chr(ord(z) + 1)}", color="r", va="bottom", fontsize="small"
-            )
+            if kk != k:
+                ax.loglog(
+                    fhz,
+                    self.magnitude[kk, :, 0],
+                    color="0.6",
+                    lw=0.4,
+                    alpha=0.5,
+                    label="other speeds" if kk == (0 if k else 1) else None,
+                )
+        groups = coinciding(self.channels, [self.magnitude[k, :, j] for j in range(4)])
+        for n, (names, c) in enumerate(groups):
+            ax.loglog(fhz, c, label=f"|S| {joined(names)}", lw=1.4, ls=LINESTYLES[n % 4])
         ax.set_xlabel("frequency (Hz)")
-        ax.set_ylabel("|S| (absolute)")
+        ax.set_ylabel("|S| (-)")
+        plain_log(ax.xaxis)
+        plain_log(ax.yaxis)
+        shade_zones(ax, self.limits)
         w = self.worst
+        pk = "unstable" if w["peak"] is None or not np.isfinite(w["peak"]) else f"{w['peak']:.3g}"
         ax.set_title(
-            f"sensitivity at {self.speeds[k] / RPM:.0f} rpm (grey: all speeds); "
-            f"worst {w['peak']:.2f} zone {w['zone']}"
+            f"Sensitivity at {self.speeds[k] / RPM:.0f} rpm (worst speed); worst peak |S| = "
+            f"{pk}, zone {w['zone']}",
+            fontsize=10,
         )
         ax.grid(True, which="both", alpha=0.3)
-        ax.legend(fontsize="small")
+        legend_right(ax)
+        if own:
+            fix_margins(fig, right=1.9)
         return fig
 
     def plot_vs_speed(self, ax=None):
-        """Peak |S| of each channel vs speed (rpm), with the zone limits."""
-        fig, ax = _axes(ax)
-        for j, c in enumerate(self.channels):
-            ax.plot(self.speeds / RPM, self.peak[:, j], label=c)
-        for lim in self.limits:
-            ax.axhline(lim, color="r", ls=":", lw=0.8)
-        ax.set_xlabel("speed (rpm)")
-        ax.set_ylabel("peak |S|")
+        """Peak |S| of each channel vs speed (rpm), the ISO zones shaded and labelled;
+        coinciding channels drawn once."""
+        from .._plot import LINESTYLES, coinciding, fix_margins, joined, legend_right, shade_zones
+
+        fig, ax, own = _axes(ax, (8.0, 4.4))
+        pk = np.where(np.isfinite(self.peak), self.peak, np.nan)
+        for n, (names, c) in enumerate(
+            coinciding(self.channels, [pk[:, j] for j in range(pk.shape[1])])
+        ):
+            ax.plot(self.speeds / RPM, c, label=joined(names), lw=1.4, ls=LINESTYLES[n % 4])
+        if np.isnan(pk).any():
+            bad = np.isnan(pk).any(axis=1)
+            ax.plot(
+                self.speeds[bad] / RPM,
+                np.full(bad.sum(), self.limits[-1]),
+                "rx",
+                label="unstable (no peak)",
+            )
+        ax.set_ylim(bottom=min(1.0, np.nanmin(pk) * 0.95) if np.isfinite(pk).any() else 1.0)
+        shade_zones(ax, self.limits, top=self.limits[-1] * 1.15)
+        ax.set_xlabel("rotor speed (rpm)")
+        ax.set_ylabel("peak |S| over frequency (-)")
+        ax.set_title(
+            "Peak sensitivity of each channel vs rotor speed (ISO 14839-3 zones)", fontsize=10
+        )
         ax.grid(True, alpha=0.3)
-        ax.legend(fontsize="small")
+        legend_right(ax, title="channel")
+        if own:
+            fix_margins(fig, right=1.9)
         return fig
 
 
@@ -212,6 +256,7 @@ def sensitivity_result(design: Design, lm: LoopMetrics, loops: LoopResponse) -> 
     )
 
 
+@speed_checked()
 @blas1
 def sensitivity(
     design: Design,

@@ -44,6 +44,7 @@ import numpy as np
 from ..design import CHANNELS, Design
 from ..errors import InputError
 from ..model.blocks import Block, connect
+from ..model.speedcheck import speed_checked
 
 __all__ = [
     "BASIS",
@@ -434,6 +435,7 @@ def _check_design(design: Design) -> None:
         )
 
 
+@speed_checked()
 def channel_vectors(
     design: Design,
     speed: float,
@@ -494,6 +496,7 @@ def _gains(design: Design, basis, gains, lam) -> np.ndarray:
     return np.array([lam * g.get(b, 0.0) for b in basis])
 
 
+@speed_checked()
 def feedforward_compensator(
     design: Design,
     speed: float | None = None,
@@ -605,6 +608,7 @@ def feedforward_compensator(
     )
 
 
+@speed_checked()
 def feedforward_closed_loop(
     design: Design,
     speed: float,

@@ -104,8 +104,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .._repr import round_sig
 from ..design import CHANNELS, RPM, Design
 from ..errors import InputError, SolverFailure
+from ..model.speedcheck import speed_checked
 from .compensator import BASIS, feedforward_closed_loop, feedforward_compensator, sensor_model
 from .mismatch import DEFAULT_MISMATCH, MismatchSet
 
@@ -616,7 +618,7 @@ class LambdaEstimate:
             "cond": self.cond,
             "bandwidth_samples": self.bandwidth,
             "n_samples": self.n_samples,
-            "speed_rpm": self.speed / RPM,
+            "speed_rpm": round_sig(self.speed / RPM),
             "bias_bound": None if self.bias_bound is None else [float(v) for v in self.bias_bound],
             "ci_model": None
             if self.ci_model is None
@@ -1311,6 +1313,7 @@ def _gyro_chain(sens, scale, delay):
     return tuple(np.atleast_2d(np.asarray(m, float)) for m in (S.A, S.B, S.C, S.D))
 
 
+@speed_checked()
 def synthetic_telemetry(
     design: Design,
     truth: Design | Mapping[str, float] | None,

@@ -15,6 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .._repr import short_repr
 from ..design import MISMATCH_PARAMETERS, Design
 from ..errors import InputError
 
@@ -44,6 +45,7 @@ _NEUTRAL = {
 }
 
 
+@short_repr
 @dataclass(frozen=True)
 class MismatchSet:
     """A finite set of mismatch scenarios.

@@ -31,11 +31,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .._repr import short_repr
 from ..design import CHANNELS, Design
 from ..errors import InputError
 from ..model import closed_loop_family
 from ..model.engine import balancing_scale
 from ..model.propagate import propagate_segments
+from ..model.speedcheck import speed_checked
 from .compensator import SensorModel, _chain, _check_basis, _check_design, channel_vectors
 from .mismatch import MismatchSet
 
@@ -74,6 +76,7 @@ class TimeGrid:
         return out
 
 
+@short_repr
 @dataclass(frozen=True)
 class ResponseSet:
     """Responses of a scenario set, affine in the channel gains.
@@ -288,6 +291,7 @@ def _segments(profile, axes, tail):
     return segs[k:]
 
 
+@speed_checked()
 def scenario_responses(
     design: Design,
     profile,

@@ -25,8 +25,10 @@ from dataclasses import dataclass, field
 import cvxpy as cp
 import numpy as np
 
+from .._repr import deprecated_alias, short_repr
 from ..design import Design
 from ..errors import InputError, LimitError, SolverFailure
+from ..model.speedcheck import speed_checked
 from ..model.ties import argworst
 from .compensator import SensorModel, sensor_model
 from .mismatch import MismatchSet, mismatch_set
@@ -46,6 +48,7 @@ OBJECTIVES = ("peak", "rms", "current")
 DYNAMIC_BASIS = ("rate", "accel", "rate_lead", "accel_lead", "rate_lead2")
 
 
+@short_repr
 @dataclass(frozen=True)
 class Certification:
     """The chosen gains evaluated on a fresh, larger scenario sample.
@@ -54,10 +57,10 @@ class Certification:
     ----------
     n : int
         Scenarios evaluated.
-    worst_peak_tilt : float
+    worst_peak_tilt_rad : float
         Worst peak tilt found (rad), max over scenarios, grid times and both tilt axes.
     worst_scenario : dict
-    optimized_peak_tilt : float
+    optimized_peak_tilt_rad : float
         The design's worst case on its own scenarios (rad), for comparison.
     seed : int or None
     wall_time : float
@@ -65,23 +68,27 @@ class Certification:
     """
 
     n: int
-    worst_peak_tilt: float
+    worst_peak_tilt_rad: float
     worst_scenario: dict
-    optimized_peak_tilt: float
+    optimized_peak_tilt_rad: float
     seed: int | None
     wall_time: float
+
+    worst_peak_tilt = deprecated_alias("worst_peak_tilt_rad", "worst_peak_tilt", "rad")
+    optimized_peak_tilt = deprecated_alias("optimized_peak_tilt_rad", "optimized_peak_tilt", "rad")
 
     def to_dict(self) -> dict:
         return {
             "n": self.n,
-            "worst_peak_tilt_deg": math.degrees(self.worst_peak_tilt),
-            "optimized_peak_tilt_deg": math.degrees(self.optimized_peak_tilt),
+            "worst_peak_tilt_deg": math.degrees(self.worst_peak_tilt_rad),
+            "optimized_peak_tilt_deg": math.degrees(self.optimized_peak_tilt_rad),
             "worst_scenario": dict(self.worst_scenario),
             "seed": self.seed,
             "wall_time_s": self.wall_time,
         }
 
 
+@short_repr
 @dataclass(frozen=True)
 class RobustFeedforward:
     """Result of a robust feedforward design.
@@ -98,11 +105,11 @@ class RobustFeedforward:
         ``"peak"``, ``"rms"`` or ``"current"``.
     worst : float
         Optimal value: worst-case peak tilt (rad), RMS tilt (rad) or peak current (A).
-    worst_peak_tilt : float
+    worst_peak_tilt_rad : float
         Worst-case peak tilt at the chosen gains over the design scenarios (rad).
-    nominal_peak_tilt : float
+    nominal_peak_tilt_rad : float
         Peak tilt of the nominal scenario (no mismatch) at the chosen gains (rad).
-    uncompensated_peak_tilt : float
+    uncompensated_peak_tilt_rad : float
         Worst-case peak tilt with no feedforward (rad).
     worst_peak_current : float or None
         Worst-case peak control current (A), if currents were evaluated.
@@ -119,7 +126,7 @@ class RobustFeedforward:
         Scenarios; constraint rows in the final LP.
     current_limit : float or None
         A.
-    t, worst_tilt, worst_tilt_uncompensated : ndarray
+    t, worst_tilt_rad, worst_tilt_uncompensated_rad : ndarray
         Grid (s) and tilt (rad) of the worst scenario with and without feedforward (beta axis).
     certification : Certification or None
     """
@@ -129,9 +136,9 @@ class RobustFeedforward:
     lam: float | None
     objective: str
     worst: float
-    worst_peak_tilt: float
-    nominal_peak_tilt: float
-    uncompensated_peak_tilt: float
+    worst_peak_tilt_rad: float
+    nominal_peak_tilt_rad: float
+    uncompensated_peak_tilt_rad: float
     worst_peak_current: float | None
     worst_scenario: dict
     worst_index: int
@@ -144,9 +151,19 @@ class RobustFeedforward:
     n_rows: int
     current_limit: float | None
     t: np.ndarray = field(repr=False)
-    worst_tilt: np.ndarray = field(repr=False)
-    worst_tilt_uncompensated: np.ndarray = field(repr=False)
+    worst_tilt_rad: np.ndarray = field(repr=False)
+    worst_tilt_uncompensated_rad: np.ndarray = field(repr=False)
     certification: Certification | None = None
+
+    worst_peak_tilt = deprecated_alias("worst_peak_tilt_rad", "worst_peak_tilt", "rad")
+    nominal_peak_tilt = deprecated_alias("nominal_peak_tilt_rad", "nominal_peak_tilt", "rad")
+    uncompensated_peak_tilt = deprecated_alias(
+        "uncompensated_peak_tilt_rad", "uncompensated_peak_tilt", "rad"
+    )
+    worst_tilt = deprecated_alias("worst_tilt_rad", "worst_tilt", "rad")
+    worst_tilt_uncompensated = deprecated_alias(
+        "worst_tilt_uncompensated_rad", "worst_tilt_uncompensated", "rad"
+    )
 
     def to_dict(self) -> dict:
         return {
@@ -155,9 +172,9 @@ class RobustFeedforward:
             "lambda": None if self.lam is None else float(self.lam),
             "objective": self.objective,
             "worst": float(self.worst),
-            "worst_peak_tilt_deg": math.degrees(self.worst_peak_tilt),
-            "nominal_peak_tilt_deg": math.degrees(self.nominal_peak_tilt),
-            "uncompensated_peak_tilt_deg": math.degrees(self.uncompensated_peak_tilt),
+            "worst_peak_tilt_deg": math.degrees(self.worst_peak_tilt_rad),
+            "nominal_peak_tilt_deg": math.degrees(self.nominal_peak_tilt_rad),
+            "uncompensated_peak_tilt_deg": math.degrees(self.uncompensated_peak_tilt_rad),
             "worst_peak_current_A": None
             if self.worst_peak_current is None
             else float(self.worst_peak_current),
@@ -179,13 +196,13 @@ class RobustFeedforward:
         if self.certification is not None:
             c = (
                 f"; certified on {self.certification.n}: "
-                f"{math.degrees(self.certification.worst_peak_tilt):.3e} deg"
+                f"{math.degrees(self.certification.worst_peak_tilt_rad):.3e} deg"
             )
         return (
             f"<b>RobustFeedforward</b> ({self.objective}, {self.solver} {self.status}): {g}; "
-            f"worst peak tilt {math.degrees(self.worst_peak_tilt):.3e} deg over "
+            f"worst peak tilt {math.degrees(self.worst_peak_tilt_rad):.3e} deg over "
             f"{self.n_scenarios} scenarios (uncompensated "
-            f"{math.degrees(self.uncompensated_peak_tilt):.3e} deg){c}"
+            f"{math.degrees(self.uncompensated_peak_tilt_rad):.3e} deg){c}"
         )
 
     def plot(self, ax=None):
@@ -194,8 +211,8 @@ class RobustFeedforward:
 
         fig = plt.figure() if ax is None else ax.figure
         ax = fig.add_subplot() if ax is None else ax
-        ax.plot(self.t, np.degrees(self.worst_tilt_uncompensated), label="no feedforward")
-        ax.plot(self.t, np.degrees(self.worst_tilt), label="robust feedforward")
+        ax.plot(self.t, np.degrees(self.worst_tilt_uncompensated_rad), label="no feedforward")
+        ax.plot(self.t, np.degrees(self.worst_tilt_rad), label="robust feedforward")
         ax.set_xlabel("time (s)")
         ax.set_ylabel("tilt beta (deg)")
         ax.set_title("worst mismatch scenario")
@@ -203,6 +220,7 @@ class RobustFeedforward:
         return fig
 
 
+@short_repr
 @dataclass(frozen=True)
 class TradeoffCurve:
     """Worst-case and nominal peak tilt against lambda.
@@ -210,64 +228,93 @@ class TradeoffCurve:
     Attributes
     ----------
     lam : ndarray
-    worst_peak_tilt, nominal_peak_tilt : ndarray
+    worst_peak_tilt_rad, nominal_peak_tilt_rad : ndarray
         rad.
     robust_lam : float or None
         The robust choice (LP optimum).
-    robust_worst : float or None
+    robust_worst_rad : float or None
         Its worst case (rad).
     n_scenarios : int
     """
 
     lam: np.ndarray
-    worst_peak_tilt: np.ndarray
-    nominal_peak_tilt: np.ndarray
+    worst_peak_tilt_rad: np.ndarray
+    nominal_peak_tilt_rad: np.ndarray
     robust_lam: float | None
-    robust_worst: float | None
+    robust_worst_rad: float | None
     n_scenarios: int
+
+    worst_peak_tilt = deprecated_alias("worst_peak_tilt_rad", "worst_peak_tilt", "rad")
+    nominal_peak_tilt = deprecated_alias("nominal_peak_tilt_rad", "nominal_peak_tilt", "rad")
+    robust_worst = deprecated_alias("robust_worst_rad", "robust_worst", "rad")
 
     def at(self, lam: float) -> tuple[float, float]:
         """(worst, nominal) peak tilt at ``lam`` (rad), interpolated linearly between the grid."""
         return (
-            float(np.interp(lam, self.lam, self.worst_peak_tilt)),
-            float(np.interp(lam, self.lam, self.nominal_peak_tilt)),
+            float(np.interp(lam, self.lam, self.worst_peak_tilt_rad)),
+            float(np.interp(lam, self.lam, self.nominal_peak_tilt_rad)),
         )
 
     def to_dict(self) -> dict:
         return {
             "lambda": self.lam.tolist(),
-            "worst_peak_tilt_deg": np.degrees(self.worst_peak_tilt).tolist(),
-            "nominal_peak_tilt_deg": np.degrees(self.nominal_peak_tilt).tolist(),
+            "worst_peak_tilt_deg": np.degrees(self.worst_peak_tilt_rad).tolist(),
+            "nominal_peak_tilt_deg": np.degrees(self.nominal_peak_tilt_rad).tolist(),
             "robust_lambda": self.robust_lam,
             "robust_worst_deg": None
-            if self.robust_worst is None
-            else math.degrees(self.robust_worst),
+            if self.robust_worst_rad is None
+            else math.degrees(self.robust_worst_rad),
             "n_scenarios": self.n_scenarios,
         }
 
     def plot(self, ax=None):
-        """Peak tilt (deg, log scale) vs lambda with the seed's 0, 0.5, 1 and the robust choice."""
+        """Peak tilt (deg, log scale) vs lambda with the seed's 0, 0.5, 1 and the robust choice;
+        legend outside the axes."""
         import matplotlib.pyplot as plt
 
-        fig = plt.figure() if ax is None else ax.figure
-        ax = fig.add_subplot() if ax is None else ax
-        ax.semilogy(self.lam, np.degrees(self.worst_peak_tilt), label="worst case")
-        ax.semilogy(self.lam, np.degrees(self.nominal_peak_tilt), "--", label="nominal model")
-        for lm in (0.0, 0.5, 1.0):
+        from .._plot import fix_margins, legend_right, plain_log
+
+        own = ax is None
+        fig = plt.figure(figsize=(8.0, 4.4)) if own else ax.figure
+        ax = fig.add_subplot() if own else ax
+        ax.semilogy(self.lam, np.degrees(self.worst_peak_tilt_rad), label="worst case over the set")
+        ax.semilogy(self.lam, np.degrees(self.nominal_peak_tilt_rad), "--", label="nominal model")
+        for k, lm in enumerate((0.0, 0.5, 1.0)):
             w, n = self.at(lm)
-            ax.plot([lm], [math.degrees(w)], "ko", ms=4)
-            ax.plot([lm], [max(math.degrees(n), 1e-12)], "ks", ms=4, mfc="none")
+            ax.plot(
+                [lm],
+                [math.degrees(w)],
+                "ko",
+                ms=4,
+                label="seed's lambda 0, 0.5, 1 (worst)" if k == 0 else None,
+            )
+            ax.plot(
+                [lm],
+                [max(math.degrees(n), 1e-12)],
+                "ks",
+                ms=4,
+                mfc="none",
+                label="seed's lambda 0, 0.5, 1 (nominal)" if k == 0 else None,
+            )
         if self.robust_lam is not None:
             ax.plot(
                 [self.robust_lam],
-                [math.degrees(self.robust_worst)],
+                [math.degrees(self.robust_worst_rad)],
                 "r*",
                 ms=10,
                 label=f"robust lambda = {self.robust_lam:.3f}",
             )
-        ax.set_xlabel("lambda")
+        ax.set_xlabel("feedforward gain lambda (-)")
         ax.set_ylabel("peak tilt (deg)")
-        ax.legend()
+        plain_log(ax.yaxis)
+        ax.set_title(
+            f"Feedforward trade-off: peak tilt vs lambda ({self.n_scenarios} mismatch scenarios)",
+            fontsize=10,
+        )
+        ax.grid(True, which="both", alpha=0.3)
+        legend_right(ax)
+        if own:
+            fix_margins(fig, right=2.5)
         return fig
 
 
@@ -557,9 +604,9 @@ def _design(
         lam=float(v[0]) if lam_mode else None,
         objective=objective,
         worst=float(val),
-        worst_peak_tilt=float(pk.max()),
-        nominal_peak_tilt=nominal_peak,
-        uncompensated_peak_tilt=float(np.abs(rs.Y[:, 0, tilt]).max()),
+        worst_peak_tilt_rad=float(pk.max()),
+        nominal_peak_tilt_rad=nominal_peak,
+        uncompensated_peak_tilt_rad=float(np.abs(rs.Y[:, 0, tilt]).max()),
         worst_peak_current=peak_cur,
         worst_scenario=scenarios.scenario(wi),
         worst_index=wi,
@@ -572,8 +619,8 @@ def _design(
         n_rows=int(nrows),
         current_limit=current_limit,
         t=rs.t,
-        worst_tilt=y[wi, 0],
-        worst_tilt_uncompensated=rs.Y[wi, 0, 0],
+        worst_tilt_rad=y[wi, 0],
+        worst_tilt_uncompensated_rad=rs.Y[wi, 0, 0],
     )
     if certify_n:
         cert = certify(
@@ -593,6 +640,7 @@ def _design(
     return dataclasses.replace(res, certification=cert, wall_time=time.perf_counter() - t_start)
 
 
+@speed_checked()
 def robust_lambda(
     design: Design,
     profile,
@@ -679,6 +727,7 @@ def robust_lambda(
     )
 
 
+@speed_checked()
 def robust_gains(
     design: Design,
     profile,
@@ -788,14 +837,15 @@ def certify(
     wi = argworst(pk)
     return Certification(
         n=len(scenarios),
-        worst_peak_tilt=float(pk[wi]),
+        worst_peak_tilt_rad=float(pk[wi]),
         worst_scenario=scenarios.scenario(wi),
-        optimized_peak_tilt=result.worst_peak_tilt,
+        optimized_peak_tilt_rad=result.worst_peak_tilt_rad,
         seed=scenarios.seed,
         wall_time=time.perf_counter() - t0,
     )
 
 
+@speed_checked()
 def tradeoff_curve(
     design: Design,
     profile,
@@ -824,7 +874,7 @@ def tradeoff_curve(
     >>> from amb_design.feedforward import mismatch_set
     >>> d = amb.load_design()
     >>> c = tradeoff_curve(d, maneuver_A(), [0.0, 0.5, 1.0], scenarios=mismatch_set(d, n=5))
-    >>> bool(c.worst_peak_tilt[2] < c.worst_peak_tilt[1] < c.worst_peak_tilt[0])
+    >>> bool(c.worst_peak_tilt_rad[2] < c.worst_peak_tilt_rad[1] < c.worst_peak_tilt_rad[0])
     True
     """
     lams = np.linspace(0.0, 1.2, 121) if lams is None else np.asarray(lams, float)
@@ -843,9 +893,9 @@ def tradeoff_curve(
         out.append(np.array([np.abs(Y0 + lm * Y1).max() for lm in lams]))
     return TradeoffCurve(
         lam=lams,
-        worst_peak_tilt=out[0],
-        nominal_peak_tilt=out[1],
+        worst_peak_tilt_rad=out[0],
+        nominal_peak_tilt_rad=out[1],
         robust_lam=None if robust is None or robust.lam is None else float(robust.lam),
-        robust_worst=None if robust is None else float(robust.worst_peak_tilt),
+        robust_worst_rad=None if robust is None else float(robust.worst_peak_tilt_rad),
         n_scenarios=len(scenarios),
     )

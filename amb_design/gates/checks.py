@@ -234,7 +234,7 @@ def maneuver_gates(design: Design) -> tuple[list[GateResult], list[str]]:
         # period of the fastest lightly damped mode, so sampled peaks are within 0.3 %
         peaks = maneuver_peaks(design, name, speeds=speeds, axes=_axes(design))
         if g.max_displacement_fraction is not None:
-            frac = peaks["peak_bearing_displacement"] / design.bearings.clearance
+            frac = peaks["peak_bearing_displacement_m"] / design.bearings.clearance
             out.append(
                 gate(
                     f"maneuver_{name}_displacement",
@@ -243,10 +243,11 @@ def maneuver_gates(design: Design) -> tuple[list[GateResult], list[str]]:
                     float(g.max_displacement_fraction),
                     "of clearance",
                     where=(
-                        f"{peaks['displacement_channel']}, t = {peaks['displacement_time']:.2f} s, "
-                        f"{peaks['speed'] / RPM:.0f} rpm"
+                        f"{peaks['displacement_channel']}, "
+                        f"t = {peaks['displacement_time_s']:.2f} s, "
+                        f"{peaks['speed_rad_s'] / RPM:.0f} rpm"
                     ),
-                    detail=f"{peaks['peak_bearing_displacement'] * 1e6:.1f} um of "
+                    detail=f"{peaks['peak_bearing_displacement_m'] * 1e6:.1f} um of "
                     f"{design.bearings.clearance * 1e6:.0f} um",
                 )
             )
@@ -254,7 +255,7 @@ def maneuver_gates(design: Design) -> tuple[list[GateResult], list[str]]:
             from ..maneuver import current_limit
 
             lim_a = current_limit(design)
-            ctrl = peaks["peak_coil_current"] - design.bearings.bias_current
+            ctrl = peaks["peak_coil_current_a"] - design.bearings.bias_current
             out.append(
                 gate(
                     f"maneuver_{name}_current",
@@ -263,8 +264,8 @@ def maneuver_gates(design: Design) -> tuple[list[GateResult], list[str]]:
                     float(g.max_current_fraction),
                     "of linear range",
                     where=(
-                        f"{peaks['current_channel']}, t = {peaks['current_time']:.2f} s, "
-                        f"{peaks['current_speed'] / RPM:.0f} rpm"
+                        f"{peaks['current_channel']}, t = {peaks['current_time_s']:.2f} s, "
+                        f"{peaks['current_speed_rad_s'] / RPM:.0f} rpm"
                     ),
                     detail=f"control {ctrl:.3f} A of {lim_a:.3f} A = min(bias, max - bias): "
                     f"coils {design.bearings.bias_current - ctrl:.3f} to "

@@ -11,6 +11,7 @@ import time
 import xml.etree.ElementTree as ET
 from dataclasses import asdict, dataclass, field
 
+from .._repr import short_repr
 from ..design import Design
 from . import checks
 from .results import GateResult
@@ -58,6 +59,7 @@ def junit_error_xml(design: str, message: str, seconds: float = 0.0) -> str:
     return _document(suite)
 
 
+@short_repr
 @dataclass(frozen=True)
 class GateReport:
     """All gates of one design."""

@@ -9,11 +9,11 @@ Simulation
 Limits
     LimitCrossing, find_crossings, current_limit
 Envelope
-    maneuver_envelope, ManeuverEnvelope, maneuver_peaks
+    maneuver_envelope, ManeuverEnvelope, maneuver_peaks, envelope_speeds
 """
 
 from ..model import discretize, simulate_lti
-from .envelope import ManeuverEnvelope, maneuver_envelope, maneuver_peaks
+from .envelope import ManeuverEnvelope, envelope_speeds, maneuver_envelope, maneuver_peaks
 from .limits import LimitCrossing, current_limit, find_crossings
 from .profiles import (
     RateProfile,
@@ -34,6 +34,7 @@ __all__ = [
     "current_limit",
     "default_dt",
     "discretize",
+    "envelope_speeds",
     "find_crossings",
     "maneuver_A",
     "maneuver_B",

@@ -57,7 +57,7 @@ from .limits import current_limit
 from .profiles import maneuver_A, maneuver_B
 from .response import default_dt, simulate
 
-__all__ = ["ManeuverEnvelope", "maneuver_envelope", "maneuver_peaks"]
+__all__ = ["ManeuverEnvelope", "envelope_speeds", "maneuver_envelope", "maneuver_peaks"]
 
 _KINDS = ("rate", "accel")
 _AX = ("x", "y", "both")
@@ -167,8 +167,11 @@ class ManeuverEnvelope:
         import matplotlib.pyplot as plt
         from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter
 
-        fig = plt.figure(figsize=(7, 4)) if ax is None else ax.figure
-        ax = fig.add_subplot(111) if ax is None else ax
+        from .._plot import LINESTYLES, fix_margins, legend_right
+
+        own = ax is None
+        fig = plt.figure(figsize=(8.5, 4.2)) if own else ax.figure
+        ax = fig.add_subplot(111) if own else ax
         rpm = self.speeds / RPM
         k = math.degrees(1.0) if deg else 1.0
         unit = ("deg/s" if deg else "rad/s") + ("" if self.kind == "rate" else "²")
@@ -177,7 +180,9 @@ class ManeuverEnvelope:
             col = f"C{n}"
             v = np.asarray(self.allowed[a], float)
             fin = np.isfinite(v)
-            ax.plot(rpm[fin], k * v[fin], color=col, lw=1.2, label=f"about {a}")
+            ax.plot(
+                rpm[fin], k * v[fin], color=col, lw=1.2, ls=LINESTYLES[n % 4], label=f"about {a}"
+            )
             lim = np.array(self.limiting[a], dtype=object)
             for why, mk in (("current", "o"), ("displacement", "s")):
                 sel = fin & (lim == why)
@@ -196,7 +201,11 @@ class ManeuverEnvelope:
                     label=None if cap_drawn else lab,
                 )
                 cap_drawn = True
-        ax.axvline(self.nominal_speed / RPM, color="grey", ls=":", lw=0.8)
+        ax.axvline(self.nominal_speed / RPM, color="grey", ls=":", lw=0.8, label="nominal speed")
+        seen = {w for a in self.axes for w in self.limiting[a]}
+        for why, mk in (("current", "o"), ("displacement", "s")):
+            if why in seen:
+                ax.plot([], [], "k" + mk, ms=4, ls="none", label=f"limited by the {why}")
         ax.set_xlabel("rotor speed (rpm)")
         name = "peak base rate" if self.kind == "rate" else "base acceleration"
         ax.set_ylabel(f"allowed {name} ({unit})")
@@ -204,16 +213,15 @@ class ManeuverEnvelope:
             fixed = f"at acceleration {k * self.accel:.3g} {'deg/s²' if deg else 'rad/s²'}"
         else:
             fixed = f"at peak rate {k * self.peak_rate:.3g} {'deg/s' if deg else 'rad/s'}"
-        ax.set_title(
-            f"Maneuver envelope ({fixed}; circles: current limit, squares: displacement limit)",
-            fontsize=9,
-        )
+        ax.set_title(f"Maneuver envelope: largest allowed {name} {fixed}", fontsize=10)
         ax.set_yscale("log")
         ax.yaxis.set_major_locator(LogLocator(base=10, subs=(1.0, 2.0, 5.0)))
         ax.yaxis.set_major_formatter(FuncFormatter(lambda y, _: f"{y:g}"))
         ax.yaxis.set_minor_formatter(NullFormatter())
-        ax.legend(loc="upper right", fontsize=8)
+        legend_right(ax)
         ax.grid(True, which="both", alpha=0.3)
+        if own:
+            fix_margins(fig, right=2.6)
         return fig
 
     def _repr_html_(self) -> str:
@@ -400,13 +408,21 @@ def _largest(G, floor: float, cap: float, v0: float, rtol: float):
     return lo, binding(hi)
 
 
-def _with_nominal(grid: np.ndarray, nominal: float) -> np.ndarray:
-    """``grid`` plus ``nominal`` unless a grid point equals it within 1e-9 relative (the grid's
-    own point is then kept: 3000 rpm appears once)."""
-    grid = np.asarray(grid, float)
-    if np.any(np.isclose(grid, nominal, rtol=1e-9, atol=1e-9)):
+def envelope_speeds(design: Design, n: int = 7) -> np.ndarray:
+    """``n`` speeds (rad/s) over the design's range plus the nominal speed, unless a grid point
+    equals it within 1e-9 relative (the grid's own point is kept: 3000 rpm appears once).
+
+    Examples
+    --------
+    >>> import amb_design as amb
+    >>> (envelope_speeds(amb.load_design(), 9) / amb.RPM).round(6).tolist()
+    [0.0, 500.0, 1000.0, 1500.0, 2000.0, 2500.0, 3000.0, 3500.0, 4000.0]
+    """
+    sp = design.speed
+    grid = np.linspace(sp.min, sp.max, n)
+    if np.any(np.isclose(grid, sp.nominal, rtol=1e-9, atol=1e-9)):
         return grid
-    return np.sort(np.append(grid, nominal))
+    return np.sort(np.append(grid, sp.nominal))
 
 
 @speed_checked("speeds")
@@ -481,7 +497,7 @@ def maneuver_envelope(
         raise InputError("design.base.model", "the envelope needs a prescribed or eq21 base")
     sp = design.speed
     if speeds is None:
-        speeds = _with_nominal(np.linspace(sp.min, sp.max, 7), sp.nominal)
+        speeds = envelope_speeds(design)
     speeds = np.asarray(speeds, float).ravel()
     if speeds.size == 0 or not np.all(np.isfinite(speeds)):
         raise InputError("speeds", "expected finite speeds (rad/s)")
@@ -586,6 +602,7 @@ def maneuver_envelope(
     )
 
 
+@speed_checked()
 def maneuver_peaks(
     design: Design,
     name: str = "A",
@@ -598,16 +615,16 @@ def maneuver_peaks(
     ``dt`` is the output step of the runs (s; default :func:`default_dt`); the runs are exact
     at the grid points, so a coarser step only samples the peaks more sparsely.
 
-    Returns a dict: ``peak_bearing_displacement`` (m, radial), ``displacement_channel``
-    (``radial_u``/``radial_d`` and axis), ``displacement_time`` (s), ``peak_coil_current``
-    (A, bias + |control|), ``current_channel``, ``current_time`` (s), ``speed`` (rad/s, of the
-    worst displacement), ``peak_tilt`` (rad), ``current_speed`` (rad/s).
+    Returns a dict: ``peak_bearing_displacement_m`` (m, radial), ``displacement_channel``
+    (``radial_u``/``radial_d`` and axis), ``displacement_time_s`` (s), ``peak_coil_current_a``
+    (A, bias + |control|), ``current_channel``, ``current_time_s`` (s), ``speed_rad_s`` (of the
+    worst displacement), ``peak_tilt_rad`` (rad), ``current_speed_rad_s`` (rad/s).
 
     Examples
     --------
     >>> import amb_design as amb
     >>> p = maneuver_peaks(amb.load_design(), "A", speeds=[3000 * amb.RPM], axes=("x",))
-    >>> p["peak_coil_current"] > amb.load_design().bearings.bias_current
+    >>> p["peak_coil_current_a"] > amb.load_design().bearings.bias_current
     True
     """
     makers = {"A": maneuver_A, "B": maneuver_B}
@@ -616,7 +633,7 @@ def maneuver_peaks(
     sp = design.speed
     if speeds is None:
         speeds = np.union1d(np.linspace(sp.min, sp.max, 5), [sp.nominal])
-    best = {"peak_bearing_displacement": -1.0, "peak_coil_current": -1.0, "peak_tilt": 0.0}
+    best = {"peak_bearing_displacement_m": -1.0, "peak_coil_current_a": -1.0, "peak_tilt_rad": 0.0}
     for s in speeds:
         for ax in axes:
             r = simulate(design, makers[name](ax), speed=float(s), dt=dt)
@@ -624,22 +641,22 @@ def maneuver_peaks(
             for plane in ("radial_u", "radial_d"):
                 v, tt = pk[plane]
                 # the tie rule (amb_design.model.ties): a later one must exceed by 1e-9
-                if abs(v) > best["peak_bearing_displacement"] * (1 + TIE_RTOL):
+                if abs(v) > best["peak_bearing_displacement_m"] * (1 + TIE_RTOL):
                     best.update(
-                        peak_bearing_displacement=abs(v),
+                        peak_bearing_displacement_m=abs(v),
                         displacement_channel=f"{plane} ({name} about {ax})",
-                        displacement_time=tt,
-                        speed=float(s),
+                        displacement_time_s=tt,
+                        speed_rad_s=float(s),
                     )
             for c in CHANNELS:
                 v, tt = pk[f"i_{c}"]
-                if r.bias_current + abs(v) > best["peak_coil_current"] * (1 + TIE_RTOL):
+                if r.bias_current + abs(v) > best["peak_coil_current_a"] * (1 + TIE_RTOL):
                     best.update(
-                        peak_coil_current=r.bias_current + abs(v),
+                        peak_coil_current_a=r.bias_current + abs(v),
                         current_channel=f"{c} ({name} about {ax})",
-                        current_time=tt,
-                        current_speed=float(s),
+                        current_time_s=tt,
+                        current_speed_rad_s=float(s),
                     )
             tl = max(abs(pk["beta"][0]), abs(pk["alpha"][0]))
-            best["peak_tilt"] = max(best["peak_tilt"], tl)
+            best["peak_tilt_rad"] = max(best["peak_tilt_rad"], tl)
     return best

@@ -14,6 +14,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .._repr import short_repr
 from ..errors import InputError
 
 __all__ = [
@@ -28,6 +29,7 @@ __all__ = [
 _AXES = ("x", "y", "both")
 
 
+@short_repr
 @dataclass(frozen=True)
 class RateProfile:
     """A piecewise-linear base-rate history about x and y.

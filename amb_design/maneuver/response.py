@@ -34,6 +34,7 @@ from dataclasses import dataclass, field
 import control as ct
 import numpy as np
 
+from .._repr import rounded, short_repr
 from ..design import CHANNELS, RPM, Design
 from ..errors import InputError
 from ..model import (
@@ -43,6 +44,7 @@ from ..model import (
     simulate_lti,
     worst_key,
 )
+from ..model.speedcheck import speed_checked
 from .limits import LimitCrossing, current_limit, find_crossings
 from .profiles import RateProfile, centripetal_acceleration
 
@@ -123,6 +125,7 @@ def default_dt(
 # --------------------------------------------------------------------------------------------
 # result
 # --------------------------------------------------------------------------------------------
+@short_repr
 @dataclass(frozen=True)
 class ManeuverResult:
     """The closed-loop response to a base maneuver.
@@ -334,40 +337,45 @@ class ManeuverResult:
 
     # ---- output --------------------------------------------------------------------------
     def summary(self) -> dict:
-        """Key numbers in edge units (deg, um, A, s, rpm)."""
+        """Key numbers in edge units (deg, um, A, s, rpm), rounded to 6 significant digits
+        (``amb_design._repr.SUMMARY_DIGITS``; the fields keep the exact SI values)."""
         pk = self.peaks
         # the tie rule (amb_design.model.ties): the first in order among equal peaks
         tilt = worst_key(("beta", "alpha"), key=lambda n: abs(pk[n][0]))
         rad = worst_key(("radial_u", "radial_d"), key=lambda n: abs(pk[n][0]))
         ich = worst_key(CHANNELS, key=lambda c: abs(pk[f"i_{c}"][0]))
         st = self.steady
-        return {
-            "design": self.design_name,
-            "maneuver": self.profile.name,
-            "speed_rpm": self.speed / RPM,
-            "peak_tilt_deg": abs(math.degrees(pk[tilt][0])),
-            "peak_tilt_axis": tilt,
-            "time_of_peak_s": pk[tilt][1],
-            "peak_beta_deg": math.degrees(pk["beta"][0]),
-            "peak_alpha_deg": math.degrees(pk["alpha"][0]),
-            "peak_bearing_displacement_um": abs(pk[rad][0]) * 1e6,
-            "displacement_plane": rad,
-            "displacement_time_s": pk[rad][1],
-            "displacement_fraction_of_clearance": abs(pk[rad][0]) / self.clearance,
-            "peak_current_a": abs(pk[f"i_{ich}"][0]),
-            "current_channel": ich,
-            "current_time_s": pk[f"i_{ich}"][1],
-            "peak_coil_current_a": self.bias_current + abs(pk[f"i_{ich}"][0]),
-            "steady_current_a": max((abs(st.get(f"i_{c}", 0.0)) for c in CHANNELS), default=0.0),
-            "steady_tilt_deg": math.degrees(
-                max(abs(st.get("beta", 0.0)), abs(st.get("alpha", 0.0)))
-            ),
-            "settling_time_s": self.settling_time,
-            "limit_status": "ok" if self.ok else f"{len(self.crossings)} limit(s) crossed",
-            "exact": self.exact,
-            "nonlinear": self.nonlinear,
-            "feedforward": self.feedforward,
-        }
+        return rounded(
+            {
+                "design": self.design_name,
+                "maneuver": self.profile.name,
+                "speed_rpm": self.speed / RPM,
+                "peak_tilt_deg": abs(math.degrees(pk[tilt][0])),
+                "peak_tilt_axis": tilt,
+                "time_of_peak_s": pk[tilt][1],
+                "peak_beta_deg": math.degrees(pk["beta"][0]),
+                "peak_alpha_deg": math.degrees(pk["alpha"][0]),
+                "peak_bearing_displacement_um": abs(pk[rad][0]) * 1e6,
+                "displacement_plane": rad,
+                "displacement_time_s": pk[rad][1],
+                "displacement_fraction_of_clearance": abs(pk[rad][0]) / self.clearance,
+                "peak_current_a": abs(pk[f"i_{ich}"][0]),
+                "current_channel": ich,
+                "current_time_s": pk[f"i_{ich}"][1],
+                "peak_coil_current_a": self.bias_current + abs(pk[f"i_{ich}"][0]),
+                "steady_current_a": max(
+                    (abs(st.get(f"i_{c}", 0.0)) for c in CHANNELS), default=0.0
+                ),
+                "steady_tilt_deg": math.degrees(
+                    max(abs(st.get("beta", 0.0)), abs(st.get("alpha", 0.0)))
+                ),
+                "settling_time_s": self.settling_time,
+                "limit_status": "ok" if self.ok else f"{len(self.crossings)} limit(s) crossed",
+                "exact": self.exact,
+                "nonlinear": self.nonlinear,
+                "feedforward": self.feedforward,
+            }
+        )
 
     def to_dict(self) -> dict:
         """JSON-ready dict: the summary, the crossings and the profile (no time series)."""
@@ -387,52 +395,79 @@ class ManeuverResult:
     def plot(self, ax=None):
         """Tilt (deg), control currents (A) and radial bearing displacement (um) with limits.
 
-        ``ax``: None (new figure) or a sequence of 3 Axes. Returns the Figure.
+        ``ax``: None (new figure) or a sequence of 3 Axes. Coinciding curves are drawn once
+        (``i_yu = i_yd``); the current limit and the displacement zones (fractions of the
+        backup clearance) are shaded and labelled inside the frame. Returns the Figure.
         """
         import matplotlib.pyplot as plt
 
-        if ax is None:
-            fig, axes = plt.subplots(3, 1, sharex=True, figsize=(8, 7.5))
+        from .._plot import LINESTYLES, ZONE_COLORS, coinciding, fix_margins, joined, legend_right
+
+        own = ax is None
+        if own:
+            fig, axes = plt.subplots(3, 1, sharex=True, figsize=(8.5, 7.5))
         else:
             axes = list(np.ravel(ax))
             if len(axes) != 3:
                 raise InputError("ax", f"expected 3 Axes; got {len(axes)}")
             fig = axes[0].figure
         t = self.t
-        axes[0].plot(t, np.degrees(self.beta), label=r"$\beta$ (about y)")
-        axes[0].plot(t, np.degrees(self.alpha), label=r"$\alpha$ (about x)")
+        axes[0].plot(t, np.degrees(self.beta), label="\u03b2 (about y)")
+        axes[0].plot(t, np.degrees(self.alpha), label="\u03b1 (about x)")
         axes[0].set_ylabel("tilt (deg)")
-        axes[0].legend(loc="best", fontsize=8)
-        for j, c in enumerate(CHANNELS):
-            axes[1].plot(t, self.current[:, j], label=f"i_{c}", lw=1)
+        names = [f"i_{c}" for c in CHANNELS]
+        for n, (grp, c) in enumerate(
+            coinciding(names, [self.current[:, j] for j in range(len(CHANNELS))])
+        ):
+            # dashes differ too: channels that nearly coincide (not within the tolerance) both show
+            axes[1].plot(t, c, label=joined(grp), lw=1.1, color=f"C{n}", ls=LINESTYLES[n % 4])
         il = min(self.bias_current, self.max_current - self.bias_current)
-        for s in (1, -1):
-            axes[1].axhline(s * il, color="k", ls="--", lw=0.8)
-        axes[1].set_ylabel("control current (A)")
-        axes[1].legend(loc="best", fontsize=7, ncol=4)
-        axes[1].set_title(
-            f"dashed: +-{il:.3g} A keeps both coils in [0, {self.max_current:g}] A", fontsize=8
+        top = max(1.25 * il, 1.05 * float(np.abs(self.current).max()))
+        for s0, s1 in ((il, top), (-top, -il)):
+            axes[1].axhspan(s0, s1, color=ZONE_COLORS["D"], lw=0, zorder=0)
+        axes[1].set_ylim(-top, top)
+        axes[1].text(
+            0.995,
+            (il + top) / 2,
+            f"beyond \u00b1{il:.3g} A: a coil outside [0, {self.max_current:g}] A",
+            transform=axes[1].get_yaxis_transform(),
+            ha="right",
+            va="center",
+            fontsize=7.5,
+            color="0.25",
         )
+        axes[1].set_ylabel("control current (A)")
         r = self.radial * 1e6
-        axes[2].plot(t, r[:, 0], label="upper bearing")
-        axes[2].plot(t, r[:, 1], label="lower bearing", ls="--")
-        for frac, nm in zip(self.zones, ("A/B", "B/C", "C/D"), strict=True):
-            axes[2].axhline(frac * self.clearance * 1e6, color="grey", ls=":", lw=0.8)
-            axes[2].annotate(
-                f"zone {nm}",
-                (t[-1], frac * self.clearance * 1e6),
-                fontsize=7,
+        for grp, c in coinciding(["upper bearing", "lower bearing"], [r[:, 0], r[:, 1]]):
+            axes[2].plot(t, c, label=joined(grp), ls="-" if "upper" in grp[0] else "--")
+        lim = [frac * self.clearance * 1e6 for frac in self.zones]
+        hi = max(1.1 * lim[-1], 1.05 * float(np.nanmax(r)))
+        edges = [0.0, *lim, hi]
+        for z, lo_, hi_ in zip("ABCD", edges[:-1], edges[1:], strict=True):
+            axes[2].axhspan(lo_, hi_, color=ZONE_COLORS[z], alpha=0.55, lw=0, zorder=0)
+            axes[2].text(
+                0.995,
+                (lo_ + hi_) / 2,
+                f"zone {z}",
+                transform=axes[2].get_yaxis_transform(),
                 ha="right",
-                va="bottom",
-                color="grey",
+                va="center",
+                fontsize=7.5,
+                color="0.25",
             )
-        axes[2].set_ylabel("radial displacement (um)")
+        axes[2].set_ylim(0, hi)
+        axes[2].set_ylabel("radial displacement (\u00b5m)")
         axes[2].set_xlabel("time (s)")
-        axes[2].legend(loc="upper left", fontsize=8)
+        for a in axes:
+            a.grid(True, alpha=0.3)
+            legend_right(a)
         axes[0].set_title(
             f"{self.design_name}: maneuver {self.profile.name} at {self.speed / RPM:.0f} rpm"
-            + (" (current saturation)" if self.nonlinear else "")
+            + (" (current saturation)" if self.nonlinear else ""),
+            fontsize=10,
         )
+        if own:
+            fix_margins(fig, right=1.9, hspace=0.12)
         return fig
 
     def _repr_html_(self) -> str:
@@ -499,6 +534,7 @@ def _ff_series(A, B, C, D, inputs, ff: ct.LTI, drive_names, dt_loop):
     return A2, B2, C2, D2
 
 
+@speed_checked()
 def simulate(
     design: Design,
     profile: RateProfile,

@@ -26,6 +26,7 @@ from ..design import CHANNELS, Design
 from ..errors import InputError
 from .blocks import Block, connect
 from .plant import plant_at
+from .speedcheck import speed_checked
 
 __all__ = ["closed_loop", "controller_block", "counts_per_metre"]
 
@@ -378,6 +379,7 @@ def assemble(design: Design, speed: float, controller: ct.LTI | None):
     return con.A, con.B, con.C, con.D, con.inputs, con.outputs, con.states, 0.0
 
 
+@speed_checked()
 def closed_loop(design: Design, speed: float, controller: ct.LTI | None = None) -> ct.StateSpace:
     """The closed loop at rotor speed ``speed`` (rad/s), with named signals.
 

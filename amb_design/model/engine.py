@@ -31,6 +31,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg as sla
 
+from .._repr import short_repr
 from ..errors import InputError
 
 __all__ = [
@@ -84,6 +85,7 @@ def modal_condition(V: np.ndarray, Vi: np.ndarray) -> np.ndarray:
     return np.where(np.isfinite(c), c, np.inf)
 
 
+@short_repr
 @dataclass(frozen=True, eq=False)
 class Eigen:
     """Eigen-decomposition of a stack of matrices, with the conditioning verdict.
@@ -123,12 +125,17 @@ def eigen(A: np.ndarray) -> Eigen:
     Vi = np.empty_like(V)
     fin = np.all(np.isfinite(V), axis=(-2, -1))
     flat_V, flat_Vi, flat_f = V.reshape(-1, n, n), Vi.reshape(-1, n, n), fin.reshape(-1)
-    for k in range(flat_V.shape[0]):
-        try:
-            flat_Vi[k] = np.linalg.inv(flat_V[k]) if flat_f[k] else np.eye(n)
-        except np.linalg.LinAlgError:
-            flat_Vi[k] = np.eye(n)
-            flat_f[k] = False
+    try:  # one batched LAPACK call (the same routine per matrix as one call each)
+        if not flat_f.all():
+            raise np.linalg.LinAlgError
+        flat_Vi[...] = np.linalg.inv(flat_V)
+    except np.linalg.LinAlgError:  # a singular or non-finite one: matrix by matrix
+        for k in range(flat_V.shape[0]):
+            try:
+                flat_Vi[k] = np.linalg.inv(flat_V[k]) if flat_f[k] else np.eye(n)
+            except np.linalg.LinAlgError:
+                flat_Vi[k] = np.eye(n)
+                flat_f[k] = False
     cond = np.where(fin, modal_condition(V, Vi), np.inf)
     return Eigen(lam, V, Vi, cond, cond < EIG_COND_LIMIT)
 
@@ -146,6 +153,7 @@ def participation(V: np.ndarray) -> np.ndarray:
 # --------------------------------------------------------------------------------------------
 # frequency responses: H(x) = C (x I - A)^-1 B + D at many speeds and frequencies
 # --------------------------------------------------------------------------------------------
+@short_repr
 @dataclass(frozen=True, eq=False)
 class Responses:
     """A stack of factorized systems (one per speed), evaluable at any frequency.

@@ -61,6 +61,7 @@ import numpy as np
 import scipy.linalg as sla
 from scipy.optimize import brentq, minimize, minimize_scalar
 
+from .._repr import short_repr
 from ..errors import InputError, SolverFailure
 
 __all__ = [
@@ -493,6 +494,7 @@ def _count_unstable(A: np.ndarray):
 # ============================================================================================
 
 
+@short_repr
 @dataclass(frozen=True)
 class SpeedCertificate:
     """Stability of ``A(W) = A0 + W A1`` over every speed of ``[w_lo, w_hi]`` (see
@@ -759,6 +761,7 @@ def _certificate_trivial(lo, hi, k, t0):
 # ============================================================================================
 
 
+@short_repr
 @dataclass(frozen=True)
 class SampledSpeedSearch:
     """Spectral radius of a sampled loop over speed (see :func:`sampled_speed_search`).
@@ -1194,6 +1197,7 @@ def _hinf_core(A, B, C, D, rtol, max_iter=60, polish=True):
     return lb, ub, wlb, it
 
 
+@short_repr
 @dataclass(frozen=True)
 class HinfNorm:
     """H-infinity norm of a stable system (see :func:`hinf_norm`).
@@ -1332,6 +1336,7 @@ def _disk_gains(alpha: float, skew: float):
     return float(max(gmin, 0.0)), float(gmax), pm
 
 
+@short_repr
 @dataclass(frozen=True)
 class DiskMargin:
     """SISO disk margin (see :func:`disk_margin`).
@@ -1445,6 +1450,7 @@ def loop_from_sensitivity(A, B, C, D):
     return A - B @ Di @ C, B @ Di, -Di @ C, Di - np.eye(D.shape[0])
 
 
+@short_repr
 @dataclass(frozen=True)
 class GainMargins:
     """Gain margins on both sides of a SISO loop (see :func:`gain_margins`).
@@ -1680,6 +1686,7 @@ def gain_margins(A, B, C, D, dt: float = 0.0) -> GainMargins:
 # ============================================================================================
 
 
+@short_repr
 @dataclass(frozen=True)
 class PhaseMargins:
     """Phase and delay margins of a SISO loop (see :func:`phase_margins`).
@@ -1845,6 +1852,7 @@ def _mu_lower_phases(Mk: np.ndarray, th: np.ndarray, iters: int = 60):
     return rho, th
 
 
+@short_repr
 @dataclass(frozen=True)
 class MultiloopDiskMargin:
     """Bounds on the multiloop disk margin of a square loop (see :func:`multiloop_disk_margin`).

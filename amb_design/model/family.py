@@ -30,6 +30,7 @@ from dataclasses import dataclass, field
 import control as ct
 import numpy as np
 
+from .._repr import short_repr
 from ..design import RPM, Design
 from ..errors import InputError
 from .chain import assemble, sampled_closer
@@ -45,6 +46,7 @@ _MEMO_SIZE = 8
 _memo: OrderedDict = OrderedDict()
 
 
+@short_repr
 @dataclass(frozen=True, eq=False)
 class ClosedLoopFamily:
     """The closed loop of ``design`` as a function of rotor speed (see the module docstring).

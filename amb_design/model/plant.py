@@ -30,8 +30,10 @@ from dataclasses import dataclass
 import control as ct
 import numpy as np
 
+from .._repr import short_repr
 from ..design import CHANNELS, Design
 from ..errors import InputError
+from .speedcheck import speed_checked
 
 __all__ = [
     "MechanicalModel",
@@ -67,6 +69,7 @@ def sensor_transform(design: Design) -> np.ndarray:
     return _transform(design.sensors.l_su, design.sensors.l_sd)
 
 
+@short_repr
 @dataclass(frozen=True)
 class MechanicalModel:
     """Second-order matrices of the rotor (and base) at one speed.
@@ -117,6 +120,7 @@ def check_speed(speed, field: str = "speed") -> float:
     return w
 
 
+@speed_checked()
 def mechanical_model(design: Design, speed: float) -> MechanicalModel:
     """Second-order rotor (and base) matrices at rotor speed ``speed`` (rad/s).
 
@@ -220,6 +224,7 @@ def mechanical_model(design: Design, speed: float) -> MechanicalModel:
     return MechanicalModel(M, G, Kq, Bi, Bw, Q_NAMES, w_names)
 
 
+@speed_checked()
 def plant_at(design: Design, speed: float) -> ct.StateSpace:
     """The open-loop rotor plant at rotor speed ``speed``, a python-control system.
 

@@ -56,8 +56,17 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument(
         "--quick",
         action="store_true",
-        help="a fast look (< 5 s): coarser grids, fewer mismatch scenarios, no worst case, "
+        help="a fast look (about 3 s): coarser grids, fewer mismatch scenarios, no worst case, "
         "envelope or paper reproduction, key figures only, PNG",
+    )
+    ap.add_argument(
+        "--jobs",
+        type=int,
+        choices=(1, 2),
+        default=None,
+        help="processes: 2 runs the feedforward and the paper's reproduction beside the other "
+        "sections and draws the figures in two processes (Linux); default 2 when two cores "
+        "are free, else 1",
     )
     ap.add_argument("--no-progress", action="store_true", help="do not print progress")
     ap.add_argument("--debug", action="store_true", help="print the traceback of an error")
@@ -80,6 +89,7 @@ def main(argv: list[str] | None = None) -> int:
                 speeds_rpm=args.speeds,
                 quick=args.quick,
                 progress=not args.no_progress,
+                workers=args.jobs,
             )
     except (Interrupted, KeyboardInterrupt) as exc:
         code = exc.exit_code if isinstance(exc, Interrupted) else 130

@@ -22,6 +22,7 @@ from .._output import (
     report_dir,
     safe_name,
 )
+from .._repr import short_repr
 from ..design import RPM, Design, load_design
 from .page import QUICK_FIGURES, Context, ReportOptions, Section, esc, fmt, table
 from .sections import SECTIONS as ANALYSIS_SECTIONS
@@ -31,6 +32,8 @@ __all__ = ["SCHEMA_VERSION", "Report", "ReportOptions", "load_schema", "make_rep
 SCHEMA_VERSION = "1.0"
 
 _RC = {"legend.loc": "upper right", "path.simplify_threshold": 0.5}
+#: Resolution of the PNG figures (full and --quick alike: an 8 in figure is 880 px wide).
+FIGURE_DPI = 110
 
 
 def load_schema() -> dict:
@@ -39,6 +42,7 @@ def load_schema() -> dict:
     return json.loads(text)
 
 
+@short_repr
 @dataclass(frozen=True)
 class Report:
     """A finished report.
@@ -129,11 +133,12 @@ def section_design(ctx: Context) -> Section:
                 (k, fmt(lo), fmt(hi), "s" if k == "delay" else "factor of nominal")
                 for k, (lo, hi) in d.uncertainty.items()
             ],
+            text=(3,),
         )
     assumed = _assumed_lines(d)
     if assumed:
         unc += "<h3>Values the design file marks ASSUMED</h3>" + table(
-            ["key", "value", "the file's note"], assumed
+            ["key", "value", "the file's note"], assumed, text=(2,)
         )
     body = table(["quantity", "value"], rows) + f"<p>{ctrl}</p>" + gains + unc
     return Section("design", "Design summary (units stated)", body)
@@ -251,6 +256,7 @@ def make_report(
     quick: bool = False,
     progress: bool = False,
     stream=None,
+    workers: int | None = 1,
 ) -> Report:
     """Make the design report: ``index.html``, ``metrics.json`` and figures in ``out``.
 
@@ -273,7 +279,12 @@ def make_report(
         box, no maneuver envelope and no rerun of the seed paper's cases, and only the key
         figures (``QUICK_FIGURES``), as PNG.
     progress : bool
-        Print which section is running to ``stream`` (default stderr).
+        Print each section's time to ``stream`` (default stderr) as it finishes.
+    workers : int or None
+        Processes (1 or 2): with 2 the feedforward and the reproduction (``SIDE_LANE``) run in
+        a forked child beside the other sections, and the figures are drawn by two processes
+        (:mod:`amb_design.report.lanes`; Linux; the results are the same). None: 2 where two
+        cores are free, else 1. The command line uses None.
 
     Returns
     -------
@@ -297,7 +308,7 @@ def make_report(
     out = Path(out) if out is not None else Path("reports") / safe_name(d.name)
     writer = report_dir(out, design=d.name, version=__version__)
     writer.vet()  # refuse a target that must not be replaced before computing anything
-    return _compute_and_write(ctx, d, quick, progress, stream, writer, t0)
+    return _compute_and_write(ctx, d, quick, progress, stream, writer, t0, workers)
 
 
 #: Most speeds ``--speeds`` may list (each costs an eigen- and frequency sweep).
@@ -325,10 +336,86 @@ def check_speeds_rpm(speeds_rpm: Sequence[float]) -> tuple[float, ...]:
     return tuple(float(x) for x in np.unique(sp))
 
 
-def _compute_and_write(ctx, d, quick, progress, stream, writer, t0) -> Report:
-    import matplotlib
+#: Sections a second process computes (with their figures) when two cores are free: the
+#: longest ones that share nothing with the analysis.
+SIDE_LANE = ("feedforward", "seed reproduction")
+#: Fewest figures worth a second process for drawing.
+_MIN_SPLIT_FIGURES = 4
+
+
+def _workers(workers: int | None) -> int:
+    """1 or 2 processes: ``workers`` if given (capped), else 2 where fork works and two cores
+    are free to this process."""
+    from .lanes import available_cores, can_fork
+
+    if not can_fork():
+        return 1
+    if workers is None:
+        return 2 if available_cores() >= 2 else 1
+    return max(1, min(2, int(workers)))
+
+
+def _render(f, quick: bool) -> None:
+    """Draw a report figure to PNG (and SVG unless ``quick``) bytes, in place."""
     import matplotlib.pyplot as plt
+
+    fig = f.figure()
+    decimate_lines(fig)
+    f.png = figure_bytes(fig, "png", dpi=FIGURE_DPI)
+    f.svg = None if quick else figure_bytes(fig, "svg")
+    plt.close(fig)  # a no-op for a Figure pyplot does not know
+    f.fig = None
+
+
+def _rendered(figs, quick: bool) -> list:
+    """(png, svg) of each figure (drawn in this process)."""
+    out = []
+    for f in figs:
+        _render(f, quick)
+        out.append((f.png, f.svg))
+    return out
+
+
+def _run_sections(ctx, items, n, quick, progress, stream, render: bool):
+    """Compute the sections ``items`` ((number, name, fn), ...); with ``render`` also draw
+    their figures. --quick keeps only the key figures."""
+    out = []
+    for k, name, fn in items:
+        ts = time.perf_counter()
+        sec = fn(ctx)
+        if quick:
+            sec.figures = [f for f in sec.figures if f.name in QUICK_FIGURES]
+        if render:
+            for f in sec.figures:
+                _render(f, quick)
+        if progress:
+            print(
+                f"report: [{k}/{n}] {name} {time.perf_counter() - ts:.1f} s",
+                file=stream,
+                flush=True,
+            )
+        out.append((k, sec))
+    return out
+
+
+def _side_lane(ctx, items, n, quick, progress, stream):
+    """In the child: the side sections with their figures, and the metrics they wrote."""
+    import matplotlib
+
+    before = dict(ctx.metrics)
+    with matplotlib.rc_context(_RC):
+        secs = _run_sections(ctx, items, n, quick, progress, stream, render=True)
+    delta = {k: v for k, v in ctx.metrics.items() if k not in before or v is not before[k]}
+    return secs, delta
+
+
+def _compute_and_write(ctx, d, quick, progress, stream, writer, t0, workers=1) -> Report:
+    import contextlib
+
+    import matplotlib
     from jinja2 import Environment, select_autoescape
+
+    from .lanes import Forked
 
     _register_optional_sections()
 
@@ -341,18 +428,45 @@ def _compute_and_write(ctx, d, quick, progress, stream, writer, t0) -> Report:
         },
         speeds_rpm=[float(x) for x in ctx.speeds / RPM],
     )
-    sections: list[Section] = []
     n = len(SECTIONS)
+    items = [(k, name, fn) for k, (name, fn) in enumerate(SECTIONS, 1)]
+    jobs = _workers(workers)
+    side = [it for it in items if it[1] in SIDE_LANE] if jobs > 1 else []
+    main = [it for it in items if it not in side]
+    done: dict[int, Section] = {}
+    tw = time.perf_counter()
     # Report figures: fixed legend placement (the "best" search over long time series costs
-    # seconds per figure) and layout resolved at draw time. Restored on exit.
-    with matplotlib.rc_context(_RC):
-        for k, (name, fn) in enumerate(SECTIONS, 1):
-            ts = time.perf_counter()
-            if progress:
-                print(f"report: [{k}/{n}] {name} ...", end="", file=stream, flush=True)
-            sections.append(fn(ctx))
-            if progress:
-                print(f" {time.perf_counter() - ts:.1f} s", file=stream, flush=True)
+    # seconds per figure), fixed margins (no layout engine). Restored on exit.
+    with contextlib.ExitStack() as stack:
+        stack.enter_context(matplotlib.rc_context(_RC))
+        lane = (
+            stack.enter_context(Forked(_side_lane, ctx, side, n, quick, progress, stream))
+            if side
+            else None
+        )
+        done.update(_run_sections(ctx, main, n, quick, progress, stream, render=False))
+        figs = [f for k in sorted(done) for f in done[k].figures]
+        tf = time.perf_counter()
+        if jobs > 1 and len(figs) >= _MIN_SPLIT_FIGURES:
+            # the second half of the drawing in a child forked now (it has the results)
+            helper = stack.enter_context(Forked(_rendered, figs[1::2], quick))
+            _rendered(figs[0::2], quick)
+            for f, (png, svg) in zip(figs[1::2], helper.result(), strict=True):
+                f.png, f.svg, f.fig = png, svg, None
+        else:
+            _rendered(figs, quick)
+        if progress:
+            kinds = "PNG" if quick else "PNG and SVG"
+            print(
+                f"report: {len(figs)} figures ({kinds}) {time.perf_counter() - tf:.1f} s",
+                file=stream,
+                flush=True,
+            )
+        if lane is not None:
+            secs, delta = lane.result()
+            done.update(secs)
+            ctx.metrics.update(delta)
+    sections = [done[k] for k in sorted(done)]
     _defaults_for_missing(ctx.metrics)
 
     import jsonschema
@@ -361,36 +475,17 @@ def _compute_and_write(ctx, d, quick, progress, stream, writer, t0) -> Report:
     summary = summary_text(ctx)
 
     names = []
-    if quick:
-        for s in sections:
-            s.figures = [f for f in s.figures if f.name in QUICK_FIGURES]
-    if progress:
-        nfig = sum(len(s.figures) for s in sections)
-        kinds = "PNG" if quick else "PNG and SVG"
-        print(
-            f"report: writing {nfig} figures ({kinds}), metrics.json, index.html ...",
-            end="",
-            file=stream,
-            flush=True,
-        )
-    tw = time.perf_counter()
-    with matplotlib.rc_context(_RC), writer as tmp:
+    with writer as tmp:
         num = 0
         for s in sections:
             for f in s.figures:
                 writer.pause()  # test-only delay hook; no-op unless the test sets it
                 num += 1
                 f.number = num
-                fig = f.figure()
-                decimate_lines(fig)
-                if not quick:  # --quick keeps the plot's own layout: one text pass less
-                    fig.set_layout_engine("tight")
-                png = figure_bytes(fig, "png", dpi=72 if quick else 110)
-                (tmp / f"{f.name}.png").write_bytes(png)
-                if not quick:  # --quick: PNG only
-                    (tmp / f"{f.name}.svg").write_bytes(figure_bytes(fig, "svg"))
-                f.uri = png_data_uri(png)
-                plt.close(fig)
+                (tmp / f"{f.name}.png").write_bytes(f.png)
+                if f.svg is not None:  # --quick: PNG only
+                    (tmp / f"{f.name}.svg").write_bytes(f.svg)
+                f.uri = png_data_uri(f.png)
                 names.append(f.name)
         (tmp / "metrics.json").write_text(canonical_json(ctx.metrics))
         env = Environment(autoescape=select_autoescape(["html"]))
@@ -408,7 +503,12 @@ def _compute_and_write(ctx, d, quick, progress, stream, writer, t0) -> Report:
         )
         (tmp / "index.html").write_text(page, encoding="utf-8")
     if progress:
-        print(f" {time.perf_counter() - tw:.1f} s", file=stream, flush=True)
+        print(
+            f"report: written in {time.perf_counter() - tw:.1f} s ({jobs} process"
+            f"{'es' if jobs > 1 else ''})",
+            file=stream,
+            flush=True,
+        )
     return Report(writer.target, ctx.metrics, summary, tuple(names), time.perf_counter() - t0)
 
 

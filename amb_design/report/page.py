@@ -58,6 +58,8 @@ class Figure:
     fig: Any
     number: int = 0
     uri: str = ""
+    png: bytes = b""
+    svg: bytes | None = None
 
     def figure(self):
         if callable(self.fig) and not hasattr(self.fig, "savefig"):
@@ -107,14 +109,21 @@ def fmt(x: Any, spec: str = ".4g", unit: str = "") -> str:
     return f"{s}&nbsp;{unit}" if unit else s
 
 
-def table(header: Sequence[str], rows: Sequence[Sequence[Any]], left: int = 1) -> str:
-    """An HTML table; the first ``left`` columns are left-aligned text."""
-    h = "".join(f'<th class="{"l" if i < left else ""}">{c}</th>' for i, c in enumerate(header))
+def table(
+    header: Sequence[str], rows: Sequence[Sequence[Any]], left: int = 1, text: Sequence[int] = ()
+) -> str:
+    """An HTML table; the first ``left`` columns and the columns ``text`` are left-aligned text
+    (numbers stay right-aligned)."""
+
+    def is_text(i):
+        return i < left or i in text
+
+    h = "".join(f'<th class="{"l" if is_text(i) else ""}">{c}</th>' for i, c in enumerate(header))
     body = []
     for r in rows:
         cells = []
         for i, c in enumerate(r):
-            cls = "l" if i < left else ""
+            cls = "l" if is_text(i) else ""
             if isinstance(c, tuple):  # (text, css class)
                 c, extra = c
                 cls = f"{cls} {extra}".strip()

@@ -110,8 +110,6 @@ def section_modes(ctx: Context) -> Section:
 
 
 def section_loops(ctx: Context) -> Section:
-    import matplotlib.pyplot as plt
-
     a = _analysis(ctx)
     lp = a.loops
     sp = ctx.design.speed.nominal
@@ -120,24 +118,10 @@ def section_loops(ctx: Context) -> Section:
     rpm = spk / RPM
 
     def bode():
-        fig, axes = plt.subplots(2, 1, figsize=(7, 5.5), sharex=True)
-        for c in CHANNELS:
-            n0 = len(axes[0].get_lines())
-            lp.plot_bode(axes=axes, channel=c, speed=spk, loop="sensor")
-            for ln in axes[0].get_lines()[n0 : n0 + 1]:
-                ln.set_label(c)
-        axes[0].legend(fontsize=8)
-        axes[0].set_title(f"loops broken at the sensor, others closed, {rpm:.0f} rpm")
-        return fig
+        return lp.plot_bode(channel=None, speed=spk, loop="sensor")
 
     def nyquist(loop):
-        def make():
-            fig, axes = plt.subplots(2, 2, figsize=(9, 8.5))
-            for ax, c in zip(axes.ravel(), CHANNELS, strict=True):
-                lp.plot_nyquist(ax=ax, channel=c, speed=spk, loop=loop)
-            return fig
-
-        return make
+        return lambda: lp.plot_nyquist_channels(speed=spk, loop=loop)
 
     figs = [
         Figure(
@@ -214,7 +198,15 @@ def section_sensitivity(ctx: Context) -> Section:
     return Section("sensitivity", "Sensitivity and ISO 14839-3 zones", body, figs)
 
 
+def _peak_cell(p) -> str:
+    """A sensitivity peak for a table: the number, or "unstable" where there is none (an
+    unstable point has no finite |S| peak; its zone is D)."""
+    return "unstable" if p is None or not np.isfinite(p) else fmt(p, ".3f")
+
+
 def section_margins(ctx: Context) -> Section:
+    from ..analysis.uncertainty import format_params
+
     a = _analysis(ctx)
     md = a.margins.to_dict()
     out = {}
@@ -272,22 +264,23 @@ def section_margins(ctx: Context) -> Section:
             "<h3>Worst case over the uncertainty box</h3>"
             f"<p>{esc(w['statement'])}.</p>"
             + table(
-                ["", "|S| peak", "zone", "parameters"],
+                ["", "|S| peak", "zone", "parameters (factors of nominal; delay in &micro;s)"],
                 [
-                    ("nominal", fmt(w["nominal_peak"], ".3f"), "", ""),
+                    ("nominal", _peak_cell(w["nominal_peak"]), "", ""),
                     (
                         "worst found (search)",
-                        fmt(wf["peak"], ".3f"),
-                        wf["zone"],
-                        esc(", ".join(f"{k}={v:.4g}" for k, v in wf["params"].items())),
+                        _peak_cell(wf["peak"]),
+                        (wf["zone"], ZONE_CLASS[wf["zone"]]),
+                        esc(format_params(wf["params"])),
                     ),
                     (
                         f"worst of {w['checked_on']} random points",
-                        fmt(w["check_worst_peak"], ".3f"),
+                        _peak_cell(w["check_worst_peak"]),
                         "",
-                        esc(", ".join(f"{k}={v:.4g}" for k, v in w["check_worst_params"].items())),
+                        esc(format_params(w["check_worst_params"])),
                     ),
                 ],
+                text=(3,),
             )
         )
         figs.append(
@@ -380,7 +373,7 @@ def section_maneuvers(ctx: Context) -> Section:
 
 
 def section_envelope(ctx: Context) -> Section:
-    from ..maneuver import maneuver_envelope
+    from ..maneuver import envelope_speeds, maneuver_envelope
 
     d = ctx.design
     if ctx.options.quick:
@@ -397,13 +390,11 @@ def section_envelope(ctx: Context) -> Section:
             "<p class='note'>The envelope scales a prescribed rate profile; with the coupled "
             "base the maneuver is a torque or attitude command, so there is none here.</p>",
         )
-    if ctx.options.quick:
-        speeds = np.unique([d.speed.nominal, d.speed.max])
-    else:
-        speeds = np.union1d(np.linspace(d.speed.min, d.speed.max, 9), [d.speed.nominal])
-    axes = ("x",) if ctx.options.quick else ("x", "both")
+    # the grid's speeds and the nominal one, listed once when it is on the grid
+    speeds = envelope_speeds(d, 9)
+    axes = ("x", "both")
     # the default step (40 samples per period of the fastest lightly damped mode; Ts when
-    # sampled): the runs are exact at the grid points, the sampled peaks within 0.3 %
+    # sampled): the peaks are exact at the grid points, within 0.3 % of the continuous ones
     env = maneuver_envelope(d, speeds=speeds, kind="rate", axes=axes)
     e = env.to_dict()
     k = int(np.argmin(np.abs(np.asarray(e["speeds_rpm"]) - d.speed.nominal_rpm)))
@@ -416,29 +407,48 @@ def section_envelope(ctx: Context) -> Section:
         "limiting": e.get("limiting"),
         "at_nominal": nominal,
     }
+    words = {"x": "about x", "y": "about y", "both": "about x and y"}
+
+    def cell(v):
+        return f"&gt; {env.cap:g} (cap)" if v is None else fmt(v, ".4f")
+
+    def why(ax, j):
+        w = e["limiting"][ax][j]
+        return "none below the cap" if w == "cap" else esc(w)
+
     rows = [
-        (
-            fmt(rpm, ".0f"),
-            *(fmt(e["allowed"][ax][j], ".4f") for ax in axes),
-            *(esc((e.get("limiting") or {}).get(ax, ["?"] * 99)[j]) for ax in axes),
-        )
+        (fmt(rpm, ".0f"), *(c for ax in axes for c in (cell(e["allowed"][ax][j]), why(ax, j))))
         for j, rpm in enumerate(e["speeds_rpm"])
     ]
+    capped = any(w == "cap" for ax in axes for w in e["limiting"][ax])
     body = (
-        "<p>The largest peak base rate (rad/s) of an A-shaped maneuver (acceleration 0.1 "
-        "rad/s<sup>2</sup>, scaled) that keeps the bearing displacement and the control "
-        "current inside their limits, per rotor speed; the model is linear, so the peaks scale "
-        "exactly with the maneuver (saturation, which is not, begins at the current limit). "
-        "At the nominal speed: "
-        + ", ".join(f"{ax}: {fmt(v, '.4f')} rad/s" for ax, v in nominal.items())
+        "<p>The largest peak base rate (rad/s) of an A-shaped maneuver (acceleration "
+        f"{env.accel:g} rad/s<sup>2</sup>, holds of 5 s) that keeps the radial bearing "
+        f"displacement within {env.displacement_limit * 1e6:.4g} &micro;m (zone A/B) and the "
+        f"control current within {env.current_limit:.3g} A, per rotor speed. Exact "
+        "superposition of linear responses: one unit acceleration-step response per speed and "
+        "axis, every trial rate's peaks from six shifted copies of it (saturation, which is "
+        "not linear, begins at the current limit). At the nominal speed: "
+        + ", ".join(
+            f"{words[ax]}: {'&gt; ' + format(env.cap, 'g') if v is None else fmt(v, '.4f')} rad/s"
+            for ax, v in nominal.items()
+        )
         + ".</p>"
         + table(
             [
                 "speed (rpm)",
-                *(f"allowed rate {ax}" for ax in axes),
-                *(f"limited by ({ax})" for ax in axes),
+                *(h for ax in axes for h in (f"allowed rate {words[ax]} (rad/s)", "limited by")),
             ],
             rows,
+            text=tuple(range(2, 1 + 2 * len(axes), 2)),
+        )
+        + (
+            f"<p class='note'>cap: the search stops at {env.cap:g} rad/s (ramps up to "
+            f"{env.cap / env.accel:g} s at {env.accel:g} rad/s<sup>2</sup>); &gt; {env.cap:g} "
+            "means no limit is reached below it (at standstill only the small "
+            "J<sub>d</sub>&theta;&#776; torque acts: no gyroscopic torque).</p>"
+            if capped
+            else ""
         )
     )
     return Section(
@@ -479,8 +489,8 @@ def section_feedforward(ctx: Context) -> Section:
     lams = np.round(np.linspace(0.0, 1.2, 13 if ctx.options.quick else 61), 6)
     tc = tradeoff_curve(d, prof, lams=lams, robust=rob, scenarios=scen)
     lam = np.asarray(tc.lam)
-    worst = np.asarray(tc.worst_peak_tilt)
-    nominal = np.asarray(tc.nominal_peak_tilt)
+    worst = np.asarray(tc.worst_peak_tilt_rad)
+    nominal = np.asarray(tc.nominal_peak_tilt_rad)
 
     def at(v, arr):
         return float(np.degrees(np.interp(v, lam, arr)))

@@ -39,6 +39,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .._repr import short_repr
 from ..analysis.loopmetrics import LoopMetrics
 from ..design import CHANNELS, RPM, Design
 from ..errors import InputError
@@ -50,10 +51,12 @@ from ..model import (
     speed_grid,
     worst_key,
 )
+from ..model.speedcheck import speed_checked
 
 __all__ = ["TuningResult", "evaluate"]
 
 
+@short_repr
 @dataclass(frozen=True)
 class TuningResult:
     """What :func:`evaluate` computed for one design.
@@ -391,6 +394,7 @@ def _maneuver(design: Design, profile, speed: float, lam: float, dt: float):
     )
 
 
+@speed_checked()
 def evaluate(
     design: Design,
     *,
