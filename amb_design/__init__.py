@@ -17,7 +17,8 @@ Feedforward (``amb_design.feedforward``)
 Report and gates
     ``python -m amb_design.report``, ``python -m amb_design.gates``
 Errors
-    DesignError, InputError, SolverFailure, LimitError
+    DesignError, InputError, SolverFailure, LimitError; SpeedWarning (a speed far above the
+    design's range: rpm passed as rad/s?)
 
 The subpackages load on first use (``amb.simulate`` imports ``amb_design.maneuver``), so
 ``import amb_design`` stays light.
@@ -43,7 +44,7 @@ from .design import (
     list_presets,
     load_design,
 )
-from .errors import DesignError, InputError, LimitError, SolverFailure
+from .errors import DesignError, InputError, LimitError, SolverFailure, SpeedWarning
 
 __version__ = "0.1.0"
 
@@ -99,6 +100,7 @@ __all__ = [
     "InputError",
     "LimitError",
     "SolverFailure",
+    "SpeedWarning",
     "design_from_dict",
     "dump_design",
     "list_presets",

@@ -112,7 +112,7 @@ for name, r in (("seed kD = 0.02", result), ("tuned kD = 0.03", tuned_result)):
         f"{np.min(np.abs(r.phase_margin_deg)):.1f} deg, peak tilt {m['peak_tilt_deg']:.4f} deg, "
         f"peak current {m['peak_current_a']:.3f} A"
     )
-tuned_fig = result.plot()
+tuned_fig = tuned_result.plot()
 
 # %% [markdown]
 # ## Writing the tuned design, and checking it

@@ -14,6 +14,7 @@ def _tilt_stiffness(d):
     return 2 * lm * ls * d.loop_gain_per_m[0] - 2 * lm**2 * d.bearings.Kh[0]
 
 
+@pytest.mark.filterwarnings("ignore::amb_design.errors.SpeedWarning")  # above the range on purpose
 @pytest.mark.parametrize("rpm", [20000.0, -20000.0, 40000.0])
 def test_high_speed_asymptotes_and_whirl_tags(seed, rpm):
     W = rpm * amb.RPM
@@ -96,6 +97,7 @@ def test_weak_proportional_gain_is_unstable_at_standstill(seed):
     assert r.to_dict()["stability"]["first_unstable_speed_rpm"] == 0.0
 
 
+@pytest.mark.filterwarnings("ignore::amb_design.errors.SpeedWarning")  # above the range on purpose
 def test_first_unstable_speed_of_seed_nutation(seed):
     assert first_unstable_speed(seed) is None  # stable to 6000 rpm
     tol = 1.0

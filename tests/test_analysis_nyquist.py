@@ -16,6 +16,7 @@ CASES = [
 ]
 
 
+@pytest.mark.filterwarnings("ignore::amb_design.errors.SpeedWarning")  # above the range on purpose
 @pytest.mark.parametrize(("changes", "rpm"), CASES)
 @pytest.mark.parametrize(("channel", "loop"), [("xu", "sensor"), ("yd", "input")])
 def test_encirclements_agree_with_eigenvalues(seed, changes, rpm, channel, loop):

@@ -45,6 +45,7 @@ def _tf_roots(d, speed):
     return r
 
 
+@pytest.mark.filterwarnings("ignore::amb_design.errors.SpeedWarning")  # above the range on purpose
 @pytest.mark.parametrize("rpm", [0.0, 1000.0, 3000.0, 6000.0, 20000.0])
 def test_eigenvalues_match_transfer_function_characteristic_equations(seed, rpm):
     p = amb.closed_loop(seed, rpm * RPM).poles()
@@ -117,6 +118,7 @@ def _tilt_modes(d, speed):
     return out
 
 
+@pytest.mark.filterwarnings("ignore::amb_design.errors.SpeedWarning")  # above the range on purpose
 @pytest.mark.parametrize("rpm", [20000.0, 40000.0])
 def test_high_speed_nutation_and_precession_asymptotes(seed, rpm):
     d, W = seed, rpm * RPM
@@ -131,6 +133,7 @@ def test_high_speed_nutation_and_precession_asymptotes(seed, rpm):
     assert prec.imag == pytest.approx(prec_asym, rel=tol)
 
 
+@pytest.mark.filterwarnings("ignore::amb_design.errors.SpeedWarning")  # above the range on purpose
 def test_asymptote_errors_shrink_with_speed(seed):
     errs = []
     for rpm in (6000.0, 12000.0, 24000.0, 48000.0):

@@ -76,6 +76,9 @@ def test_notebook_draws_its_figures_and_shows_results(executed):
     ]
     pngs = [d for d in data if "image/png" in d]
     assert len(pngs) >= 2  # the seed dashboard and the tuned one
+    # the tuned dashboard shows the tuned result, not the seed's again (kD 0.02 -> 0.03 moves
+    # every curve, so the two images differ)
+    assert pngs[0]["image/png"] != pngs[-1]["image/png"]
     assert any("text/html" in d and "Tuning" in d["text/html"] for d in data)
     assert any("application/vnd.jupyter.widget-view+json" in d for d in data)  # the app
     text = "".join(

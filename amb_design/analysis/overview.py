@@ -105,12 +105,16 @@ class AnalysisResult:
             return self.campbell.plot(ax)
         from matplotlib.figure import Figure
 
-        fig = Figure(figsize=(12, 8))
-        axs = fig.subplots(2, 2)
-        self.campbell.plot(axs[0, 0])
-        self.campbell.plot_damping(axs[0, 1])
-        self.sensitivity.plot(axs[1, 0])
-        self.margins.plot(axs[1, 1])
+        fig = Figure(figsize=(16, 9))
+        gs = fig.add_gridspec(2, 2)
+        self.campbell.plot(fig.add_subplot(gs[0, 0]))
+        self.campbell.plot_damping(fig.add_subplot(gs[0, 1]))
+        self.sensitivity.plot(fig.add_subplot(gs[1, 0]))
+        sub = gs[1, 1].subgridspec(3, 1, hspace=0.08)
+        a0 = fig.add_subplot(sub[0])
+        self.margins.plot(
+            [a0, fig.add_subplot(sub[1], sharex=a0), fig.add_subplot(sub[2], sharex=a0)]
+        )
         fig.tight_layout()
         return fig
 
