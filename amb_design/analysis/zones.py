@@ -95,8 +95,8 @@ class SensitivityResult:
     def channel_summary(self, channel: str) -> dict:
         """{peak, peak_db, freq_hz, speed_rpm, zone} of one channel, worst over speeds."""
         j = self.channels.index(channel)
-        k = argworst(self.peak[:, j])  # the tie rule: first speed among equal peaks
-        p = float(self.peak[k, j])
+        k = argworst(self.peak[:, j])  # where: the tie rule (first speed among equal peaks)
+        p = float(np.max(self.peak[:, j]))  # the value: the extreme
         return {
             "peak": p,
             "peak_db": float(_db(p)),
@@ -110,7 +110,16 @@ class SensitivityResult:
         """Worst channel: {channel, peak, peak_db, freq_hz, speed_rpm, zone}."""
         rows = {c: self.channel_summary(c) for c in self.channels}
         c = worst_key(rows, key=lambda n: rows[n]["peak"])  # ties: first in CHANNELS order
-        return {"channel": c, **rows[c]}
+        # the channel by the tie rule, the value the extreme (channels equal to 1e-13 differ
+        # in the last bits between machines; the value does not depend on which is named)
+        p = max(r["peak"] for r in rows.values())
+        return {
+            "channel": c,
+            **rows[c],
+            "peak": p,
+            "peak_db": float(_db(p)),
+            "zone": iso_zone(p, self.limits),
+        }
 
     @property
     def zone(self) -> str:

@@ -39,6 +39,7 @@ __all__ = [
     "RobustFeedforward",
     "TradeoffCurve",
     "certify",
+    "max_abs_affine",
     "robust_gains",
     "robust_lambda",
     "tradeoff_curve",
@@ -846,6 +847,51 @@ def certify(
 
 
 @speed_checked()
+def max_abs_affine(a, b, lams, stride: int = 6) -> np.ndarray:
+    """``[max |a + lam b| for lam in lams]`` (``a``, ``b`` arrays of one shape), exactly (the
+    same floats as the plain loop), with most of the loop's passes over the data skipped.
+
+    ``|a_i + lam b_i|`` is convex in ``lam``, so on ``[l1, l2]`` it is at most the larger of
+    its two end values. Every ``stride``-th ``lam`` (sorted) is evaluated on all the data; in
+    between, a sample whose end-value bound is below a lower bound of the maximum (the
+    end-points' maximizers evaluated inside) cannot be the maximum and is skipped.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> rng = np.random.default_rng(0)
+    >>> a, b, lams = rng.normal(size=(3, 500)), rng.normal(size=(3, 500)), np.linspace(0, 2, 41)
+    >>> bool(np.array_equal(max_abs_affine(a, b, lams), [np.abs(a + x * b).max() for x in lams]))
+    True
+    """
+    A, B = np.asarray(a, float).ravel(), np.asarray(b, float).ravel()
+    lams = np.asarray(lams, float)
+    out = np.empty(lams.size)
+    if not A.size or lams.size <= 2:
+        for n, lm in enumerate(lams):
+            out[n] = np.abs(A + lm * B).max() if A.size else -np.inf
+        return out
+    order = np.argsort(lams, kind="stable")
+    ends = sorted({*range(0, lams.size, max(1, int(stride))), lams.size - 1})
+    prev = None  # (index, |a + lam b|, its argmax) at the previous end (one array held)
+    for e in ends:
+        f = np.abs(A + lams[order[e]] * B)
+        i = int(np.argmax(f))
+        out[order[e]] = f[i]
+        if prev is not None and e - prev[0] >= 2:
+            e1, f1, i1 = prev
+            inner = lams[order[e1 + 1 : e]]
+            cand = np.array([i1, i])
+            lower = np.abs(A[cand][None] + inner[:, None] * B[cand][None]).max(axis=1).min()
+            # a relative 1e-12 of slack: the bound holds for exact numbers, floats may round
+            keep = np.flatnonzero(np.maximum(f1, f) >= lower * (1 - 1e-12))
+            Ak, Bk = A[keep], B[keep]
+            for n, lm in zip(order[e1 + 1 : e], inner, strict=True):
+                out[n] = np.abs(Ak + lm * Bk).max()
+        prev = (e, f, i)
+    return out
+
+
 def tradeoff_curve(
     design: Design,
     profile,
@@ -890,7 +936,7 @@ def tradeoff_curve(
         )
         Y0 = rs.Y[:, 0, :2]
         Y1 = np.einsum("k,skpt->spt", u, rs.Y[:, 1:, :2])
-        out.append(np.array([np.abs(Y0 + lm * Y1).max() for lm in lams]))
+        out.append(max_abs_affine(Y0, Y1, lams))
     return TradeoffCurve(
         lam=lams,
         worst_peak_tilt_rad=out[0],

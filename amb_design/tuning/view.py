@@ -145,8 +145,8 @@ class TuningResult:
         if channel not in self.channels:
             raise InputError("channel", f"expected one of {self.channels}; got {channel!r}")
         j = self.channels.index(channel)
-        k = argworst(self.peak[:, j])  # the tie rule (amb_design.model.ties)
-        p = float(self.peak[k, j])
+        k = argworst(self.peak[:, j])  # where: the tie rule (amb_design.model.ties)
+        p = float(np.max(self.peak[:, j]))  # the value: the extreme
         out = {
             "peak": p,
             "freq_hz": float(self.peak_omega[k, j] / (2 * np.pi)),
@@ -168,8 +168,11 @@ class TuningResult:
     def worst(self) -> dict:
         """The worst channel: {channel, peak, freq_hz, speed_rpm, zone, ...}."""
         rows = {c: self.channel_summary(c) for c in self.channels}
-        c = worst_key(rows, key=lambda n: rows[n]["peak"])
-        return {"channel": c, **rows[c]}
+        from ..analysis import iso_zone
+
+        c = worst_key(rows, key=lambda n: rows[n]["peak"])  # where: the tie rule
+        p = max(r["peak"] for r in rows.values())  # the value: the extreme
+        return {"channel": c, **rows[c], "peak": p, "zone": iso_zone(p, self.limits)}
 
     @property
     def zone(self) -> str:
