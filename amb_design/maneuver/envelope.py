@@ -167,7 +167,7 @@ class ManeuverEnvelope:
         import matplotlib.pyplot as plt
         from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter
 
-        from .._plot import LINESTYLES, fix_margins, legend_right
+        from .._plot import COINCIDE_RTOL, LINESTYLES, fix_margins, legend_right
 
         own = ax is None
         fig = plt.figure(figsize=(8.5, 4.2)) if own else ax.figure
@@ -176,12 +176,36 @@ class ManeuverEnvelope:
         k = math.degrees(1.0) if deg else 1.0
         unit = ("deg/s" if deg else "rad/s") + ("" if self.kind == "rate" else "²")
         cap_drawn = False
-        for n, a in enumerate(self.axes):
+        # axes whose envelopes coincide (same limits reached, rates equal within
+        # COINCIDE_RTOL) are drawn once, labelled "about x = about both"
+        groups: list[list[str]] = []
+        for a in self.axes:
+            va = np.asarray(self.allowed[a], float)
+            for g in groups:
+                vb = np.asarray(self.allowed[g[0]], float)
+                same_fin = np.array_equal(np.isfinite(va), np.isfinite(vb))
+                fa = np.isfinite(va)
+                if (
+                    same_fin
+                    and list(self.limiting[a]) == list(self.limiting[g[0]])
+                    and np.all(np.abs(va[fa] - vb[fa]) <= COINCIDE_RTOL * np.abs(vb[fa]))
+                ):
+                    g.append(a)
+                    break
+            else:
+                groups.append([a])
+        for n, g in enumerate(groups):
+            a = g[0]
             col = f"C{n}"
             v = np.asarray(self.allowed[a], float)
             fin = np.isfinite(v)
             ax.plot(
-                rpm[fin], k * v[fin], color=col, lw=1.2, ls=LINESTYLES[n % 4], label=f"about {a}"
+                rpm[fin],
+                k * v[fin],
+                color=col,
+                lw=1.2,
+                ls=LINESTYLES[n % 4],
+                label=" = ".join(f"about {b}" for b in g),
             )
             lim = np.array(self.limiting[a], dtype=object)
             for why, mk in (("current", "o"), ("displacement", "s")):
@@ -221,7 +245,7 @@ class ManeuverEnvelope:
         legend_right(ax)
         ax.grid(True, which="both", alpha=0.3)
         if own:
-            fix_margins(fig, right=2.6)
+            fix_margins(fig, right=2.9)
         return fig
 
     def _repr_html_(self) -> str:
