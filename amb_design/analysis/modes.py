@@ -501,7 +501,7 @@ class CampbellResult:
         ax.grid(True, alpha=0.3)
         legend_right(ax)
         if own:
-            fix_margins(fig, right=2.2)
+            fix_margins(fig, right=2.5)
         return fig
 
     def plot_damping(self, ax=None):
