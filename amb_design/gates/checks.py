@@ -562,7 +562,7 @@ def feedforward_gates(design: Design) -> tuple[list[GateResult], list[str]]:
     return [
         gate(
             "feedforward_worst_case_tilt",
-            math.degrees(cert.worst_peak_tilt),
+            math.degrees(cert.worst_peak_tilt_rad),
             "<=",
             float(lim),
             "deg",
