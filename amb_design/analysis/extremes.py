@@ -27,7 +27,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..design import RPM
-from ..model import ClosedLoopFamily
+from ..model import ClosedLoopFamily, argworst
 from .loopmetrics import LoopMetrics, loop_metrics
 
 __all__ = ["QUANTITIES", "OverSpeed", "SpeedWorst", "worst_over_speed"]
@@ -134,10 +134,16 @@ class OverSpeed:
         return self.items["peak"]
 
 
-def _worst_index(vals: np.ndarray, worst: str, key: str):
-    """(speed index, channel index) of the worst value; ties to the first (a fixed order)."""
+def _worst_index(vals: np.ndarray, worst: str, key: str, tie_rule: bool = True):
+    """(speed index, channel index) of the worst value. With ``tie_rule`` the location is
+    picked by :mod:`amb_design.model.ties` (the first speed, then the first channel, among
+    values within 1e-9 of the worst: where it is does not flip between machines), else the
+    exact extreme (whose value is reported: the views agree to the last bit)."""
     v = np.abs(vals) if key == "phase_margin_deg" else vals
-    flat = int(np.argmax(v) if worst == "max" else np.argmin(v))
+    if tie_rule:
+        flat = argworst(v, largest=worst == "max")
+    else:
+        flat = int(np.argmax(v) if worst == "max" else np.argmin(v))
     return np.unravel_index(flat, v.shape)
 
 
@@ -189,9 +195,10 @@ def worst_over_speed(
     for key in keys:
         _, worst, _, fkey = QUANTITIES[key]
         vals = np.asarray(getattr(lm, key), float)
-        k, j = _worst_index(vals, worst, key)
+        k, j = _worst_index(vals, worst, key)  # where: the tie rule
+        kx, jx = _worst_index(vals, worst, key, tie_rule=False)  # the value: the extreme
         f = float(getattr(lm, fkey)[k, j]) if fkey else np.nan
-        grid[key] = (int(k), int(j), float(vals[k, j]), f)
+        grid[key] = (int(k), int(j), float(vals[kx, jx]), f)
     best = {
         q: (g[2], float(speeds[g[0]]), g[3], not bool(lm.stable[g[0]])) for q, g in grid.items()
     }

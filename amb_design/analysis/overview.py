@@ -8,10 +8,12 @@ from dataclasses import dataclass
 import control as ct
 import numpy as np
 
+from .._repr import short_repr
 from ..design import Design
 from ..model import check_omega, check_speeds, closed_loop_family, frequency_grid, speed_grid
 from ..model.blas import blas1
 from ..model.engine import family_responses
+from ..model.speedcheck import speed_checked
 from .extremes import OverSpeed, worst_over_speed
 from .loopmetrics import AMP_IN, AMP_OUT, SENSOR_IN, SENSOR_OUT, loop_metrics
 from .loops import LoopResponse, loops_from
@@ -27,6 +29,7 @@ __all__ = ["AnalysisResult", "analyze"]
 SCHEMA_VERSION = 1
 
 
+@short_repr
 @dataclass(frozen=True)
 class AnalysisResult:
     """Everything :func:`analyze` computed.
@@ -116,16 +119,21 @@ class AnalysisResult:
             return self.campbell.plot(ax)
         from matplotlib.figure import Figure
 
-        fig = Figure(figsize=(12, 8))
-        axs = fig.subplots(2, 2)
-        self.campbell.plot(axs[0, 0])
-        self.campbell.plot_damping(axs[0, 1])
-        self.sensitivity.plot(axs[1, 0])
-        self.margins.plot(axs[1, 1])
+        fig = Figure(figsize=(16, 9))
+        gs = fig.add_gridspec(2, 2)
+        self.campbell.plot(fig.add_subplot(gs[0, 0]))
+        self.campbell.plot_damping(fig.add_subplot(gs[0, 1]))
+        self.sensitivity.plot(fig.add_subplot(gs[1, 0]))
+        sub = gs[1, 1].subgridspec(3, 1, hspace=0.08)
+        a0 = fig.add_subplot(sub[0])
+        self.margins.plot(
+            [a0, fig.add_subplot(sub[1], sharex=a0), fig.add_subplot(sub[2], sharex=a0)]
+        )
         fig.tight_layout()
         return fig
 
 
+@speed_checked()
 @blas1
 def analyze(
     design: Design,

@@ -38,16 +38,18 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.optimize import minimize
 
+from .._repr import short_repr
 from ..design import RPM, UNCERTAIN_PARAMETERS, Design
 from ..errors import DesignError, InputError
-from ..model import check_speeds, closed_loop_family, speed_grid
+from ..model import argworst, check_speeds, closed_loop_family, speed_grid
 from ..model.blas import blas1
+from ..model.speedcheck import speed_checked
 from .extremes import QUANTITIES, worst_over_speed
 from .loopmetrics import loop_metrics
 from .modes import _axes
 from .zones import iso_zone
 
-__all__ = ["BoxWorst", "WorstCaseResult", "evaluate_point", "worst_case"]
+__all__ = ["BoxWorst", "WorstCaseResult", "evaluate_point", "format_params", "worst_case"]
 
 UNSTABLE_SCORE = 1e6
 #: Vertices evaluated at most (a seeded sample beyond).
@@ -78,13 +80,14 @@ def _summary(lm, speeds) -> dict:
         return {
             "peak": np.inf,
             "channel": -1,
-            "speed": float(speeds[int(np.argmax(lm.growth))]),
+            "speed": float(speeds[argworst(lm.growth)]),
             "omega": np.nan,
             "stable": False,
             "growth": growth,
             "disk": 0.0,
         }
-    k, j = np.unravel_index(int(np.argmax(lm.peak)), lm.peak.shape)
+    # the tie rule (amb_design.model.ties): first speed, then first channel among equal peaks
+    k, j = np.unravel_index(argworst(lm.peak), lm.peak.shape)
     return {
         "peak": float(lm.peak[k, j]),
         "channel": int(j),
@@ -96,6 +99,7 @@ def _summary(lm, speeds) -> dict:
     }
 
 
+@short_repr
 @dataclass(frozen=True)
 class BoxWorst:
     """The worst found of one number over the box (see :func:`worst_case`).
@@ -141,7 +145,7 @@ class BoxWorst:
     @property
     def where(self) -> str:
         """Parameter vector, speed and channel."""
-        p = ", ".join(f"{k}={v:.4g}" for k, v in self.params.items())
+        p = format_params(self.params)
         s = f"{p}; {self.speed / RPM:.6g} rpm"
         if self.channel:
             s += f", channel {self.channel}"
@@ -150,6 +154,7 @@ class BoxWorst:
         return s
 
 
+@short_repr
 @dataclass(frozen=True)
 class WorstCaseResult:
     """Worst case over a parameter box (see :func:`worst_case`).
@@ -305,44 +310,70 @@ class WorstCaseResult:
 
     @property
     def statement(self) -> str:
-        """One sentence for a report."""
+        """One sentence for a report (parameters formatted by :func:`format_params`)."""
         if not np.isfinite(self.worst_peak) or self.unstable_params is not None:
             p = self.unstable_params or self.worst_params
             return (
-                f"unstable inside the box (at {_fmt_params(p)}); "
+                f"unstable inside the box (at {format_params(p)}); "
                 f"{self.stable_fraction:.1%} of {self.n_evaluations} evaluated points stable"
             )
         zone = iso_zone(self.worst_peak, self.limits)
         return (
             f"worst found |S| = {self.worst_peak:.3f} (zone {zone}) at "
-            f"{_fmt_params(self.worst_params)}, {self.worst_speed / RPM:.0f} rpm; searched "
+            f"{format_params(self.worst_params)}, {self.worst_speed / RPM:.0f} rpm; searched "
             f"{self.n_evaluations} points ({self.n_vertices} vertices, checked on "
-            f"{self.n_check} random points); all stable: {self.all_stable}"
+            f"{self.n_check} random points); all stable: {'yes' if self.all_stable else 'no'}"
         )
 
     def _repr_html_(self) -> str:
         return f"<b>Worst case</b> {self.statement}"
 
     def plot(self, ax=None):
-        """Histogram of the sampled grid peaks with the nominal and worst-found peaks marked."""
-        fig, ax = _axes(ax)
+        """Histogram of the sampled peaks with the nominal and worst-found peaks marked, the ISO
+        zones shaded and labelled."""
+        from .._plot import fix_margins, legend_right, shade_zones
+
+        fig, ax, own = _axes(ax, (8.0, 4.2))
         p = self.check_peaks[np.isfinite(self.check_peaks)]
         if p.size:
-            ax.hist(p, bins=30, color="0.7")
+            cnt, *_ = ax.hist(p, bins=30, color="0.45", zorder=2, label=f"{p.size} random points")
+            ax.set_ylim(0, 1.2 * max(float(cnt.max()), 1.0))  # room for the zone labels
+        fin = [x for x in (self.nominal_peak, self.worst_peak) if np.isfinite(x)]
         if np.isfinite(self.nominal_peak):
-            ax.axvline(self.nominal_peak, color="C0", label="nominal")
+            ax.axvline(self.nominal_peak, color="C0", lw=1.6, label="nominal", zorder=3)
         if np.isfinite(self.worst_peak):
-            ax.axvline(self.worst_peak, color="C3", label="worst found")
-        for lim in self.limits:
-            ax.axvline(lim, color="r", ls=":", lw=0.8)
-        ax.set_xlabel("peak |S|")
-        ax.set_ylabel(f"count (of {self.n_check} sampled)")
-        ax.legend(fontsize="small")
+            ax.axvline(self.worst_peak, color="C3", lw=1.6, label="worst found (search)", zorder=3)
+        lo = min([*fin, *p.tolist()], default=self.limits[0])
+        ax.set_xlim(max(0.0, 0.9 * lo), None)
+        shade_zones(ax, self.limits, orientation="vertical", top=self.limits[-1] * 1.08)
+        ax.set_xlabel("peak |S| over channels, speeds and frequencies (-)")
+        ax.set_ylabel("number of points")
+        ax.set_title(
+            f"Sensitivity peaks over the uncertainty box ({self.n_check} random points)",
+            fontsize=10,
+        )
+        ax.grid(True, axis="y", alpha=0.3)
+        legend_right(ax)
+        if own:
+            fix_margins(fig, right=2.0)
         return fig
 
 
-def _fmt_params(p: Mapping) -> str:
-    return ", ".join(f"{k}={v:.4g}" for k, v in p.items())
+def format_params(params: Mapping[str, float]) -> str:
+    """Parameters of a box point in words: factors as ``Ki x0.9``, the delay in us.
+
+    Examples
+    --------
+    >>> format_params({"Ki": 0.9, "delay": 5e-05})
+    'Ki x0.9, delay 50 us'
+    """
+    parts = []
+    for k, v in params.items():
+        parts.append(f"delay {v * 1e6:.4g} us" if k == "delay" else f"{k} x{v:.4g}")
+    return ", ".join(parts)
+
+
+_fmt_params = format_params
 
 
 def _check_box(design: Design, box) -> dict:
@@ -360,6 +391,7 @@ def _check_box(design: Design, box) -> dict:
     return box
 
 
+@speed_checked()
 @blas1
 def worst_case(
     design: Design,
@@ -502,7 +534,7 @@ def worst_case(
     recs = [cache[k] for k in order]
     summ = [r[4] for r in recs]
     # the certificate: nominal, worst |S|, and the points closest to instability
-    best = max(recs, key=lambda r: score(r[4]))
+    best = recs[argworst([score(r[4]) for r in recs])]  # the tie rule: first in order
     for r in [cache[key(nominal_p)], best, *sorted(recs, key=lambda r: -r[4]["growth"])]:
         if len(certs) >= n_certify + 2:
             break
@@ -559,9 +591,8 @@ def worst_case(
             ws = [(v[0], v[2][q]) for v in exact.values() if q in v[2]]
             if not ws:
                 continue
-            r, w = min(
-                ws, key=lambda rw: abs(rw[1].value) if q == "phase_margin_deg" else rw[1].value
-            )
+            vals = [abs(w.value) if q == "phase_margin_deg" else w.value for _, w in ws]
+            r, w = ws[argworst(vals, largest=False)]
             if nominal is not None and q in nominal:
                 nv = nominal[q].value
             else:
@@ -584,7 +615,7 @@ def worst_case(
                     upper=ml.alpha_upper,
                 )  # fmt: skip
     if n_check:
-        ci = int(np.argmax(cpk))
+        ci = argworst(cpk)
         cw, cwp = float(cpk[ci]), params(lo + U[ci] * span)
     else:
         cw, cwp = -np.inf, {}

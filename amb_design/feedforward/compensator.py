@@ -45,6 +45,7 @@ import numpy as np
 from ..design import CHANNELS, Design
 from ..errors import InputError
 from ..model.blocks import Block, connect
+from ..model.speedcheck import speed_checked
 
 __all__ = [
     "BASIS",
@@ -489,6 +490,7 @@ def latency_samples(design: Design, gyro: bool = True) -> int:
     return int(gyro) + int(design.controller.delay_samples)
 
 
+@speed_checked()
 def channel_vectors(
     design: Design,
     speed: float,
@@ -744,6 +746,7 @@ def _compensator(
     )
 
 
+@speed_checked()
 def feedforward_compensator(
     design: Design,
     speed: float | None = None,
@@ -849,6 +852,7 @@ def _attitude_torque(design: Design, outputs, inputs):
     return out
 
 
+@speed_checked()
 def feedforward_closed_loop(
     design: Design,
     speed: float,

@@ -31,11 +31,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .._repr import short_repr
 from ..design import CHANNELS, Design
 from ..errors import InputError
 from ..model import closed_loop_family
 from ..model.engine import balancing_scale
 from ..model.propagate import propagate_segments
+from ..model.speedcheck import speed_checked
 from . import structure
 from .compensator import (
     BASIS,
@@ -102,6 +104,7 @@ class TimeGrid:
         return out
 
 
+@short_repr
 @dataclass(frozen=True)
 class ResponseSet:
     """Responses of a scenario set, affine in the channel gains.
@@ -270,6 +273,7 @@ def _segments(profile, axes, tail):
     return segs[k:]
 
 
+@speed_checked()
 def scenario_responses(
     design: Design,
     profile,

@@ -258,11 +258,13 @@ def margin_gates(design: Design) -> tuple[list[GateResult], list[str]]:
             out.append(_unstable_fail("min_damping_ratio", g.min_damping_ratio, ">="))
         else:
             c = a.campbell
-            k = int(np.argmin(c.min_damping))
+            from ..model.ties import argworst  # (lazy: the gates refuse bad input first)
+
+            k = argworst(c.min_damping, largest=False)  # ties: the first speed
             zeta = float(c.min_damping[k])
             where = f"{c.speeds[k] / RPM:.0f} rpm"
             if c.labels:
-                j = int(np.argmin(c.damping_ratio[k]))
+                j = argworst(c.damping_ratio[k], largest=False)
                 if abs(c.damping_ratio[k, j] - zeta) <= 1e-12 * max(abs(zeta), 1.0):
                     where = f"{c.labels[j]} mode {c.freq_hz[k, j]:.1f} Hz, " + where
             out.append(
@@ -501,7 +503,7 @@ def maneuver_gates(design: Design) -> tuple[list[GateResult], list[str]]:
             notes.append(f"maneuver {name}: {note}")
         peaks = maneuver_peaks(design, name, speeds=speeds, axes=_axes(design), dt=dt)
         if g.max_displacement_fraction is not None:
-            frac = peaks["peak_bearing_displacement"] / design.bearings.clearance
+            frac = peaks["peak_bearing_displacement_m"] / design.bearings.clearance
             out.append(
                 gate(
                     f"maneuver_{name}_displacement",
@@ -510,10 +512,11 @@ def maneuver_gates(design: Design) -> tuple[list[GateResult], list[str]]:
                     float(g.max_displacement_fraction),
                     "of clearance",
                     where=(
-                        f"{peaks['displacement_channel']}, t = {peaks['displacement_time']:.2f} s, "
-                        f"{peaks['speed'] / RPM:.0f} rpm"
+                        f"{peaks['displacement_channel']}, "
+                        f"t = {peaks['displacement_time_s']:.2f} s, "
+                        f"{peaks['speed_rad_s'] / RPM:.0f} rpm"
                     ),
-                    detail=f"{peaks['peak_bearing_displacement'] * 1e6:.1f} um of "
+                    detail=f"{peaks['peak_bearing_displacement_m'] * 1e6:.1f} um of "
                     f"{design.bearings.clearance * 1e6:.0f} um",
                     basis=basis,
                     group="maneuver",
@@ -523,7 +526,7 @@ def maneuver_gates(design: Design) -> tuple[list[GateResult], list[str]]:
             from ..maneuver import current_limit
 
             lim_a = current_limit(design)
-            ctrl = peaks["peak_coil_current"] - design.bearings.bias_current
+            ctrl = peaks["peak_coil_current_a"] - design.bearings.bias_current
             out.append(
                 gate(
                     f"maneuver_{name}_current",
@@ -532,8 +535,8 @@ def maneuver_gates(design: Design) -> tuple[list[GateResult], list[str]]:
                     float(g.max_current_fraction),
                     "of linear range",
                     where=(
-                        f"{peaks['current_channel']}, t = {peaks['current_time']:.2f} s, "
-                        f"{peaks['current_speed'] / RPM:.0f} rpm"
+                        f"{peaks['current_channel']}, t = {peaks['current_time_s']:.2f} s, "
+                        f"{peaks['current_speed_rad_s'] / RPM:.0f} rpm"
                     ),
                     detail=f"control {ctrl:.3f} A of {lim_a:.3f} A = min(bias, max - bias): "
                     f"coils {design.bearings.bias_current - ctrl:.3f} to "
@@ -564,7 +567,7 @@ def feedforward_gates(design: Design) -> tuple[list[GateResult], list[str]]:
     return [
         gate(
             "feedforward_worst_case_tilt",
-            math.degrees(cert.worst_peak_tilt),
+            math.degrees(cert.worst_peak_tilt_rad),
             "<=",
             float(lim),
             "deg",

@@ -16,6 +16,10 @@ Speed-tracking notch (:mod:`~amb_design.model.notch`)
 Grids and searches (:mod:`~amb_design.model.search`: the one frequency-grid policy, the root
 finder, the peak refinement)
     frequency_grid, frequency_band, speed_grid, search_grid, illinois, refine_peaks
+Speeds passed in the wrong unit (rpm as rad/s)
+    warn_speed, speed_checked, SPEED_WARN_FACTOR
+The tie rule of every "worst" (:mod:`~amb_design.model.ties`)
+    argworst, worst_key, TIE_RTOL
 BLAS threads
     single_blas_thread
 
@@ -52,13 +56,18 @@ from .search import (
     search_grid,
     speed_grid,
 )
+from .speedcheck import SPEED_WARN_FACTOR, speed_checked, warn_speed
+from .ties import TIE_RTOL, argworst, worst_key
 
 __all__ = [
     "EIG_COND_LIMIT",
+    "SPEED_WARN_FACTOR",
+    "TIE_RTOL",
     "ClosedLoopFamily",
     "Eigen",
     "MechanicalModel",
     "Responses",
+    "argworst",
     "bearing_transform",
     "check_omega",
     "check_speeds",
@@ -88,5 +97,8 @@ __all__ = [
     "simulate_lti",
     "single_blas_thread",
     "solve_at",
+    "speed_checked",
     "speed_grid",
+    "warn_speed",
+    "worst_key",
 ]

@@ -27,6 +27,7 @@ from ..errors import InputError
 from .blocks import Block, connect
 from .engine import balancing_scale
 from .plant import plant_at
+from .speedcheck import speed_checked
 
 __all__ = [
     "SampledLoop",
@@ -529,6 +530,7 @@ def assemble_bands(design: Design, speed: float, controller: ct.LTI | None, band
     return out
 
 
+@speed_checked()
 def closed_loop(design: Design, speed: float, controller: ct.LTI | None = None) -> ct.StateSpace:
     """The closed loop at rotor speed ``speed`` (rad/s), with named signals.
 

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..design import CHANNELS, RPM
+from ..design import RPM
 from .page import Context, Figure, Section, esc, fmt, table
 from .synchronous import section_synchronous
 
@@ -152,8 +152,6 @@ def section_modes(ctx: Context) -> Section:
 
 
 def section_loops(ctx: Context) -> Section:
-    import matplotlib.pyplot as plt
-
     a = _analysis(ctx)
     lp = a.loops
     sp = ctx.design.speed.nominal
@@ -162,24 +160,10 @@ def section_loops(ctx: Context) -> Section:
     rpm = spk / RPM
 
     def bode():
-        fig, axes = plt.subplots(2, 1, figsize=(7, 5.5), sharex=True)
-        for c in CHANNELS:
-            n0 = len(axes[0].get_lines())
-            lp.plot_bode(axes=axes, channel=c, speed=spk, loop="sensor")
-            for ln in axes[0].get_lines()[n0 : n0 + 1]:
-                ln.set_label(c)
-        axes[0].legend(fontsize=8)
-        axes[0].set_title(f"loops broken at the sensor, others closed, {rpm:.0f} rpm")
-        return fig
+        return lp.plot_bode(channel=None, speed=spk, loop="sensor")
 
     def nyquist(loop):
-        def make():
-            fig, axes = plt.subplots(2, 2, figsize=(9, 8.5))
-            for ax, c in zip(axes.ravel(), CHANNELS, strict=True):
-                lp.plot_nyquist(ax=ax, channel=c, speed=spk, loop=loop)
-            return fig
-
-        return make
+        return lambda: lp.plot_nyquist_channels(speed=spk, loop=loop)
 
     figs = [
         Figure(
@@ -277,6 +261,12 @@ def section_sensitivity(ctx: Context) -> Section:
         ),
     ]
     return Section("sensitivity", "Sensitivity and ISO 14839-3 zones", body, figs)
+
+
+def _peak_cell(p) -> str:
+    """A sensitivity peak for a table: the number, or "unstable" where there is none (an
+    unstable point has no finite |S| peak; its zone is D)."""
+    return "unstable" if p is None or not np.isfinite(p) else fmt(p, ".3f")
 
 
 def section_margins(ctx: Context) -> Section:
@@ -422,7 +412,9 @@ def _worst_case_html(ctx: Context, wc) -> str:
     }
     unstable = ""
     if wc.unstable_params is not None:
-        p = ", ".join(f"{k}={v:.4g}" for k, v in wc.unstable_params.items())
+        from ..analysis.uncertainty import format_params
+
+        p = format_params(wc.unstable_params)
         unstable = (
             f"<p class='fail'>Unstable inside the box: at {esc(p)}, {wc.unstable_speed / RPM:.6g}"
             f" rpm (growth {wc.unstable_growth:.3g} 1/s).</p>"
@@ -431,7 +423,11 @@ def _worst_case_html(ctx: Context, wc) -> str:
         "<h3>Worst case over the uncertainty box</h3>"
         f"<p>{esc(wc.statement)}.</p>{unstable}"
         f"<p class='note'>{esc(wc.method)}. {esc(wc.bound)}.</p>"
-        + table(["number", "nominal", "worst found", "where (parameters; speed)"], rows)
+        + table(
+            ["number", "nominal", "worst found", "where (parameters as factors of nominal; speed)"],
+            rows,
+            text=(3,),
+        )
     )
 
 
@@ -509,7 +505,7 @@ def section_maneuvers(ctx: Context) -> Section:
 
 
 def section_envelope(ctx: Context) -> Section:
-    from ..maneuver import maneuver_envelope
+    from ..maneuver import envelope_speeds, maneuver_envelope
 
     d = ctx.design
     if ctx.options.quick:
@@ -526,13 +522,11 @@ def section_envelope(ctx: Context) -> Section:
             "<p class='note'>The envelope scales a prescribed rate profile; with the coupled "
             "base the maneuver is a torque or attitude command, so there is none here.</p>",
         )
-    if ctx.options.quick:
-        speeds = np.unique([d.speed.nominal, d.speed.max])
-    else:
-        speeds = np.union1d(np.linspace(d.speed.min, d.speed.max, 9), [d.speed.nominal])
-    axes = ("x",) if ctx.options.quick else ("x", "both")
+    # the grid's speeds and the nominal one, listed once when it is on the grid
+    speeds = envelope_speeds(d, 9)
+    axes = ("x", "both")
     # the default step (40 samples per period of the fastest lightly damped mode; Ts when
-    # sampled): the runs are exact at the grid points, the sampled peaks within 0.3 %
+    # sampled): the peaks are exact at the grid points, within 0.3 % of the continuous ones
     env = maneuver_envelope(d, speeds=speeds, kind="rate", axes=axes)
     e = env.to_dict()
     k = int(np.argmin(np.abs(np.asarray(e["speeds_rpm"]) - d.speed.nominal_rpm)))
@@ -545,29 +539,48 @@ def section_envelope(ctx: Context) -> Section:
         "limiting": e.get("limiting"),
         "at_nominal": nominal,
     }
+    words = {"x": "about x", "y": "about y", "both": "about x and y"}
+
+    def cell(v):
+        return f"&gt; {env.cap:g} (cap)" if v is None else fmt(v, ".4f")
+
+    def why(ax, j):
+        w = e["limiting"][ax][j]
+        return "none below the cap" if w == "cap" else esc(w)
+
     rows = [
-        (
-            fmt(rpm, ".0f"),
-            *(fmt(e["allowed"][ax][j], ".4f") for ax in axes),
-            *(esc((e.get("limiting") or {}).get(ax, ["?"] * 99)[j]) for ax in axes),
-        )
+        (fmt(rpm, ".0f"), *(c for ax in axes for c in (cell(e["allowed"][ax][j]), why(ax, j))))
         for j, rpm in enumerate(e["speeds_rpm"])
     ]
+    capped = any(w == "cap" for ax in axes for w in e["limiting"][ax])
     body = (
-        "<p>The largest peak base rate (rad/s) of an A-shaped maneuver (acceleration 0.1 "
-        "rad/s<sup>2</sup>, scaled) that keeps the bearing displacement and the control "
-        "current inside their limits, per rotor speed; the model is linear, so the peaks scale "
-        "exactly with the maneuver (saturation, which is not, begins at the current limit). "
-        "At the nominal speed: "
-        + ", ".join(f"{ax}: {fmt(v, '.4f')} rad/s" for ax, v in nominal.items())
+        "<p>The largest peak base rate (rad/s) of an A-shaped maneuver (acceleration "
+        f"{env.accel:g} rad/s<sup>2</sup>, holds of 5 s) that keeps the radial bearing "
+        f"displacement within {env.displacement_limit * 1e6:.4g} &micro;m (zone A/B) and the "
+        f"control current within {env.current_limit:.3g} A, per rotor speed. Exact "
+        "superposition of linear responses: one unit acceleration-step response per speed and "
+        "axis, every trial rate's peaks from six shifted copies of it (saturation, which is "
+        "not linear, begins at the current limit). At the nominal speed: "
+        + ", ".join(
+            f"{words[ax]}: {'&gt; ' + format(env.cap, 'g') if v is None else fmt(v, '.4f')} rad/s"
+            for ax, v in nominal.items()
+        )
         + ".</p>"
         + table(
             [
                 "speed (rpm)",
-                *(f"allowed rate {ax}" for ax in axes),
-                *(f"limited by ({ax})" for ax in axes),
+                *(h for ax in axes for h in (f"allowed rate {words[ax]} (rad/s)", "limited by")),
             ],
             rows,
+            text=tuple(range(2, 1 + 2 * len(axes), 2)),
+        )
+        + (
+            f"<p class='note'>cap: the search stops at {env.cap:g} rad/s (ramps up to "
+            f"{env.cap / env.accel:g} s at {env.accel:g} rad/s<sup>2</sup>); &gt; {env.cap:g} "
+            "means no limit is reached below it (at standstill only the small "
+            "J<sub>d</sub>&theta;&#776; torque acts: no gyroscopic torque).</p>"
+            if capped
+            else ""
         )
     )
     return Section(
@@ -646,8 +659,8 @@ def section_feedforward(ctx: Context) -> Section:
     tc = tradeoff_curve(d, prof, lams=lams, robust=rob, scenarios=scen)
     env = design_envelope(d, quick=quick, single_point=rob)
     lam = np.asarray(tc.lam)
-    worst = np.asarray(tc.worst_peak_tilt)
-    nominal = np.asarray(tc.nominal_peak_tilt)
+    worst = np.asarray(tc.worst_peak_tilt_rad)
+    nominal = np.asarray(tc.nominal_peak_tilt_rad)
 
     def at(v, arr):
         return float(np.degrees(np.interp(v, lam, arr)))

@@ -39,14 +39,24 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .._repr import short_repr
 from ..analysis.loopmetrics import LoopMetrics
 from ..design import CHANNELS, RPM, Design
 from ..errors import InputError
-from ..model import check_speeds, closed_loop_family, single_blas_thread, speed_grid
+from ..model import (
+    argworst,
+    check_speeds,
+    closed_loop_family,
+    single_blas_thread,
+    speed_grid,
+    worst_key,
+)
+from ..model.speedcheck import speed_checked
 
 __all__ = ["TuningResult", "evaluate"]
 
 
+@short_repr
 @dataclass(frozen=True)
 class TuningResult:
     """What :func:`evaluate` computed for one design.
@@ -135,8 +145,8 @@ class TuningResult:
         if channel not in self.channels:
             raise InputError("channel", f"expected one of {self.channels}; got {channel!r}")
         j = self.channels.index(channel)
-        k = int(np.argmax(self.peak[:, j]))
-        p = float(self.peak[k, j])
+        k = argworst(self.peak[:, j])  # where: the tie rule (amb_design.model.ties)
+        p = float(np.max(self.peak[:, j]))  # the value: the extreme
         out = {
             "peak": p,
             "freq_hz": float(self.peak_omega[k, j] / (2 * np.pi)),
@@ -158,8 +168,11 @@ class TuningResult:
     def worst(self) -> dict:
         """The worst channel: {channel, peak, freq_hz, speed_rpm, zone, ...}."""
         rows = {c: self.channel_summary(c) for c in self.channels}
-        c = max(rows, key=lambda n: rows[n]["peak"])
-        return {"channel": c, **rows[c]}
+        from ..analysis import iso_zone
+
+        c = worst_key(rows, key=lambda n: rows[n]["peak"])  # where: the tie rule
+        p = max(r["peak"] for r in rows.values())  # the value: the extreme
+        return {"channel": c, **rows[c], "peak": p, "zone": iso_zone(p, self.limits)}
 
     @property
     def zone(self) -> str:
@@ -385,6 +398,7 @@ def _maneuver(design: Design, profile, speed: float, lam: float, dt: float):
     )
 
 
+@speed_checked()
 def evaluate(
     design: Design,
     *,

@@ -10,6 +10,7 @@ import numpy as np
 import scipy.linalg as sla
 from scipy.optimize import minimize_scalar
 
+from ..._repr import short_repr
 from ...errors import InputError, SolverFailure
 from ..blas import blas1
 from ._checks import _siso, _system
@@ -286,6 +287,7 @@ def _hinf_core(A, B, C, D, rtol, max_iter=60, polish=True):
     return lb, ub, wlb, it
 
 
+@short_repr
 @dataclass(frozen=True)
 class HinfNorm:
     """H-infinity norm of a stable system (see :func:`hinf_norm`).
@@ -424,6 +426,7 @@ def _disk_gains(alpha: float, skew: float):
     return float(max(gmin, 0.0)), float(gmax), pm
 
 
+@short_repr
 @dataclass(frozen=True)
 class DiskMargin:
     """SISO disk margin (see :func:`disk_margin`).

@@ -9,6 +9,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import brentq
 
+from ..._repr import short_repr
 from ...errors import InputError, SolverFailure
 from ..blas import blas1
 from ._checks import _siso, _system
@@ -77,6 +78,7 @@ def loop_from_sensitivity(A, B, C, D):
     return A - B @ Di @ C, B @ Di, -Di @ C, Di - np.eye(D.shape[0])
 
 
+@short_repr
 @dataclass(frozen=True)
 class GainMargins:
     """Gain margins on both sides of a SISO loop (see :func:`gain_margins`).
@@ -312,6 +314,7 @@ def gain_margins(A, B, C, D, dt: float = 0.0) -> GainMargins:
 # ============================================================================================
 
 
+@short_repr
 @dataclass(frozen=True)
 class PhaseMargins:
     """Phase and delay margins of a SISO loop (see :func:`phase_margins`).

@@ -9,6 +9,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import minimize, minimize_scalar
 
+from ..._repr import short_repr
 from ...errors import InputError
 from ..blas import blas1
 from ._checks import _system
@@ -74,6 +75,7 @@ def _mu_lower_phases(Mk: np.ndarray, th: np.ndarray, iters: int = 60):
     return rho, th
 
 
+@short_repr
 @dataclass(frozen=True)
 class MultiloopDiskMargin:
     """Bounds on the multiloop disk margin of a square loop (see :func:`multiloop_disk_margin`).

@@ -11,6 +11,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import brentq, minimize_scalar
 
+from ..._repr import short_repr
 from ...errors import InputError, SolverFailure
 from ..blas import blas1
 from ._checks import _range, _square
@@ -39,6 +40,7 @@ __all__ = [
 # ============================================================================================
 
 
+@short_repr
 @dataclass(frozen=True)
 class SpeedCertificate:
     """Stability of ``A(W) = A0 + W A1`` over every speed of ``[w_lo, w_hi]`` (see
@@ -384,6 +386,7 @@ def _certificate_trivial(lo, hi, k, t0):
 # ============================================================================================
 
 
+@short_repr
 @dataclass(frozen=True)
 class SampledSpeedSearch:
     """Spectral radius of a sampled loop over speed (see :func:`sampled_speed_search`).
