@@ -177,7 +177,7 @@ def test_sampled_seed_lambda_halves_and_cancels(seed, sampled):
     for d in (seed, sampled):
         sc = mismatch_set(d, n=0, vertices=False, nominal=True)
         c = tradeoff_curve(d, amb.maneuver_A("x"), [0.0, 0.5, 1.0], scenarios=sc)
-        out[d.controller.Ts] = c.nominal_peak_tilt / c.nominal_peak_tilt[0]
+        out[d.controller.Ts] = c.nominal_peak_tilt_rad / c.nominal_peak_tilt_rad[0]
     for r in out.values():
         assert r[1] == pytest.approx(0.5, abs=1e-3)  # measured 0.50007 / 0.50009
         assert r[2] < 0.01  # measured 4.4e-4 continuous, 7.0e-4 sampled
@@ -232,7 +232,7 @@ def test_sampled_robust_lambda_and_certificate(seed, sampled):
     assert r.lam == pytest.approx(rc.lam, rel=1e-3)
     sup = sc.union(mismatch_set(sampled, n=20, seed=7, vertices=False))
     c = certify(r, sampled, prof, scenarios=sup)
-    assert c.worst_peak_tilt >= r.worst * (1 - 1e-9) and c.n == len(sup)
+    assert c.worst_peak_tilt_rad >= r.worst * (1 - 1e-9) and c.n == len(sup)
 
 
 # --------------------------------------------------------------------------------------------

@@ -125,13 +125,11 @@ def test_solver_failure_exits_2(tmp_path, capsys, seed, monkeypatch):
 @pytest.mark.parametrize(
     "changes",
     [
-        # 8 kHz with a computation delay, and 1 kHz: the grids end just below pi/Ts
-        {"controller.Ts": 125e-6, "controller.delay_samples": 1},
-        {"controller.Ts": 1e-3},
+        # sampled loops (8 kHz and 1 kHz) are gated in test_sampled_grid.py
         {"base.model": "coupled", "base.attitude_bandwidth_hz": 0.5},
         {"base.model": "eq21"},
     ],
-    ids=["sampled_125us", "sampled_1ms", "coupled", "eq21"],
+    ids=["coupled", "eq21"],
 )
 def test_gates_evaluate_every_kind_of_design(tmp_path, capsys, seed, changes):
     code, out, _ = _run(tmp_path, _write(tmp_path, seed.updated(changes)), capsys)

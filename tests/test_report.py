@@ -162,14 +162,13 @@ def test_bad_speeds_are_rejected(tmp_path, capsys):
 @pytest.mark.parametrize(
     "changes",
     [
-        # the sampled seed (10 kHz, one sample of computation delay; issue 16) and 1 kHz: the
-        # grids end just below pi/Ts
+        # the sampled seed (10 kHz, one sample of computation delay; issue 16); a 1 kHz loop
+        # is reported in test_sampled_grid.py
         {"controller.Ts": 1e-4, "controller.delay_samples": 1},
-        {"controller.Ts": 1e-3},
         {"base.model": "coupled", "base.attitude_bandwidth_hz": 0.5},
         {"base.model": "eq21"},
     ],
-    ids=["sampled_100us", "sampled_1ms", "coupled", "eq21"],
+    ids=["sampled_100us", "coupled", "eq21"],
 )
 def test_quick_report_on_every_kind_of_design(tmp_path, seed, changes, quick_report):
     path = amb.dump_design(seed.updated(changes), tmp_path / "d.toml")

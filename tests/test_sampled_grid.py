@@ -34,7 +34,7 @@ def test_sampled_design_is_gated(tmp_path, seed, capsys, ts):
     assert "summary:" in out.out
 
 
-@pytest.mark.parametrize("ts", TS)
+@pytest.mark.parametrize("ts", [pytest.param(1e-3, id="1kHz")])  # 10 kHz: test_report.py
 def test_sampled_design_is_reported(tmp_path, seed, capsys, ts):
     out = tmp_path / "rep"
     changes = SLOW | {"controller.delay_samples": 0} if ts == 1e-3 else {}
