@@ -152,7 +152,7 @@ def test_one_envelope_point_is_the_single_point_design(design, prof):
     env = envelope_gains(design, [prof], speeds=(W, W), n_speeds=1, scenarios=sc)
     sp = robust_lambda(design, prof, speed=W, scenarios=sc)
     assert env.lam(W) == pytest.approx(sp.lam, abs=1e-6)  # the same LP, Clarabel's tolerance
-    assert env.worst_peak_tilt_rad == pytest.approx(sp.worst_peak_tilt_rad, rel=1e-6)
+    assert env.worst_peak_tilt == pytest.approx(sp.worst_peak_tilt_rad, rel=1e-6)  # rad
 
 
 @pytest.fixture(scope="module")
