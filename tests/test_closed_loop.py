@@ -192,6 +192,7 @@ def _numeric_accel(d, W, n):
     return Aq, Minv @ Fmap, Minv @ mm.Bw, mm
 
 
+@pytest.mark.xdist_group("sym_prescribed")  # the sympy derivation once
 @pytest.mark.parametrize("pivot", [(0.0, 0.0, 0.0), (0.3, -0.2, 0.5)])
 @pytest.mark.parametrize("rpm", [0.0, 3000.0])
 def test_symbolic_prescribed_base_matches_numeric(seed, sym_prescribed, pivot, rpm):
@@ -209,6 +210,7 @@ def test_symbolic_prescribed_base_matches_numeric(seed, sym_prescribed, pivot, r
     assert np.allclose(Bw[:, cols], Bu_s[:, 4:], rtol=1e-12, atol=1e-12)
 
 
+@pytest.mark.xdist_group("sym_free")  # the sympy derivation once
 @pytest.mark.parametrize("pivot", [(0.0, 0.0, 0.0), (0.3, -0.2, 0.5)])
 def test_symbolic_free_base_matches_numeric(seed, sym_free, pivot):
     d = seed.updated(

@@ -56,6 +56,7 @@ def executed():
     return nb
 
 
+@pytest.mark.xdist_group("notebook")  # the executed notebook once
 def test_notebook_runs_without_errors(executed):
     errors = [
         o
@@ -67,6 +68,7 @@ def test_notebook_runs_without_errors(executed):
     assert not errors, errors[0]["ename"] + ": " + errors[0]["evalue"] if errors else ""
 
 
+@pytest.mark.xdist_group("notebook")  # the executed notebook once
 def test_notebook_draws_its_figures_and_shows_results(executed):
     data = [
         o.get("data", {})

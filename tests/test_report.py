@@ -81,7 +81,12 @@ def quick_report(tmp_path_factory):
     return out
 
 
-@pytest.mark.parametrize("which", ["full_report", "quick_report"])
+#: the tests that read the full report run on one xdist worker (``--dist loadgroup``): the
+#: module fixture, ~35 s, is then built once, not once per worker
+FULL = pytest.mark.xdist_group("full_report")
+
+
+@pytest.mark.parametrize("which", [pytest.param("full_report", marks=FULL), "quick_report"])
 def test_metrics_validate_against_the_shipped_schema(request, which):
     m = json.loads((request.getfixturevalue(which) / "metrics.json").read_text())
     jsonschema.validate(m, load_schema())
@@ -95,6 +100,7 @@ def test_metrics_validate_against_the_shipped_schema(request, which):
     assert wc["robust"] <= wc["1"] + 1e-12 and wc["1"] < wc["0.5"] < wc["none"]
 
 
+@FULL
 def test_index_html_has_every_section_and_figure(full_report):
     p = _Collect()
     p.feed((full_report / "index.html").read_text())
@@ -191,6 +197,7 @@ def test_quick_report_on_every_kind_of_design(tmp_path, seed, changes, quick_rep
     )
 
 
+@FULL
 def test_design_section_lists_what_the_file_assumes(full_report, tmp_path, seed):
     text = (full_report / "index.html").read_text()
     assert "Values the design file marks ASSUMED" in text
@@ -208,6 +215,7 @@ def test_design_section_lists_what_the_file_assumes(full_report, tmp_path, seed)
     assert rows == [("rotor.mass", "7.5", "kg, ASSUMED from CAD to be weighed")]
 
 
+@FULL
 def test_the_report_opens_with_the_verdict_and_shows_the_box(full_report):
     text = (full_report / "index.html").read_text()
     first = text.index("<section")
