@@ -244,6 +244,17 @@ class SpeedStability:
         return self.raw.plot(ax)
 
 
+def _unstable_intervals(fam, lo: float, hi: float, cs) -> list:
+    """The intervals between consecutive crossing speeds ``cs`` in [lo, hi] whose midpoint
+    grows: ``(start, end, 1)`` each (a search's intervals; the certificate counts its own)."""
+    out = []
+    for a, b in itertools.pairwise(np.r_[lo, cs, hi]):
+        g, _ = _growth_at(fam, [0.5 * (a + b)])
+        if g[0] > 0:
+            out.append((float(a), float(b), 1))
+    return out
+
+
 def _growth_at(fam: ClosedLoopFamily, speeds) -> tuple[np.ndarray, np.ndarray]:
     """(largest real part, |Im| of that eigenvalue) at each speed (rigid-body modes out)."""
     speeds = np.atleast_1d(np.asarray(speeds, float))
@@ -386,13 +397,7 @@ def _continuous_search(design, fam, lo, hi, n_grid, t0, why: str) -> SpeedStabil
     cs = np.asarray(cs, float)
     bad = g > 0
     stable = not np.any(bad)
-    ivals = []
-    if not stable:
-        edges = np.r_[lo, cs, hi]
-        for a, b in itertools.pairwise(edges):
-            gm, _ = _growth_at(fam, [0.5 * (a + b)])
-            if gm[0] > 0:
-                ivals.append((float(a), float(b), 1))
+    ivals = [] if stable else _unstable_intervals(fam, lo, hi, cs)
     k = int(np.argmax(g))
     first = None if stable else float(W[int(np.flatnonzero(bad)[0])])
     if not stable and cs.size and cs[0] <= first:
@@ -432,13 +437,7 @@ def _sampled(design, fam, lo, hi, n_grid, t0) -> SpeedStability:
     r = sampled_speed_search(lambda w: fam.balanced(w)[0], lo, hi, n_grid=n_grid, exclude=exclude)
     cs = r.crossing_speeds
     stable = not r.unstable_found
-    ivals = []
-    if not stable:
-        edges = np.r_[lo, cs, hi]
-        for a, b in itertools.pairwise(edges):
-            g, _ = _growth_at(fam, [0.5 * (a + b)])
-            if g[0] > 0:
-                ivals.append((float(a), float(b), 1))
+    ivals = [] if stable else _unstable_intervals(fam, lo, hi, cs)
     pts = np.r_[r.speeds, r.maxima_speeds]
     worst = float(r.speed_max_rho)
     g, f = _growth_at(fam, [worst])
