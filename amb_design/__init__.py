@@ -15,6 +15,8 @@ Feedforward (``amb_design.feedforward``)
     feedforward_compensator, feedforward_closed_loop, robust_lambda, tradeoff_curve,
     identify_lambda, update_lambda, LambdaUpdater, synthetic_telemetry, Telemetry,
     telemetry_from_csv, envelope_gains
+Tuning (``amb_design.tune``)
+    tune, TuneGoals, TuneResult; ``python -m amb_design.tune --design D --out tuned.toml``
 Report and gates
     ``python -m amb_design.report``, ``python -m amb_design.gates``
 Errors
@@ -79,6 +81,9 @@ _LAZY = {
     "Telemetry": "feedforward",
     "telemetry_from_csv": "feedforward",
     "envelope_gains": "feedforward",
+    "tune": "tune",
+    "TuneGoals": "tune",
+    "TuneResult": "tune",
 }
 
 

@@ -166,7 +166,9 @@ def ccp(
     obj = objective_value(obj_blocks or [], linear, k)
     pk = peak(blocks, k, Ms)
     # per-row bound 1/ms and its scale Ms/ms (phase 1 maximizes the smallest scaled |z|)
-    bound = np.concatenate([np.full(b.G.shape[0] * b.G.shape[-1], 1.0 / (b.ms or Ms)) for b in blocks])
+    bound = np.concatenate(
+        [np.full(b.G.shape[0] * b.G.shape[-1], 1.0 / (b.ms or Ms)) for b in blocks]
+    )
     rel = bound * Ms
     it0 = len(hist)
     for it in range(max_iter):
@@ -218,7 +220,9 @@ def ccp(
             ok = pn < pk
         else:
             # better, or back inside Ms from the slack band
-            ok = pn <= Ms * (1 + slack) and (on <= obj + 1e-12 * max(abs(obj), 1.0) or pn < min(pk, Ms) or pk > Ms)
+            ok = pn <= Ms * (1 + slack) and (
+                on <= obj + 1e-12 * max(abs(obj), 1.0) or pn < min(pk, Ms) or pk > Ms
+            )
         gain = (obj - on) / max(abs(obj), 1e-300) if phase == 2 else (pk - pn) / pk
         if ok:
             k, pk, obj = kn, pn, on

@@ -74,6 +74,9 @@ class TuneGoals:
         Keep the nominal loop stable up to this speed (rpm, above the range): ``"start"``
         (default) asks for 2 % above the start's first unstable speed (none: nothing asked),
         so that tuning never trades the stability range away.
+    max_gain_ratio : float or None
+        Each tuned PID gain at most this multiple of the start's (a noise/current ceiling on
+        the loop gain); None: no ceiling.
     """
 
     max_sensitivity: float | None = None
@@ -87,24 +90,31 @@ class TuneGoals:
     n_cert_speeds: int = 21
     max_rounds: int = 6
     stable_to_rpm: float | str | None = "start"
+    max_gain_ratio: float | None = None
 
     def __post_init__(self):
         structure_gains(self.structure)
         if self.objective not in ("maneuver", "kP"):
-            raise InputError("goals.objective", f"expected 'maneuver' or 'kP'; got {self.objective!r}")
+            raise InputError(
+                "goals.objective", f"expected 'maneuver' or 'kP'; got {self.objective!r}"
+            )
         ms = self.max_sensitivity
         if ms is not None and not (isinstance(ms, int | float) and math.isfinite(ms) and ms > 1):
             raise InputError("goals.max_sensitivity", f"expected a number > 1; got {ms!r}")
         if self.speed_rpm is not None:
             lo, hi = self.speed_rpm
             if not (0 <= lo <= hi and math.isfinite(hi)):
-                raise InputError("goals.speed_rpm", f"expected 0 <= min <= max rpm; got {self.speed_rpm!r}")
+                raise InputError(
+                    "goals.speed_rpm", f"expected 0 <= min <= max rpm; got {self.speed_rpm!r}"
+                )
         for n, lo in (("n_speeds", 1), ("n_freqs", 4), ("n_cert_speeds", 2), ("max_rounds", 1)):
             v = getattr(self, n)
             if not isinstance(v, int) or v < lo:
                 raise InputError(f"goals.{n}", f"expected an integer >= {lo}; got {v!r}")
         if not (math.isfinite(self.maneuver_omega) and self.maneuver_omega > 0):
-            raise InputError("goals.maneuver_omega", f"expected rad/s > 0; got {self.maneuver_omega!r}")
+            raise InputError(
+                "goals.maneuver_omega", f"expected rad/s > 0; got {self.maneuver_omega!r}"
+            )
 
 
 @dataclass(frozen=True)
@@ -203,8 +213,14 @@ class TuneResult:
 
         if ax is None:
             _, ax = plt.subplots(figsize=(7, 4))
-        sp = np.array(speeds_rpm if speeds_rpm is not None else
-                      [self.design.speed.min_rpm, self.design.speed.max_rpm]) * RPM
+        sp = (
+            np.array(
+                speeds_rpm
+                if speeds_rpm is not None
+                else [self.design.speed.min_rpm, self.design.speed.max_rpm]
+            )
+            * RPM
+        )
         w = frequency_grid(self.design, 600)
         io = [f"d_sensor_{c}" for c in CHANNELS], [f"sensor_{c}" for c in CHANNELS]
         for d, style, lab in ((self.start, "--", "start"), (self.design, "-", "tuned")):
@@ -259,8 +275,9 @@ class _Plants:
 
         d, fam = self._family(p)
         ins = [f"d_sensor_{c}" for c in CHANNELS] + (["thetadot_x"] if maneuver else [])
-        H = frequency_responses(d, [speed], omega, ins, [f"sensor_{c}" for c in CHANNELS],
-                                family=fam)[0]
+        H = frequency_responses(
+            d, [speed], omega, ins, [f"sensor_{c}" for c in CHANNELS], family=fam
+        )[0]
         S0 = H[..., :4]
         B = basis(omega, speed, self.N)
         K0 = np.tensordot(self.k0, B, axes=(0, 0))
@@ -295,7 +312,10 @@ def _certify(d: Design, points: list[dict], speeds: np.ndarray, limit: float, se
         if not p:
             nominal = pk
         if pk > worst:
-            worst, where = pk, f"{_fmt(p)}; {r['speed'] / RPM:.0f} rpm, {r['omega'] / (2 * np.pi):.4g} Hz"
+            worst, where = (
+                pk,
+                f"{_fmt(p)}; {r['speed'] / RPM:.0f} rpm, {r['omega'] / (2 * np.pi):.4g} Hz",
+            )
         viol.append((pk, p, float(r["speed"]), float(r["omega"]), bool(r["stable"])))
     if search and d.uncertainty:
         from ..analysis.uncertainty import worst_case
@@ -337,12 +357,16 @@ def tune(design: Design, goals: TuneGoals | None = None, *, progress=None) -> Tu
     if not isinstance(goals, TuneGoals):
         raise InputError("goals", f"expected TuneGoals; got {type(goals).__name__}")
     if design.notch.enable:
-        raise DesignError("notch.enable", "the tuner tunes the loop without the notch; got enable = true")
+        raise DesignError(
+            "notch.enable", "the tuner tunes the loop without the notch; got enable = true"
+        )
     names = structure_gains(goals.structure)
     k0 = gains_of(design)
     if progress is True:
-        def progress(msg):  # noqa: F811
+
+        def progress(msg):
             print(msg, file=sys.stderr, flush=True)
+
     say = progress or (lambda msg: None)
     t0, c0 = time.perf_counter(), time.process_time()
     rng = goals.speed_rpm or (design.speed.min_rpm, design.speed.max_rpm)
@@ -375,8 +399,14 @@ def tune(design: Design, goals: TuneGoals | None = None, *, progress=None) -> Tu
         target = float(goals.stable_to_rpm) * RPM
     hi_speeds = []
     if target is not None and target > speeds[-1]:
-        for W in np.geomspace(speeds[-1] * 1.5 if speeds[-1] > 0 else target / 8, target / 1.02 * 0.97, 4):
-            G, B, _ = plants.plant({}, W, omega)
+        ratio = design.rotor.Jp / design.rotor.Jd
+        for W in np.geomspace(
+            speeds[-1] * 1.25 if speeds[-1] > 0 else target / 8, target / 1.02 * 0.97, 8
+        ):
+            # plus a dense band at the free rotor's forward whirl (nutation) Jp/Jd W, the mode
+            # that leaves first at high speed
+            om = np.unique(np.concatenate([omega, ratio * W * np.linspace(0.85, 1.05, 41)]))
+            G, B, _ = plants.plant({}, W, om)
             blk = _ccp.Block(G, B, tag=({}, W))
             ms_b = max(Ms, 2.0 * _ccp.peak([blk], k0))
             blocks.append(dataclasses.replace(blk, ms=ms_b))
@@ -394,27 +424,44 @@ def tune(design: Design, goals: TuneGoals | None = None, *, progress=None) -> Tu
             ref = float(np.linalg.norm(_ccp._compliance(b, k0)[0]))
             obj_blocks.append(dataclasses.replace(b, ref=ref if ref > 0 else 1.0))
     lower = _LOWER.copy()
+    upper = np.full(5, np.inf)
+    if goals.max_gain_ratio is not None:
+        upper[:3] = np.where(k0[:3] > 0, goals.max_gain_ratio * k0[:3], np.inf)
     lower[1] = k0[1]  # keep at least the start's integral action (its steady-state behaviour)
     cert_speeds = np.linspace(rng[0], rng[1], goals.n_cert_speeds) * RPM
     k = k0.copy()
     history: list = []
 
     def step_line(s):
-        say(f"tune step {s.iteration:3d} phase {s.phase} max|S| {s.peak_s:.4f} objective "
+        say(
+            f"tune step {s.iteration:3d} phase {s.phase} max|S| {s.peak_s:.4f} objective "
             f"{s.objective:.5g} trust {s.trust:.3g} {'accepted' if s.accepted else 'rejected'} "
-            f"({s.n_points} constraints) " + " ".join(f"{n}={v:.5g}" for n, v, f in
-                                                      zip(GAINS, s.gains, free, strict=True) if f))
+            f"({s.n_points} constraints) "
+            + " ".join(f"{n}={v:.5g}" for n, v, f in zip(GAINS, s.gains, free, strict=True) if f)
+        )
 
     cert = None
     best = None
     for rnd in range(1, goals.max_rounds + 1):
-        k, history = _ccp.ccp(blocks, k, free, lower, np.full(5, np.inf), _SCALE, Ms,
-                              obj_blocks=obj_blocks, linear=linear, history=history,
-                              progress=step_line)
+        k, history = _ccp.ccp(
+            blocks,
+            k,
+            free,
+            lower,
+            upper,
+            _SCALE,
+            Ms,
+            obj_blocks=obj_blocks,
+            linear=linear,
+            history=history,
+            progress=step_line,
+        )
         d = _design_with(design, k, names, rng)
         viol, worst, where, nominal = _certify(d, points, cert_speeds, limit, search=True)
-        say(f"tune round {rnd}: certificate worst |S| {worst:.4f} at {where} "
-            f"({time.process_time() - c0:.1f} s CPU)")
+        say(
+            f"tune round {rnd}: certificate worst |S| {worst:.4f} at {where} "
+            f"({time.process_time() - c0:.1f} s CPU)"
+        )
         ok = worst < limit
         added = 0
         first_rpm = None
@@ -424,19 +471,41 @@ def tune(design: Design, goals: TuneGoals | None = None, *, progress=None) -> Tu
                 Wf = float(st.first_unstable_speed)
                 first_rpm = Wf / RPM
                 added += 3
-                say(f"tune round {rnd}: unstable from {Wf / RPM:.0f} rpm (asked: stable to "
-                    f"{target / RPM:.0f} rpm)")
+                say(
+                    f"tune round {rnd}: unstable from {Wf / RPM:.0f} rpm (asked: stable to "
+                    f"{target / RPM:.0f} rpm)"
+                )
                 ok = False
                 ms_b = max([m for _, m in hi_speeds] or [Ms])
+                j = int(np.argmin(np.abs(np.asarray(st.crossing_speeds) - Wf)))
+                wc = (
+                    float(np.abs(np.asarray(st.crossing_frequencies)[j]))
+                    if len(st.crossing_speeds)
+                    else 0.0
+                )
+                om = np.logspace(np.log10(omega[0]), np.log10(omega[-1]), 2 * omega.size)
+                if wc > 0:  # the crossing frequency (rad/s): where |1 + L| reaches 0
+                    om = np.unique(np.concatenate([om, wc * np.linspace(0.95, 1.05, 11)]))
                 for W in (0.97 * Wf, Wf, 1.03 * Wf):
-                    G, B, _ = plants.plant({}, W, np.logspace(np.log10(omega[0]), np.log10(omega[-1]), 2 * omega.size))
+                    G, B, _ = plants.plant({}, W, om)
                     blocks.append(_ccp.Block(G, B, tag=({}, W), ms=ms_b))
                 worst = max(worst, math.inf)
                 where = f"nominal unstable from {Wf / RPM:.0f} rpm"
-        cert = Certificate(bool(ok), float(worst), where, float(nominal),
-                           len(points) * len(cert_speeds), limit,
-                           None if target is None else target / RPM, first_rpm)
-        if best is None or (ok and not best[1].certified) or (ok == best[1].certified and worst < best[1].worst_peak_s and not ok):
+        cert = Certificate(
+            bool(ok),
+            float(worst),
+            where,
+            float(nominal),
+            len(points) * len(cert_speeds),
+            limit,
+            None if target is None else target / RPM,
+            first_rpm,
+        )
+        if (
+            best is None
+            or (ok and not best[1].certified)
+            or (ok == best[1].certified and worst < best[1].worst_peak_s and not ok)
+        ):
             best = (k.copy(), cert)
         if ok and all(v[0] <= Ms * 1.005 for v in viol):
             best = (k.copy(), cert)

@@ -30,7 +30,9 @@ STRUCTURES = {"pid": ("kP", "kI", "kD"), "pid+cross": GAINS}
 def structure_gains(structure: str) -> tuple[str, ...]:
     """The gain names tuned by ``structure`` (``"pid"`` or ``"pid+cross"``)."""
     if structure not in STRUCTURES:
-        raise DesignError("goals.structure", f"expected one of {list(STRUCTURES)}; got {structure!r}")
+        raise DesignError(
+            "goals.structure", f"expected one of {list(STRUCTURES)}; got {structure!r}"
+        )
     return STRUCTURES[structure]
 
 
@@ -79,11 +81,13 @@ def gains_of(design: Design) -> np.ndarray:
     ch = design.controller.channels
     if any(g != ch[0] for g in ch[1:]):
         raise DesignError(
-            "controller", "the tuner tunes shared gains; this design sets different gains per channel"
+            "controller",
+            "the tuner tunes shared gains; this design sets different gains per channel",
         )
     if design.controller.sampled:
         raise DesignError(
-            "controller.Ts", f"the tuner works on a continuous controller; got Ts = {design.controller.Ts:g} s"
+            "controller.Ts",
+            f"the tuner works on a continuous controller; got Ts = {design.controller.Ts:g} s",
         )
     g = ch[0]
     cross = getattr(design.controller, "cross", None)

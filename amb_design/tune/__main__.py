@@ -1,0 +1,134 @@
+"""``python -m amb_design.tune --design D --out tuned.toml``: tune the shared gains and write
+the tuned design (what the report and the gates read).
+
+Exit status: 0 written and certified, 1 written but not certified (the best reached, with
+the certificate's failing point in the file's header), 2 bad input (one line on stderr).
+``--out`` never replaces a file amb_design did not write (its first line must be the
+``# written by amb_design`` header); the file is written to a temporary name and renamed.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import shlex
+import sys
+from pathlib import Path
+
+from ..design import _dumps, load_design
+from ..errors import DesignError, InputError
+
+HEADER = "# written by amb_design"
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):  # one line, exit 2
+        print(f"amb_design.tune: error: {message}", file=sys.stderr)
+        raise SystemExit(2)
+
+
+def _check_out(out: str) -> Path:
+    p = Path(out)
+    if p.suffix != ".toml":
+        raise InputError("out", f"expected a .toml file; got {out!r}")
+    if os.path.lexists(p):
+        if p.is_symlink() or not p.is_file():
+            raise InputError("out", f"{out!r} exists and is not a regular file; not replaced")
+        with open(p, encoding="utf-8", errors="replace") as fh:
+            first = fh.readline()
+        if not first.startswith(HEADER):
+            raise InputError(
+                "out",
+                f"{out!r} exists and amb_design did not write it (no {HEADER!r} header); "
+                "not replaced: remove it or choose another --out",
+            )
+    if not p.parent.resolve().is_dir():
+        raise InputError("out", f"no folder {str(p.parent)!r} to write {p.name!r} in")
+    return p
+
+
+def render(result, command: str) -> str:
+    """The tuned design file: a header (command, certificate, before/after) and the design."""
+    c = result.certificate
+    g = ", ".join(f"{k} {v:.6g}" for k, v in result.gains.items())
+    g0 = ", ".join(f"{k} {v:.6g}" for k, v in result.start_gains.items())
+    lines = [
+        f"{HEADER}.tune from {result.start.source or result.start.name}",
+        f"# command: {command}",
+        f"# gains: {g} (start: {g0})",
+        f"# certificate ({'holds' if c.certified else 'NOT met: the best reached'}): worst exact "
+        f"|S| {c.worst_peak_s:.4f} at {c.worst_where} (zone A/B {c.zone_limit:g}); nominal "
+        f"{c.nominal_peak_s:.4f}; {c.n_points} box points x speeds",
+    ]
+    if c.stable_to_rpm is not None:
+        lines.append(
+            f"# asked stable to {c.stable_to_rpm:.0f} rpm: "
+            + (
+                "proved (speed certificate)"
+                if c.first_unstable_rpm is None
+                else f"unstable from {c.first_unstable_rpm:.0f} rpm"
+            )
+        )
+    lines.append(
+        f"# {len(result.history)} convex-concave steps, {result.rounds} certificate "
+        f"rounds, {result.cpu_s:.1f} s CPU"
+    )
+    return "\n".join(lines) + "\n" + _dumps(result.design.to_dict())
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = _Parser(prog="python -m amb_design.tune", description=__doc__.splitlines()[0])
+    ap.add_argument("--design", default="seed_table1", help="preset name or TOML file")
+    ap.add_argument("--out", required=True, help="tuned design file (.toml)")
+    ap.add_argument("--structure", default="pid", choices=["pid", "pid+cross"])
+    ap.add_argument("--speed-rpm", nargs=2, type=float, metavar=("MIN", "MAX"))
+    ap.add_argument("--max-sensitivity", type=float)
+    ap.add_argument("--max-gain-ratio", type=float)
+    ap.add_argument("--max-rounds", type=int, default=6)
+    ap.add_argument("--name", help="name of the tuned design (default: <start>_tuned)")
+    ap.add_argument("--quiet", action="store_true")
+    args = ap.parse_args(argv)
+    argv = sys.argv[1:] if argv is None else argv
+    try:
+        out = _check_out(args.out)
+        d = load_design(args.design)
+        from . import TuneGoals, tune
+
+        goals = TuneGoals(
+            max_sensitivity=args.max_sensitivity,
+            speed_rpm=tuple(args.speed_rpm) if args.speed_rpm else None,
+            structure=args.structure,
+            max_gain_ratio=args.max_gain_ratio,
+            max_rounds=args.max_rounds,
+        )
+        r = tune(d, goals, progress=None if args.quiet else True)
+    except (InputError, DesignError) as exc:
+        print(f"amb_design.tune: error: {exc}", file=sys.stderr)
+        return 2
+    import dataclasses
+
+    name = args.name or f"{d.name}_tuned"
+    ch = {"name": name}
+    if r.certificate.certified and r.design.uncertainty:
+        # the box now stays in the nominal zone: a looser [gates.box] zone of the start is
+        # no longer needed (the tuner never loosens a gate)
+        ch["gates.box.max_zone"] = r.design.gates.max_zone
+    tuned = r.design.updated(ch)
+    r = dataclasses.replace(r, design=tuned)
+    cmd = "python -m amb_design.tune " + " ".join(shlex.quote(a) for a in argv)
+    from .._output import write_atomic
+
+    write_atomic(out, render(r, cmd))
+    back = load_design(out)
+    if back.controller != tuned.controller:  # pragma: no cover - the dump round-trips
+        print("amb_design.tune: error: the written file does not load back", file=sys.stderr)
+        return 2
+    print(
+        f"wrote {out}: {'certified' if r.certificate.certified else 'NOT certified'}; "
+        + ", ".join(f"{k} {v:.6g}" for k, v in r.gains.items())
+    )
+    return 0 if r.certificate.certified else 1
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

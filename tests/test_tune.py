@@ -1,0 +1,184 @@
+"""amb_design.tune: the convex-concave steps on a textbook loop against an independent
+reference, the plant parametrization against the engine, the CLI's refusals."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import amb_design as amb
+from amb_design.design import CHANNELS, RPM
+from amb_design.tune import ccp as C
+from amb_design.tune.structure import basis, gains_of
+
+A, KD, MS = 1.0, 2.0, 2.0  # P = 1/(s^2 - a^2), PD kP + kD s with kD fixed; max kP s.t. |S| <= Ms
+
+
+def _block(w):
+    s = 1j * np.asarray(w, float)
+    G = (1.0 / (s**2 - A**2))[:, None, None]
+    B = np.stack([np.ones_like(s), s])[:, :, None, None]
+    return C.Block(G, B)
+
+
+def _exact_peak(kP):
+    """max over w of |S(jw)| = |(jw)^2 - a^2| / |(jw)^2 + kD jw + kP - a^2|, from the
+    stationary points of |S|^2 as a rational function of x = w^2 (numpy roots), not a grid."""
+    # |S|^2 = (x + a^2)^2 / ((kP - a^2 - x)^2 + kD^2 x) = n(x)/d(x); d/dx: n'd - nd' = 0
+    n = np.poly1d([1.0, 2 * A**2, A**4])
+    c = kP - A**2
+    d = np.poly1d([1.0, -2 * c + KD**2, c**2])
+    r = (n.deriv() * d - n * d.deriv()).roots
+    xs = [0.0] + [float(x.real) for x in r if abs(x.imag) < 1e-9 and x.real > 0]
+    return max(np.sqrt(n(x) / d(x)) for x in xs), 1.0  # (and |S| -> 1 as w -> inf)
+
+
+def _reference_kP():
+    lo, hi = A**2 + 2.0, 1e3  # |S(0)| = a^2/(kP - a^2) <= Ms from kP >= 1.5: lo is feasible
+    assert _exact_peak(lo)[0] <= MS < _exact_peak(hi)[0]
+    for _ in range(200):
+        m = 0.5 * (lo + hi)
+        lo, hi = (m, hi) if _exact_peak(m)[0] <= MS else (lo, m)
+    return lo
+
+
+def test_textbook_pd_reaches_the_ms_optimal_kP():
+    """CCP from kP = 3 on a coarse grid, frequencies added where the exact peak exceeds Ms:
+    kP within 1 % of the bisection on the exact H-infinity peak (14 for a = 1, kD = 2, Ms = 2)."""
+    ref = _reference_kP()
+    w = np.logspace(-1, 2, 30)
+    blocks = [_block(w)]
+    k = np.array([3.0, KD])
+    hist = []
+    for _ in range(10):
+        k, hist = C.ccp(
+            blocks,
+            k,
+            np.array([True, False]),
+            np.zeros(2),
+            np.full(2, np.inf),
+            np.ones(2),
+            MS,
+            linear=np.array([-1.0, 0.0]),
+            history=hist,
+        )
+        pk = _exact_peak(k[0])[0]
+        if pk <= MS * (1 + 1e-3):
+            break
+        # the stationary frequency of the exact peak joins the points
+        x = np.linspace(0.01, 100, 20001) ** 2
+        s = 1j * np.sqrt(x)
+        wp = float(np.sqrt(x[np.argmax(np.abs((s**2 - A**2) / (s**2 + KD * s + k[0] - A**2)))]))
+        blocks.append(_block(wp * np.array([0.99, 1.0, 1.01])))
+    assert k[1] == KD  # held
+    assert abs(k[0] - ref) / ref < 0.01, (k[0], ref)
+    assert _exact_peak(k[0])[0] <= MS * 1.005  # the tuned loop meets Ms (slack band 0.2 %)
+
+
+def test_siso_step_keeps_the_constraint_at_the_points():
+    """For an affine SISO loop the linearized constraint implies |S| <= Ms at every point
+    (|z| >= Re(conj z0 z)/|z0|): each accepted phase-2 step holds it on the grid."""
+    blocks = [_block(np.logspace(-1, 2, 40))]
+    hist = []
+    C.ccp(
+        blocks,
+        np.array([3.0, KD]),
+        np.array([True, False]),
+        np.zeros(2),
+        np.full(2, np.inf),
+        np.ones(2),
+        MS,
+        linear=np.array([-1.0, 0.0]),
+        history=hist,
+        slack=0.0,
+    )
+    for s in hist:
+        if s.accepted and s.phase == 2:
+            assert C.peak(blocks, np.array(s.gains)) <= MS * (1 + 1e-9)
+
+
+@pytest.mark.parametrize("speed_rpm", [0.0, 4000.0])
+def test_plant_parametrization_matches_the_engine(speed_rpm):
+    """G from the engine's S at the seed gains, closed with other gains through the affine
+    basis, equals the engine's S of the design with those gains (rebuilt independently)."""
+    from amb_design.analysis.loops import frequency_responses
+    from amb_design.tune.core import _Plants
+
+    d = amb.load_design("seed_table1")
+    W = speed_rpm * RPM
+    w = np.logspace(0, 4, 25)
+    pl = _Plants(d, gains_of(d))
+    G, B, _ = pl.plant({}, W, w)
+    k1 = np.array([40.0, 20.0, 0.05, 0.0, 0.0])
+    S = np.linalg.inv(np.eye(4) + G @ np.tensordot(k1, B, axes=(0, 0)))
+    d1 = d.updated({"controller.kP": 40.0, "controller.kI": 20.0, "controller.kD": 0.05})
+    io = [f"d_sensor_{c}" for c in CHANNELS], [f"sensor_{c}" for c in CHANNELS]
+    S1 = frequency_responses(d1, [W], w, *io)[0]
+    # both are O(1) responses of a 20-state loop: 1e-7 absolute is far above rounding
+    assert np.max(np.abs(S - S1)) < 1e-7
+
+
+def test_basis_is_the_pid():
+    """kP + kI/s + kD N s/(s + N) on the diagonal (the PID of model.chain's docstring)."""
+    w = np.array([3.0, 300.0])
+    N = 1e4
+    K = np.tensordot(np.array([15.0, 0.5, 0.02, 0, 0]), basis(w, 100.0, N), axes=(0, 0))
+    s = 1j * w
+    ref = 15.0 + 0.5 / s + 0.02 * N * s / (s + N)
+    np.testing.assert_allclose(np.diagonal(K, axis1=1, axis2=2), np.repeat(ref[:, None], 4, 1))
+    assert np.all(K[:, 0, 1:] == 0)
+
+
+def test_cli_refuses_a_foreign_out(tmp_path, capsys):
+    from amb_design.tune.__main__ import main
+
+    f = tmp_path / "mine.toml"
+    f.write_text("# my notes\n")
+    assert main(["--design", "seed_table1", "--out", str(f)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "did not write" in err
+    assert f.read_text() == "# my notes\n"
+
+
+def test_cli_bad_design_is_one_line(tmp_path, capsys):
+    from amb_design.tune.__main__ import main
+
+    assert main(["--design", str(tmp_path / "none.toml"), "--out", str(tmp_path / "o.toml")]) == 2
+    assert capsys.readouterr().err.count("\n") == 1
+    assert not (tmp_path / "o.toml").exists()
+
+
+def test_goals_refuse_bad_input():
+    from amb_design.errors import DesignError, InputError
+    from amb_design.tune import TuneGoals
+
+    with pytest.raises(InputError, match="max_sensitivity"):
+        TuneGoals(max_sensitivity=0.5)
+    with pytest.raises(DesignError, match="structure"):
+        TuneGoals(structure="lqr")
+
+
+def test_shipped_tuned_preset_certificate_recomputed():
+    """The shipped preset, checked by the library's own gates (not the optimizer): zone A at
+    nominal and over the box, the start's stability range kept, maneuver A at 3000 rpm tilting
+    no more than the seed. (The maneuver current gates at 6000 rpm cannot pass for any
+    controller: the gyroscopic torque alone needs Jp W rate / (Ki (l_mu + l_md)) > the linear
+    range; asserted here as that physics, not as a tuning result.)"""
+    from amb_design.analysis import speed_stability
+    from amb_design.gates.checks import box_gates, sensitivity_gates
+
+    d = amb.load_design("seed_table1_tuned")
+    seed = amb.load_design("seed_table1")
+    assert d.speed.min_rpm == 0.0 and abs(d.speed.max_rpm - 6000.0) < 1e-9  # rpm <-> rad/s
+    res = {r.name: r for r in sensitivity_gates(d)[0] + box_gates(d)[0]}
+    assert res["sensitivity_zone"].passed and res["sensitivity_zone"].measured == "A"
+    assert res["sensitivity_zone_box"].passed and res["sensitivity_zone_box"].measured == "A"
+    assert d.gates.box.max_zone == "A"
+    first_seed = speed_stability(seed, speed_max=60000 * RPM).first_unstable_speed
+    assert speed_stability(d, speed_max=1.01 * first_seed).stable
+    tilt = amb.simulate(d, amb.maneuver_A("x"), speed=3000 * RPM).summary()["peak_tilt_deg"]
+    tilt0 = amb.simulate(seed, amb.maneuver_A("x"), speed=3000 * RPM).summary()["peak_tilt_deg"]
+    assert tilt <= tilt0
+    b = d.bearings
+    need = d.rotor.Jp * d.speed.max * 0.1 / (b.Ki[0] * (b.l_mu + b.l_md))
+    assert need > min(b.bias_current, b.max_current - b.bias_current)
