@@ -47,6 +47,28 @@ def _check_out(out: str) -> Path:
     return p
 
 
+def _physics_notes(d) -> list[str]:
+    """Gates no controller can meet: the maneuver's gyroscopic torque at the top speed needs a
+    steady current (torque balance) above the coils' linear range."""
+    import numpy as np
+
+    from ..maneuver import maneuver_A, maneuver_B
+
+    b = d.bearings
+    lin = min(b.bias_current, b.max_current - b.bias_current)
+    out = []
+    for prof in (maneuver_A(), maneuver_B()):
+        rate = float(np.max(np.abs(prof.rates)))
+        need = d.rotor.Jp * d.speed.max * rate / (float(np.mean(b.Ki)) * (b.l_mu + b.l_md))
+        if need > lin:
+            out.append(
+                f"# maneuver {prof.name[0]} current gate: no controller meets it at "
+                f"{d.speed.max_rpm:.0f} rpm: the gyroscopic torque Jp W rate alone needs "
+                f"{need:.4f} A (torque balance) > the {lin:.3f} A linear range"
+            )
+    return out
+
+
 def render(result, command: str) -> str:
     """The tuned design file: a header (command, certificate, before/after) and the design."""
     c = result.certificate
@@ -69,6 +91,7 @@ def render(result, command: str) -> str:
                 else f"unstable from {c.first_unstable_rpm:.0f} rpm"
             )
         )
+    lines += _physics_notes(result.design)
     lines.append(
         f"# {len(result.history)} convex-concave steps, {result.rounds} certificate "
         f"rounds, {result.cpu_s:.1f} s CPU"
