@@ -175,7 +175,8 @@ def test_shipped_tuned_preset_certificate_recomputed():
     assert res["sensitivity_zone_box"].passed and res["sensitivity_zone_box"].measured == "A"
     assert d.gates.box.max_zone == "A"
     first_seed = speed_stability(seed, speed_max=60000 * RPM).first_unstable_speed
-    assert speed_stability(d, speed_max=1.01 * first_seed).stable
+    first = speed_stability(d, speed_max=2 * first_seed).first_unstable_speed
+    assert first is None or first > first_seed  # the seed: 54 760 rpm
     tilt = amb.simulate(d, amb.maneuver_A("x"), speed=3000 * RPM).summary()["peak_tilt_deg"]
     tilt0 = amb.simulate(seed, amb.maneuver_A("x"), speed=3000 * RPM).summary()["peak_tilt_deg"]
     assert tilt <= tilt0

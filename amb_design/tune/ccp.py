@@ -18,6 +18,7 @@ linear (or second-order cone) program solved by Clarabel through cvxpy.
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass, field
 
 import cvxpy as cp
@@ -104,11 +105,53 @@ def _compliance(block: Block, k: np.ndarray):
     return q / block.ref, J / block.ref
 
 
-def objective_value(obj_blocks: list[Block], linear: np.ndarray | None, k: np.ndarray) -> float:
-    """The objective at k: the largest normalized compliance norm, or ``linear @ k``."""
+@dataclass
+class TimePeak:
+    """A time response written through the frequency response: ``y(t_n) = Re(C Q)`` with
+    ``Q(jw_k) = proj S(jw_k) Gd(jw_k) U`` on the frequencies of a periodic (FFT) grid, ``C``
+    (T, F) the inverse-transform coefficients times the input's spectrum. Linear in ``Q``,
+    so its first-order expansion in the gains is exact to first order.
+
+    G : (F, n, n), B : (nk, F, n, n), Gd : (F, n), proj : (p, n), C : (T, F) complex;
+    ref : normalization (the start's peak).
+    """
+
+    G: np.ndarray
+    B: np.ndarray
+    Gd: np.ndarray
+    proj: np.ndarray
+    C: np.ndarray
+    ref: float = 1.0
+
+    def response(self, k: np.ndarray) -> np.ndarray:
+        """y (T, p) at gains k (unnormalized)."""
+        S = sensitivity(self, k)
+        Q = np.einsum("pi,fij,fj->fp", self.proj, S, self.Gd)
+        return np.real(self.C @ Q)
+
+    def lin(self, k: np.ndarray):
+        """Normalized y (T*p,) and its Jacobian (T*p, nk)."""
+        S = sensitivity(self, k)
+        SGd = np.einsum("fij,fj->fi", S, self.Gd)
+        Q = SGd @ self.proj.T
+        SG = S @ self.G
+        J = []
+        for Bj in self.B:
+            dQ = -np.einsum("fij,fj->fi", SG @ Bj, SGd) @ self.proj.T
+            J.append(np.real(self.C @ dQ).reshape(-1))
+        return np.real(self.C @ Q).reshape(-1) / self.ref, np.stack(J, -1) / self.ref
+
+
+def objective_value(obj_blocks: list, linear: np.ndarray | None, k: np.ndarray) -> float:
+    """The objective at k: the largest normalized compliance norm or time peak, or
+    ``linear @ k``."""
     if linear is not None:
         return float(linear @ k)
-    return max(float(np.linalg.norm(_compliance(b, k)[0])) for b in obj_blocks)
+    return max(
+        float(np.max(np.abs(b.lin(k)[0]))) if hasattr(b, "lin")
+        else float(np.linalg.norm(_compliance(b, k)[0]))
+        for b in obj_blocks
+    )
 
 
 @dataclass
@@ -135,6 +178,7 @@ def ccp(
     slack: float = 2e-3,
     history: list | None = None,
     progress=None,
+    stable=None,
 ) -> tuple[np.ndarray, list[Step]]:
     """Run convex-concave steps from ``k0`` until the objective stalls.
 
@@ -154,6 +198,10 @@ def ccp(
     obj_blocks, linear
         Objective: minimize the largest normalized compliance norm over ``obj_blocks``, or
         ``linear @ k``.
+    stable : callable, optional
+        ``stable(k) -> bool``, an exact (eigenvalue) check of the closed loop a step must
+        pass too: |S| bounded on a grid of frequencies cannot see a pole that crosses the
+        axis between them.
 
     Returns
     -------
@@ -198,13 +246,19 @@ def ccp(
             else:
                 t = cp.Variable()
                 for b in obj_blocks:
+                    if hasattr(b, "lin"):
+                        y, Y = b.lin(k)
+                        cons.append(cp.abs(y + Y @ dk) <= t)
+                        continue
                     q, J = _compliance(b, k)
                     qr = np.concatenate([q.real, q.imag])
                     Jr = np.concatenate([J.real, J.imag])
                     cons.append(cp.norm(qr + Jr @ dk, 2) <= t)
                 prob = cp.Problem(cp.Minimize(t), cons)
         try:
-            prob.solve(solver=cp.CLARABEL)
+            with warnings.catch_warnings():  # "inaccurate" is judged below by the exact check
+                warnings.simplefilter("ignore")
+                prob.solve(solver=cp.CLARABEL)
         except cp.SolverError:
             prob = None
         if prob is None or prob.status not in ("optimal", "optimal_inaccurate") or x.value is None:
@@ -223,6 +277,8 @@ def ccp(
             ok = pn <= Ms * (1 + slack) and (
                 on <= obj + 1e-12 * max(abs(obj), 1.0) or pn < min(pk, Ms) or pk > Ms
             )
+        if ok and stable is not None and not stable(kn):
+            ok = False
         gain = (obj - on) / max(abs(obj), 1e-300) if phase == 2 else (pk - pn) / pk
         if ok:
             k, pk, obj = kn, pn, on

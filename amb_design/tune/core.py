@@ -57,7 +57,10 @@ class TuneGoals:
         ``"pid"`` (shared kP, kI, kD) or ``"pid+cross"`` (and the speed-scaled tilt
         cross-feedback kP, kD).
     objective : str
-        ``"maneuver"``: minimize the largest tilt compliance to the base rate at
+        ``"maneuver"`` (default): minimize the largest peak tilt of maneuver A at the
+        nominal and the top speed (normalized by the start's), its time response written
+        through the loop's frequency response (:func:`maneuver_peak`, linear in the
+        sensitivity); ``"compliance"``: minimize the largest tilt compliance to the base rate at
         ``maneuver_omega`` over the tuning speeds (normalized by the start's), a proxy for
         the maneuver tilt that the result then measures by simulation; ``"kP"``: maximize kP.
     maneuver_omega : float
@@ -72,8 +75,11 @@ class TuneGoals:
         Certificate rounds.
     stable_to_rpm : float, "start" or None
         Keep the nominal loop stable up to this speed (rpm, above the range): ``"start"``
-        (default) asks for 2 % above the start's first unstable speed (none: nothing asked),
+        (default) asks for :data:`STABLE_MARGIN` times the start's first unstable speed
+        (none: nothing asked),
         so that tuning never trades the stability range away.
+    max_steps : int
+        Convex-concave steps per certificate round.
     max_gain_ratio : float or None
         Each tuned PID gain at most this multiple of the start's (a noise/current ceiling on
         the loop gain); None: no ceiling.
@@ -91,12 +97,14 @@ class TuneGoals:
     max_rounds: int = 6
     stable_to_rpm: float | str | None = "start"
     max_gain_ratio: float | None = None
+    max_steps: int = 25
 
     def __post_init__(self):
         structure_gains(self.structure)
-        if self.objective not in ("maneuver", "kP"):
+        if self.objective not in ("maneuver", "compliance", "kP"):
             raise InputError(
-                "goals.objective", f"expected 'maneuver' or 'kP'; got {self.objective!r}"
+                "goals.objective",
+                f"expected 'maneuver', 'compliance' or 'kP'; got {self.objective!r}",
             )
         ms = self.max_sensitivity
         if ms is not None and not (isinstance(ms, int | float) and math.isfinite(ms) and ms > 1):
@@ -289,6 +297,48 @@ class _Plants:
         return G, B, Gd
 
 
+#: "Above the start's first unstable speed": the tuned loop must be stable up to this factor
+#: times it (proved by the speed certificate), 0.5 % above.
+STABLE_MARGIN = 1.005
+
+#: Above the speed range the |S| of the nominal loop may grow to this factor times the
+#: start's (a Nyquist distance kept from -1 while the gains move; stability itself is checked
+#: exactly).
+HIGH_SPEED_LOOSENESS = 2.0
+
+#: Periodic grid of the maneuver's time response: period (s, several maneuver durations, so
+#: that the slowest closed-loop mode of the start has decayed before the next period) and
+#: the highest frequency kept (rad/s; the rate profile's spectrum falls as 1/w^2).
+MANEUVER_PERIOD = 144.0
+MANEUVER_WMAX = 60.0
+_TILT = np.array([[0.5, -0.5, 0, 0], [0, 0, 0.5, -0.5]], complex)
+
+
+def maneuver_peak(plants, speed: float, k_ref, profile=None, times=None) -> _ccp.TimePeak:
+    """Maneuver A's tilt error (counts, (e_u - e_d)/2 about both axes) at ``speed`` as a
+    :class:`~amb_design.tune.ccp.TimePeak`: the rate profile's FFT on a periodic grid of
+    :data:`MANEUVER_PERIOD`, the loop's frequency response from the engine; normalized by
+    the peak at gains ``k_ref`` (None: not normalized)."""
+    from ..maneuver import maneuver_A
+
+    prof = profile or maneuver_A("x")
+    M = 1 << 15
+    t = np.arange(M) * (MANEUVER_PERIOD / M)
+    U = np.fft.rfft(prof.rate(t)[:, 0] if prof.rate(t).ndim == 2 else prof.rate(t))
+    K = int(MANEUVER_WMAX * MANEUVER_PERIOD / (2 * np.pi))
+    kk = np.arange(1, K + 1)
+    w = 2 * np.pi * kk / MANEUVER_PERIOD
+    if times is None:
+        times = np.linspace(0.0, 1.5 * prof.duration, 271)
+    C = (2.0 / M) * U[kk][None, :] * np.exp(1j * np.outer(times, w))
+    G, B, Gd = plants.plant({}, speed, w, maneuver=True)
+    tp = _ccp.TimePeak(G, B, Gd, _TILT, C)
+    if k_ref is not None:
+        ref = float(np.max(np.abs(tp.response(np.asarray(k_ref, float)))))
+        tp = dataclasses.replace(tp, ref=ref if ref > 0 else 1.0)
+    return tp
+
+
 def _design_with(design: Design, k: np.ndarray, names, speed_rpm) -> Design:
     ch = {"controller.kP": float(k[0]), "controller.kI": float(k[1]), "controller.kD": float(k[2])}
     if "cross_kP" in names:
@@ -391,30 +441,34 @@ def tune(design: Design, goals: TuneGoals | None = None, *, progress=None) -> Tu
     from ..analysis import speed_stability
 
     target = None
+    ss0 = speed_stability(start, speed_max=MAX_SPEED_RPM * RPM)
+    w_start = ss0.first_unstable_speed  # the start's own first unstable speed (or None)
     if goals.stable_to_rpm == "start":
-        ss0 = speed_stability(start, speed_max=MAX_SPEED_RPM * RPM)
-        if ss0.first_unstable_speed is not None:
-            target = 1.02 * ss0.first_unstable_speed
+        if w_start is not None:
+            target = STABLE_MARGIN * w_start
     elif goals.stable_to_rpm is not None:
         target = float(goals.stable_to_rpm) * RPM
     hi_speeds = []
     if target is not None and target > speeds[-1]:
         ratio = design.rotor.Jp / design.rotor.Jd
-        for W in np.geomspace(
-            speeds[-1] * 1.25 if speeds[-1] > 0 else target / 8, target / 1.02 * 0.97, 8
-        ):
+        top = min(target, w_start or target)
+        lo_hi = speeds[-1] * 1.05 if speeds[-1] > 0 else top / 8
+        Ws = np.concatenate([np.geomspace(lo_hi, 0.97 * top, 8), top * np.array([0.985, 0.995])])
+        for W in Ws:
             # plus a dense band at the free rotor's forward whirl (nutation) Jp/Jd W, the mode
             # that leaves first at high speed
             om = np.unique(np.concatenate([omega, ratio * W * np.linspace(0.85, 1.05, 41)]))
             G, B, _ = plants.plant({}, W, om)
             blk = _ccp.Block(G, B, tag=({}, W))
-            ms_b = max(Ms, 2.0 * _ccp.peak([blk], k0))
+            # a bound the start meets there (feasible at the start); the exact eigenvalue
+            # check of every step at 40 speeds up to the target keeps the loop stable
+            ms_b = max(Ms, HIGH_SPEED_LOOSENESS * _ccp.peak([blk], k0))
             blocks.append(dataclasses.replace(blk, ms=ms_b))
             hi_speeds.append((W, ms_b))
     obj_blocks, linear = None, None
     if goals.objective == "kP":
         linear = -np.eye(5)[0]
-    else:
+    elif goals.objective == "compliance":
         P = np.array([[0.5, -0.5, 0, 0], [0, 0, 0.5, -0.5]], complex)
         wm = goals.maneuver_omega * np.array([1.0, 1.5])  # the engine wants >= 2 points
         obj_blocks = []
@@ -423,6 +477,9 @@ def tune(design: Design, goals: TuneGoals | None = None, *, progress=None) -> Tu
             b = _ccp.Block(G[:1], B[:, :1], Gd[:1], P, 1.0, ("maneuver", W))
             ref = float(np.linalg.norm(_ccp._compliance(b, k0)[0]))
             obj_blocks.append(dataclasses.replace(b, ref=ref if ref > 0 else 1.0))
+    else:
+        obj_speeds = sorted({float(start.speed.nominal), float(speeds[-1])})
+        obj_blocks = [maneuver_peak(plants, W, k0) for W in obj_speeds]
     lower = _LOWER.copy()
     upper = np.full(5, np.inf)
     if goals.max_gain_ratio is not None:
@@ -431,6 +488,17 @@ def tune(design: Design, goals: TuneGoals | None = None, *, progress=None) -> Tu
     cert_speeds = np.linspace(rng[0], rng[1], goals.n_cert_speeds) * RPM
     k = k0.copy()
     history: list = []
+    check_speeds = speeds
+    if target is not None and target > speeds[-1]:
+        check_speeds = np.concatenate([speeds, np.linspace(speeds[-1], target, 41)[1:]])
+
+    def stable_at(kk) -> bool:
+        """Nominal closed-loop eigenvalues at the tuning speeds (exact at those speeds)."""
+        from ..model import closed_loop_family
+
+        fam = closed_loop_family(_design_with(design, kk, names, rng))
+        ev = np.linalg.eigvals(fam.A_stack(check_speeds))
+        return bool(np.all(ev.real < 0))
 
     def step_line(s):
         say(
@@ -455,6 +523,8 @@ def tune(design: Design, goals: TuneGoals | None = None, *, progress=None) -> Tu
             linear=linear,
             history=history,
             progress=step_line,
+            stable=stable_at,
+            max_iter=goals.max_steps,
         )
         d = _design_with(design, k, names, rng)
         viol, worst, where, nominal = _certify(d, points, cert_speeds, limit, search=True)
