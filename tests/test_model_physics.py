@@ -222,3 +222,48 @@ def test_asymmetric_sensor_planes_at_dc(seed):
     assert g["beta"] == pytest.approx(-1 / (ls_u + ls_d), rel=1e-5)
     assert g["x"] == pytest.approx(-ls_d / (ls_u + ls_d), rel=1e-5)
     assert abs(g["sensor_xu"]) < 1e-5
+
+
+@pytest.mark.parametrize("T", [2.3e-6, 5e-5, 1e-3])
+@pytest.mark.parametrize("order", [1, 3, 6, 10])
+def test_pade_delay_equals_python_control_and_scipy(T, order):
+    """The loop's Padé block is python-control's Padé approximant realized as scipy's tf2ss.
+
+    Compared with the two libraries it stands in for (it exists so that assembling a loop
+    imports neither); the same arithmetic in the same order, so the realizations agree to a
+    few ulps (rtol 1e-12, with an absolute floor for the zero entries), and the frequency
+    response of the approximant matches exp(-j w T) closely below 1/T.
+    """
+    import control as ct
+    import scipy.signal as sg
+
+    from amb_design.model.chain import pade_delay
+
+    got = pade_delay(T, order)
+    ref = sg.tf2ss(*ct.pade(T, order))
+    for g, r in zip(got, ref, strict=True):
+        np.testing.assert_allclose(g, r, rtol=1e-12, atol=0.0)
+    A, B, C, D = got
+    w = 0.2 / T
+    h = (C @ np.linalg.solve(1j * w * np.eye(order) - A, B) + D)[0, 0]
+    assert abs(h - np.exp(-1j * w * T)) < 1e-2  # order >= 1 at w T = 0.2: error ~ (wT)^3/12
+
+
+def test_gates_never_execute_python_control():
+    """The gates hand no system to the user, so python-control (1-2 s of imports: matplotlib,
+    scipy.signal) is bound lazily and never executed by a gates run."""
+    code = (
+        "import sys, runpy\n"
+        "sys.argv = ['gates', '--design', 'seed_table1']\n"
+        "try:\n"
+        "    runpy.run_module('amb_design.gates', run_name='__main__')\n"
+        "except SystemExit as e:\n"
+        "    assert e.code == 0, e.code\n"
+        "loaded = sorted(m for m in sys.modules if m.startswith(('control.', 'matplotlib.')))\n"
+        "assert not loaded, loaded[:5]\n"
+    )
+    import subprocess
+    import sys
+
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stderr[-2000:]

@@ -15,9 +15,9 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import control as ct
 import numpy as np
 
+from .._lazy import lazy_module
 from .._repr import short_repr
 from ..design import CHANNELS, RPM, Design
 from ..errors import InputError
@@ -36,6 +36,8 @@ from ..model.blas import blas1
 from ..model.speedcheck import speed_checked
 from .loopmetrics import AMP_IN, AMP_OUT, SENSOR_IN, SENSOR_OUT, check_loop
 from .modes import _axes
+
+ct = lazy_module("control")
 
 __all__ = [
     "LoopResponse",

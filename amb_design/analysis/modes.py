@@ -26,10 +26,10 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
-import control as ct
 import numpy as np
 from scipy.optimize import linear_sum_assignment
 
+from .._lazy import lazy_module
 from .._repr import short_repr
 from ..design import RPM, Design
 from ..errors import InputError
@@ -45,6 +45,8 @@ from ..model.blas import blas1
 from ..model.family import MECH_STATES, POS_STATES
 from ..model.speedcheck import speed_checked
 from .rigid import rigid_body
+
+ct = lazy_module("control")
 
 __all__ = ["CampbellResult", "campbell", "eigen_sweep", "first_unstable_speed", "max_growth"]
 

@@ -5,9 +5,9 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass
 
-import control as ct
 import numpy as np
 
+from .._lazy import lazy_module
 from .._repr import short_repr
 from ..design import Design
 from ..model import check_omega, check_speeds, closed_loop_family, frequency_grid, speed_grid
@@ -22,6 +22,8 @@ from .robustness import MarginsResult, margins_result
 from .stability import SpeedStability, speed_stability
 from .uncertainty import WorstCaseResult, worst_case
 from .zones import SensitivityResult, sensitivity_result
+
+ct = lazy_module("control")
 
 __all__ = ["AnalysisResult", "analyze"]
 

@@ -45,10 +45,10 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import control as ct
 import numpy as np
 from scipy.optimize import minimize
 
+from .._lazy import lazy_module
 from .._repr import short_repr
 from ..design import CHANNELS, RPM, Design
 from ..errors import InputError
@@ -64,6 +64,8 @@ from ..model import (
 from ..model.blas import blas1
 from ..model.speedcheck import speed_checked
 from .loopmetrics import LoopMetrics, check_loop, disk_gain_phase, loop_metrics
+
+ct = lazy_module("control")
 
 __all__ = [
     "MarginsResult",

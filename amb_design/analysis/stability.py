@@ -30,9 +30,9 @@ import itertools
 import time
 from dataclasses import dataclass
 
-import control as ct
 import numpy as np
 
+from .._lazy import lazy_module
 from ..design import RPM, Design
 from ..errors import InputError, SolverFailure
 from ..model import ClosedLoopFamily, closed_loop_family, participation
@@ -40,6 +40,8 @@ from ..model.blas import blas1
 from ..model.exact import banded_speed_certificate, sampled_speed_search
 from ..model.family import BASE_STATES
 from .rigid import rigid_body
+
+ct = lazy_module("control")
 
 __all__ = ["NutationMode", "SpeedStability", "nutation_mode", "speed_stability"]
 

@@ -13,9 +13,9 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import control as ct
 import numpy as np
 
+from .._lazy import lazy_module
 from .._repr import short_repr
 from ..design import CHANNELS, RPM, Design
 from ..model import (
@@ -32,6 +32,8 @@ from ..model.speedcheck import speed_checked
 from .loopmetrics import LoopMetrics, loop_metrics
 from .loops import LoopResponse, loop_responses
 from .modes import _axes
+
+ct = lazy_module("control")
 
 __all__ = ["SensitivityResult", "iso_zone", "sensitivity", "sensitivity_result"]
 

@@ -39,13 +39,15 @@ import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
-import control as ct
 import numpy as np
 
+from .._lazy import lazy_module
 from ..design import CHANNELS, Design
 from ..errors import InputError
 from ..model.blocks import Block, connect
 from ..model.speedcheck import speed_checked
+
+ct = lazy_module("control")
 
 __all__ = [
     "BASIS",

@@ -31,9 +31,9 @@ import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
-import control as ct
 import numpy as np
 
+from .._lazy import lazy_module
 from .._repr import rounded, short_repr
 from ..design import CHANNELS, RPM, Design
 from ..errors import InputError
@@ -47,6 +47,8 @@ from ..model import (
 from ..model.speedcheck import speed_checked
 from .limits import LimitCrossing, current_limit, find_crossings
 from .profiles import RateProfile, centripetal_acceleration
+
+ct = lazy_module("control")
 
 __all__ = ["ManeuverResult", "default_dt", "simulate"]
 

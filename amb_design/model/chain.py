@@ -17,17 +17,19 @@ equivalent at the sampling instants for inputs held constant over each period.
 
 from __future__ import annotations
 
-import control as ct
 import numpy as np
 import scipy.linalg as sla
-import scipy.signal as ss
 
+from .._lazy import lazy_module
 from ..design import CHANNELS, Design
 from ..errors import InputError
 from .blocks import Block, connect
 from .engine import balancing_scale
-from .plant import plant_at
+from .plant import plant_matrices
 from .speedcheck import speed_checked
+
+ct = lazy_module("control")
+ss = lazy_module("scipy.signal")
 
 __all__ = [
     "SampledLoop",
@@ -170,17 +172,55 @@ def _amplifier_block(design: Design) -> Block:
     )
 
 
+def pade_delay(T: float, order: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """State-space (A, B, C, D) of the diagonal Padé approximant of ``exp(-s T)`` of ``order``.
+
+    The coefficients are those of :func:`control.pade` (Golub and Van Loan, *Matrix
+    Computations*, the diagonal Padé approximant ``Dpq(z)`` with ``p = q = order``); the
+    realization is the controllable companion form of :func:`scipy.signal.tf2ss`. Written out
+    here (a few lines) so that assembling a loop needs neither python-control nor
+    ``scipy.signal`` at run time: the gates never hand a system to the user, and those two
+    imports cost more than the seed's whole speed certificate. ``tests/test_model_physics.py``
+    checks it against both.
+
+    Parameters
+    ----------
+    T : float
+        Delay (s), > 0.
+    order : int
+        Numerator and denominator degree, >= 1.
+    """
+    n = int(order)
+    num = np.zeros(n + 1)
+    den = np.zeros(n + 1)
+    num[-1] = den[-1] = 1.0
+    cn = cd = 1.0
+    for k in range(1, n + 1):
+        cn *= -T * (n - k + 1) / (2 * n - k + 1) / k
+        cd *= T * (n - k + 1) / (2 * n - k + 1) / k
+        num[n - k] = cn
+        den[n - k] = cd
+    num, den = num / den[0], den / den[0]
+    A = np.zeros((n, n))
+    A[0, :] = -den[1:]
+    A[1:, :-1] = np.eye(n - 1)
+    B = np.zeros((n, 1))
+    B[0, 0] = 1.0
+    C = (num[1:] - num[0] * den[1:]).reshape(1, n)
+    D = np.array([[num[0]]])
+    return A, B, C, D
+
+
 def _delay_block(T: float, order: int, names_in, names_out) -> Block:
-    num, den = ct.pade(T, order)
-    s1 = ct.ss(ct.tf(num, den))
+    A, B, C, D = pade_delay(T, order)
     return Block(
-        sla.block_diag(*[s1.A] * 4),
-        sla.block_diag(*[s1.B] * 4),
-        sla.block_diag(*[s1.C] * 4),
-        sla.block_diag(*[s1.D] * 4),
+        sla.block_diag(*[A] * 4),
+        sla.block_diag(*[B] * 4),
+        sla.block_diag(*[C] * 4),
+        sla.block_diag(*[D] * 4),
         tuple(names_in),
         tuple(names_out),
-        tuple(f"pade_{c}_{k}" for c in CHANNELS for k in range(s1.nstates)),
+        tuple(f"pade_{c}_{k}" for c in CHANNELS for k in range(A.shape[0])),
     )
 
 
@@ -207,10 +247,7 @@ def _wire_to_amplifier(design: Design, blocks: list, wiring: dict, source: dict)
 
 
 def _mech_block(design: Design, speed: float) -> Block:
-    P = plant_at(design, speed)
-    return Block(
-        P.A, P.B, P.C, P.D, tuple(P.input_labels), tuple(P.output_labels), tuple(P.state_labels)
-    )
+    return Block(*plant_matrices(design, speed))
 
 
 def _output_block(design: Design) -> Block:

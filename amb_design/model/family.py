@@ -37,14 +37,16 @@ from collections import OrderedDict
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 
-import control as ct
 import numpy as np
 
+from .._lazy import lazy_module
 from .._repr import short_repr
 from ..design import RPM, Design
 from ..errors import InputError
 from .chain import assemble, assemble_bands, notch_schedule, sampled_closer
 from .engine import balancing_scale
+
+ct = lazy_module("control")
 
 __all__ = ["ClosedLoopFamily", "closed_loop_family"]
 

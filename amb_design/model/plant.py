@@ -27,13 +27,15 @@ import math
 import numbers
 from dataclasses import dataclass
 
-import control as ct
 import numpy as np
 
+from .._lazy import lazy_module
 from .._repr import short_repr
 from ..design import CHANNELS, Design
 from ..errors import InputError
 from .speedcheck import speed_checked
+
+ct = lazy_module("control")
 
 __all__ = [
     "MechanicalModel",
@@ -253,6 +255,24 @@ def plant_at(design: Design, speed: float) -> ct.StateSpace:
     >>> P.input_labels[:4]
     ['i_xu', 'i_xd', 'i_yu', 'i_yd']
     """
+    A, B, C, D, inputs, outputs, states = plant_matrices(design, speed)
+    return ct.ss(
+        A, B, C, D, inputs=list(inputs), outputs=list(outputs), states=list(states), name="plant"
+    )
+
+
+def plant_matrices(design: Design, speed: float):
+    """The matrices and signal names of :func:`plant_at`, without building a python-control system.
+
+    The one construction of the open-loop plant: :func:`plant_at` wraps it, and the closed-loop
+    assembly reads it directly (so a run that never hands a system to the user need not import
+    python-control).
+
+    Returns
+    -------
+    tuple
+        ``(A, B, C, D, inputs, outputs, states)``, SI units, names as :func:`plant_at`.
+    """
     mm = mechanical_model(design, speed)
     n = len(mm.coords)
     Minv = np.linalg.inv(mm.M)
@@ -269,13 +289,5 @@ def plant_at(design: Design, speed: float) -> ct.StateSpace:
         out += ["theta_x", "theta_y", "thetadot_x", "thetadot_y"]
     C = np.vstack(C_rows)
     states = [*mm.coords, *(f"{c}_dot" for c in mm.coords)]
-    return ct.ss(
-        A,
-        B,
-        C,
-        np.zeros((C.shape[0], B.shape[1])),
-        inputs=[*(f"i_{c}" for c in CHANNELS), *mm.w_names],
-        outputs=out,
-        states=states,
-        name="plant",
-    )
+    inputs = (*(f"i_{c}" for c in CHANNELS), *mm.w_names)
+    return A, B, C, np.zeros((C.shape[0], B.shape[1])), inputs, tuple(out), tuple(states)

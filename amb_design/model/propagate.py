@@ -45,10 +45,12 @@ from collections.abc import Sequence
 
 import numpy as np
 import scipy.linalg as sla
-import scipy.signal as ss
 
+from .._lazy import lazy_module
 from ..errors import InputError, SolverFailure
 from .engine import balancing_scale, eigen
+
+ss = lazy_module("scipy.signal")
 
 __all__ = [
     "accel_step_response",
