@@ -106,8 +106,11 @@ def test_first_unstable_speed_of_seed_nutation(seed):
     fam = amb.closed_loop_family(seed, speed_ref=w)
     from amb_design.analysis import max_growth
 
-    g = max_growth(fam, np.array([w - tol * amb.RPM, w]))
-    assert g[0] <= 0 < g[1]
+    # the certificate returns the crossing itself, where the growth rate is zero up to
+    # rounding (|g| ~ 1e-12 of eigenvalues ~ 1e3 rad/s): check 1 rpm either side, not at w
+    g = max_growth(fam, np.array([w - tol * amb.RPM, w, w + tol * amb.RPM]))
+    assert g[0] < 0 < g[2]
+    assert abs(g[1]) < 1e-6 * (g[2] - g[0])
     # the mode that goes unstable is the forward nutation
     r = campbell(seed, speeds=[w + 100 * amb.RPM])
     j = int(np.argmax(r.eigenvalues[0].real))

@@ -441,9 +441,10 @@ class MarginsResult:
 
     def plot(self, ax=None):
         """Gain margin (dB), phase margin (deg) and disk margin (-) vs speed (rpm), one panel
-        each (``ax``: three Axes, or None for a new Figure); coinciding channels drawn once and
-        labelled ``xu = xd = yu = yd``; the multiloop disk margin (all four loops at once, its
-        lower bound) in the disk panel."""
+        each (``ax``: three Axes, or None for a new Figure); the gain margin two-sided (how far
+        the loop gain may drop, solid, and rise, dashed) where both are known; coinciding
+        channels drawn once and labelled ``xu = xd = yu = yd``; the multiloop disk margin (all
+        four loops at once, the grid estimate) in the disk panel."""
         from .._plot import LINESTYLES, coinciding, fix_margins, joined, legend_right
 
         own = ax is None
@@ -458,17 +459,28 @@ class MarginsResult:
                 raise InputError("ax", f"expected three Axes (GM, PM, disk); got {len(axes)}")
             fig = axes[0].figure
         rpm = self.speeds / RPM
-        rows = (
-            (self.gain_margin_db, "gain margin (dB)"),
-            (np.abs(self.phase_margin_deg), "phase margin (deg)"),
-            (self.disk_margin, "disk margin (-)"),
+        two_sided = self.gain_margin_down_db is not None and self.gain_margin_up_db is not None
+        gm = (
+            (
+                (self.gain_margin_down_db, "drop"),
+                (self.gain_margin_up_db, "rise"),
+            )
+            if two_sided
+            else ((self.gain_margin_db, ""),)
         )
-        for n, (a, (vals, ylabel)) in enumerate(zip(axes, rows, strict=True)):
-            v = np.where(np.isfinite(vals), vals, np.nan)
-            groups = coinciding(self.channels, [v[:, j] for j in range(v.shape[1])])
-            for g, (names, c) in enumerate(groups):
-                j = self.channels.index(names[0])
-                a.plot(rpm, c, color=f"C{j}", ls=LINESTYLES[g % 4], label=joined(names))
+        rows = (
+            (gm, "gain margin (dB)"),
+            (((np.abs(self.phase_margin_deg), ""),), "phase margin (deg)"),
+            (((self.disk_margin, ""),), "disk margin (-)"),
+        )
+        for n, (a, (series, ylabel)) in enumerate(zip(axes, rows, strict=True)):
+            for side, (vals, what) in enumerate(series):
+                v = np.where(np.isfinite(vals), vals, np.nan)
+                groups = coinciding(self.channels, [v[:, j] for j in range(v.shape[1])])
+                for g, (names, c) in enumerate(groups):
+                    j = self.channels.index(names[0])
+                    label = f"{joined(names)} ({what})" if what else joined(names)
+                    a.plot(rpm, c, color=f"C{j}", ls=LINESTYLES[(g + side) % 4], label=label)
             a.set_ylabel(ylabel)
             a.grid(True, alpha=0.3)
             lo, hi = a.get_ylim()
@@ -477,16 +489,16 @@ class MarginsResult:
                 mid = 0.5 * (lo + hi)
                 a.set_ylim(mid - span / 2, mid + span / 2)
         ml = np.where(np.isfinite(self.multiloop_disk_margin), self.multiloop_disk_margin, np.nan)
-        axes[2].plot(rpm, ml, "k-.", label="multiloop\n(all loops at once,\nlower bound)")
+        axes[2].plot(rpm, ml, "k-.", label="multiloop\n(all loops at once,\ngrid estimate)")
         axes[2].set_xlabel("rotor speed (rpm)")
         where = "sensor" if self.loop == "sensor" else "amplifier input"
         axes[0].set_title(
             f"Loop-at-a-time margins vs rotor speed, loops broken at the {where}", fontsize=10
         )
-        legend_right(axes[0], title="channel")
+        legend_right(axes[0], title="channel (gain may)" if two_sided else "channel")
         legend_right(axes[2])
         if own:
-            fix_margins(fig, right=1.9, hspace=0.15)
+            fix_margins(fig, right=2.2 if two_sided else 1.9, hspace=0.15)
         return fig
 
 
