@@ -142,8 +142,10 @@ def test_banded_certificate_finds_a_jump_at_a_band_edge_and_a_crossing_inside():
     assert c.first_unstable_speed == pytest.approx(1000.0, rel=1e-9)
     assert c.crossing_frequencies[0] == pytest.approx(10.0, rel=1e-9)
     iv = c.unstable_intervals
-    assert iv[-1][1] == 2000.0 and iv[-1][2] == 2
-    assert any(a == 1500.0 for a, _, _ in iv)  # the band edge is an interval edge, exactly
+    # one stretch of two growing eigenvalues from the crossing on (the jump at 1500 keeps the
+    # count at 2, so the stretches merge), and the band edge is an interval edge, exactly
+    assert iv == [(pytest.approx(1000.0, rel=1e-9), 2000.0, 2)]
+    assert 1500.0 in c.interval_edges.tolist()
     # one band: the same object as the affine certificate
     one = banded_speed_certificate(bands[:1], 0.0, 400.0)
     ref = speed_certificate(bands[0][2], bands[0][3], 0.0, 400.0)
@@ -157,3 +159,22 @@ def test_banded_certificate_refuses_a_gap():
     A = -np.eye(2)
     with pytest.raises(InputError, match="bands"):
         banded_speed_certificate([(-np.inf, 1.0, A, A * 0), (2.0, np.inf, A, A * 0)], 0.0, 3.0)
+
+
+def test_an_undecidable_interval_takes_its_neighbours_count_across_a_non_crossing():
+    """The unstable count changes only where an eigenvalue crosses the axis. An interval whose
+    count cannot be decided (a real part within rounding throughout, marked -1) takes its
+    neighbour's across a candidate where no real part changes sign, and is refused across a
+    true crossing. Analytic pair: Re(lambda) = 1e-3 (W - c), Im = +-10."""
+    from amb_design.errors import SolverFailure
+    from amb_design.model.exact.speed import _propagate_counts
+
+    R = np.array([[0.0, 10.0], [-10.0, 0.0]])
+    edges = np.array([0.0, 1.0, 2.0])
+    for c, expect in ((-5.0, [2, 2]), (1.0, None)):  # crossing at W = c: outside, at the edge
+        B0, B1 = R - 1e-3 * c * np.eye(2), 1e-3 * np.eye(2)
+        if expect is None:
+            with pytest.raises(SolverFailure, match="cannot decide"):
+                _propagate_counts(B0, B1, edges, np.array([-1, 2]), 2.0)
+        else:
+            assert _propagate_counts(B0, B1, edges, np.array([-1, 2]), 2.0).tolist() == expect

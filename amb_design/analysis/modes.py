@@ -484,11 +484,11 @@ class CampbellResult:
                 mec="k",
                 ms=6,
                 zorder=5,
-                label="1x crossing",
+                label="1x crossing\n(interpolated on the grid)",
             )
             for _, r, hz in cx:
                 ax.annotate(
-                    f"{r:.0f} rpm, {hz:.1f} Hz",
+                    f"~{r:.0f} rpm, {hz:.1f} Hz",
                     (r, hz),
                     xytext=(10, -24),
                     textcoords="offset points",

@@ -247,12 +247,13 @@ def _real_candidates(roots, lo, hi, scale) -> np.ndarray:
     return c
 
 
-def _axis_check(A0, A1, p: float, scale: float):
+def _axis_check(A0, A1, p: float, scale: float, newton_only: bool = False):
     """Is there an eigenvalue of A0 + p A1 on the imaginary axis at p (to tolerance)?
 
     Returns (on_axis, p_refined, frequency). On the axis when a Newton step on Re(lambda)
     (derivative y^H A1 x / y^H x) moves p by <= _NEWTON_TOL * max(|p|, scale), or
-    |Re lambda| is within 100x its rounding level n eps ||A|| kappa(lambda).
+    |Re lambda| is within 100x its rounding level n eps ||A|| kappa(lambda) (not with
+    ``newton_only``: then only an eigenvalue whose real part changes sign at p counts).
     """
     A = A0 + p * A1
     lam, vl, vr = sla.eig(A, left=True, right=True)
@@ -265,7 +266,7 @@ def _axis_check(A0, A1, p: float, scale: float):
     noise = A.shape[0] * _EPS * np.linalg.norm(A) * kappa
     ok_newton = np.abs(step) <= _NEWTON_TOL * max(abs(p), scale)
     ok_noise = np.abs(lam.real) <= 100 * noise
-    ok = ok_newton | ok_noise
+    ok = ok_newton if newton_only else ok_newton | ok_noise
     if not np.any(ok):
         return False, p, np.nan
     i = np.flatnonzero(ok)[np.argmin(np.abs(lam.real[ok]))]

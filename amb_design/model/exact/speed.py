@@ -98,9 +98,18 @@ class SpeedCertificate:
 
     @property
     def unstable_intervals(self) -> list[tuple[float, float, int]]:
-        """(from, to, number of unstable eigenvalues) for each unstable stretch (rad/s)."""
+        """(from, to, number of unstable eigenvalues) for each unstable stretch (rad/s);
+        neighbouring intervals with the same count are one stretch."""
         e, u = self.interval_edges, self.interval_unstable
-        return [(float(e[i]), float(e[i + 1]), int(u[i])) for i in range(u.size) if u[i] > 0]
+        out: list[tuple[float, float, int]] = []
+        for i in range(u.size):
+            if u[i] <= 0:
+                continue
+            if out and out[-1][1] == float(e[i]) and out[-1][2] == int(u[i]):
+                out[-1] = (out[-1][0], float(e[i + 1]), int(u[i]))
+            else:
+                out.append((float(e[i]), float(e[i + 1]), int(u[i])))
+        return out
 
     def plot(self, ax=None):
         """Unstable-eigenvalue count against speed (rpm), crossings marked. Returns the axes."""
@@ -210,6 +219,8 @@ def speed_certificate(
     edge_hits = [lo] * bool(np.any(at_lo)) + [hi] * bool(np.any(at_hi))
     edges = np.r_[lo, cand, hi]
     counts, margin = _interval_counts(lambda p: B0 + p * B1, edges)
+    if np.any(counts < 0):
+        counts = _propagate_counts(B0, B1, edges, counts, width)
     cs, cf, cc = [], [], []
     for j, p in enumerate(cand):
         on, p_ref, freq = _axis_check(B0, B1, p, width)
@@ -340,7 +351,8 @@ def _interval_counts(A_of: Callable[[float], np.ndarray], edges: np.ndarray):
     """Unstable count inside each interval [edges[i], edges[i+1]] and the decision margin.
 
     The count is taken at the midpoint; when an eigenvalue there is within 100x rounding of
-    the axis, at other interior points; all ambiguous -> SolverFailure.
+    the axis, at other interior points; an interval where every point is ambiguous gets the
+    count -1 (resolved by :func:`_propagate_counts`). The margin is over the decided ones.
     """
     counts = np.zeros(edges.size - 1, dtype=int)
     margin = np.inf
@@ -351,14 +363,41 @@ def _interval_counts(A_of: Callable[[float], np.ndarray], edges: np.ndarray):
             if mg > 100 * noise:
                 break
         else:
-            raise SolverFailure(
-                f"cannot decide the unstable count on [{a:.9g}, {b:.9g}]: an eigenvalue is "
-                f"within rounding ({mg:.3g}) of the imaginary axis throughout",
-                status="marginal",
-            )
+            counts[i] = -1
+            continue
         counts[i] = c
         margin = min(margin, mg)
     return counts, float(margin)
+
+
+def _propagate_counts(B0, B1, edges, counts, width):
+    """Counts of the intervals :func:`_interval_counts` could not decide, from a decided
+    neighbour: the number of eigenvalues in the right half-plane changes only where one
+    crosses the axis, so across a candidate where no eigenvalue's real part changes sign (a
+    Newton step on Re(lambda) that does not land on the candidate) the count is the same.
+    A slow mode whose real part stays within rounding of the axis over a whole interval (the
+    free-base nutation near standstill, whose growth rate vanishes like a power of the speed)
+    is then counted as on the side its neighbour decides. Raises SolverFailure when an
+    interval stays undecided."""
+    counts = counts.copy()
+    passable = [not _axis_check(B0, B1, float(p), width, newton_only=True)[0] for p in edges[1:-1]]
+    changed = True
+    while changed and np.any(counts < 0):
+        changed = False
+        for i in np.flatnonzero(counts < 0):
+            for j, edge in ((i - 1, i - 1), (i + 1, i)):
+                if 0 <= j < counts.size and counts[j] >= 0 and passable[edge]:
+                    counts[i], changed = counts[j], True
+                    break
+    if np.any(counts < 0):
+        i = int(np.flatnonzero(counts < 0)[0])
+        raise SolverFailure(
+            f"cannot decide the unstable count on [{edges[i]:.9g}, {edges[i + 1]:.9g}]: an "
+            "eigenvalue is within rounding of the imaginary axis throughout, and no decided "
+            "neighbour interval lies across a candidate that is not a crossing",
+            status="marginal",
+        )
+    return counts
 
 
 def _certificate_trivial(lo, hi, k, t0):
