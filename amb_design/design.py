@@ -60,6 +60,7 @@ from __future__ import annotations
 import copy
 import dataclasses
 import hashlib
+import itertools
 import math
 import numbers
 import os
@@ -82,8 +83,10 @@ __all__ = [
     "Bearings",
     "BoxGates",
     "Controller",
+    "CrossGains",
     "Design",
     "Feedforward",
+    "GainSchedule",
     "Gates",
     "Limits",
     "Notch",
@@ -131,6 +134,7 @@ MAX_HARMONIC = 10  # highest runout or notch harmonic (n x rotor speed)
 MAX_NOTCH_HARMONICS = 4  # each harmonic adds 8 filter states
 MAX_NOTCH_GAIN = 1e4  # 1/s: a notch whose poles decay in 0.1 ms is no notch
 MAX_SCHEDULE_POINTS = 64
+MAX_CONTROLLER_STATES = 40  # states of a user (ss/tf) controller over the four channels
 MAX_RUNOUT_UM = 10_000.0
 NOTCH_PLACEMENTS = ("series", "parallel")
 NOTCH_SCHEDULES = ("inverse", "diagonal")
@@ -275,15 +279,101 @@ class PIDGains:
 
 
 @dataclass(frozen=True)
+class CrossGains:
+    """Speed-scaled cross-feedback between the two tilt channels (``[controller.cross]``).
+
+    With the differential errors ``e_tx = (e_xu - e_xd)/2`` and ``e_ty = (e_yu - e_yd)/2``
+    (counts) and ``D(s) = N s/(s + N)``, the controller adds to its output v (u = -v)::
+
+        c_x = -W (kP e_ty + kD D(s) e_ty),   c_y = +W (kP e_tx + kD D(s) e_tx)
+        v_xu += c_x,  v_xd -= c_x,  v_yu += c_y,  v_yd -= c_y
+
+    with W the signed rotor speed (rad/s). Sign convention: the overall minus on ``c_x`` makes
+    a POSITIVE ``kD`` counteract the gyroscopic coupling ``Jp W`` of the tilt equations
+    (``Jd beta'' - Jp W alpha' = M_beta``, ``Jd alpha'' + Jp W beta' = M_alpha``): with
+    positive chain gains the cross moment is ``M_beta = -k kD W alpha'``, ``M_alpha = +k kD W
+    beta'`` with ``k = Ki Kw ks Kad (l_su + l_sd)/2 (l_mu + l_md)`` (static approximation of
+    the amplifier and the filter), so ``kD = Jp/k`` cancels the gyroscopic moment.
+
+    Attributes
+    ----------
+    kP : float
+        Cross proportional gain (s/rad: counts of command per count of differential error,
+        per rad/s of speed).
+    kD : float
+        Cross derivative gain (s^2/rad).
+    N : float
+        Corner of the cross derivative filter (rad/s).
+    """
+
+    kP: float
+    kD: float
+    N: float
+
+
+#: Gains a ``[controller.schedule]`` may list.
+SCHEDULE_GAINS = ("kP", "kI", "kD", "cross_kP", "cross_kD")
+
+
+@dataclass(frozen=True)
+class GainSchedule:
+    """PID gains piecewise linear in the rotor speed (``[controller.schedule]``).
+
+    Between consecutive breakpoints a scheduled gain is linear in the signed speed W, below
+    the first and above the last it is constant; it is shared by all four channels and
+    replaces the constant gain of the same name.
+
+    Attributes
+    ----------
+    speeds : tuple of float
+        Breakpoints (rad/s), strictly increasing, at least 2 (``speed_rpm`` in the file).
+    gains : tuple of (str, tuple of float)
+        ``(name, values)`` per scheduled gain (names of ``SCHEDULE_GAINS``), one value per
+        breakpoint, in the gain's unit.
+    """
+
+    speeds: tuple[float, ...]
+    gains: tuple[tuple[str, tuple[float, ...]], ...]
+
+    def has(self, name: str) -> bool:
+        """True when gain ``name`` is scheduled."""
+        return any(n == name for n, _ in self.gains)
+
+    def values(self, name: str) -> tuple[float, ...]:
+        """The breakpoint values of gain ``name``."""
+        return dict(self.gains)[name]
+
+    def segment(self, speed: float) -> int:
+        """The speed band holding ``speed`` (rad/s): 0 below the first breakpoint, k on
+        ``[speeds[k-1], speeds[k])``, ``len(speeds)`` from the last on."""
+        return sum(1 for s in self.speeds if speed >= s)
+
+    def value(self, name: str, speed: float, segment: int | None = None) -> float:
+        """Gain ``name`` at ``speed`` (rad/s); with ``segment``, the affine formula of that
+        band extended to ``speed`` (how the closed loop's affine parts are assembled)."""
+        v, sp = self.values(name), self.speeds
+        k = self.segment(speed) if segment is None else segment
+        if k <= 0:
+            return v[0]
+        if k >= len(sp):
+            return v[-1]
+        t = (speed - sp[k - 1]) / (sp[k] - sp[k - 1])
+        return v[k - 1] + t * (v[k] - v[k - 1])
+
+
+@dataclass(frozen=True)
 class Controller:
     """The levitation controller.
 
     Attributes
     ----------
     type : str
-        ``"pid"`` (decentralized PID, one per channel).
+        ``"pid"`` (decentralized PID, one per channel; optional cross-feedback and gain
+        schedule), ``"ss"`` (a user state space) or ``"tf"`` (a user transfer function per
+        channel).
     channels : tuple of 4 PIDGains
-        Gains for xu, xd, yu, yd.
+        PID gains for xu, xd, yu, yd (a scheduled gain at its value at 0 rpm); empty for
+        ``ss`` and ``tf``.
     Ts : float
         Sampling period (s); 0 for a continuous-time controller.
     delay_samples : int
@@ -296,20 +386,98 @@ class Controller:
     discretization : str
         How the PID is turned into a discrete controller when Ts > 0: ``"tustin"``,
         ``"zoh"`` or ``"backward"`` (backward Euler).
+    cross : CrossGains or None
+        Speed-scaled tilt cross-feedback (``[controller.cross]``, pid only).
+    schedule : GainSchedule or None
+        Gains scheduled over speed (``[controller.schedule]``, pid only).
+    ss : tuple (A, B, C, D) of tuples of tuples, or None
+        ``type = "ss"``: continuous-time, counts -> counts, u = -K e; SISO (used on every
+        channel) or 4x4 (inputs and outputs xu, xd, yu, yd).
+    tf : tuple of 4 (num, den), or None
+        ``type = "tf"``: per channel xu, xd, yu, yd, coefficients in descending powers of s.
     """
 
     type: str
-    channels: tuple[PIDGains, PIDGains, PIDGains, PIDGains]
+    channels: tuple[PIDGains, ...]
     Ts: float = 0.0
     delay_samples: int = 0
     delay: float = 0.0
     pade_order: int = 3
     discretization: str = "tustin"
+    cross: CrossGains | None = None
+    schedule: GainSchedule | None = None
+    ss: tuple | None = None
+    tf: tuple | None = None
 
     @property
     def sampled(self) -> bool:
         """True when the controller runs sampled (Ts > 0)."""
         return self.Ts > 0.0
+
+    @property
+    def speed_dependent(self) -> bool:
+        """True when the controller's matrices change with the rotor speed (cross-feedback or
+        a gain schedule)."""
+        return self.cross is not None or self.schedule is not None
+
+    @property
+    def n_states(self) -> int:
+        """States of a user controller (``ss``: of A, times 4 when SISO; ``tf``: the sum of
+        the denominators' degrees); 0 for the PID."""
+        if self.ss is not None:
+            n = len(self.ss[0])
+            return 4 * n if len(self.ss[3]) == 1 else n
+        if self.tf is not None:
+            return sum(len(den) - 1 for _, den in self.tf)
+        return 0
+
+    @property
+    def xy_symmetric(self) -> bool:
+        """True when the controller maps onto itself under the frame's 90 degree rotation
+        about the spin axis (x channels equal to y channels): shared cross gains and schedule
+        keep the symmetry (the cross terms have the gyroscopic structure)."""
+        if self.type == "pid":
+            ch = self.channels
+            return ch[0] == ch[2] and ch[1] == ch[3]
+        if self.type == "tf":
+            return self.tf[0] == self.tf[2] and self.tf[1] == self.tf[3]
+        return len(self.ss[3]) == 1
+
+    def gains_at(self, speed: float, segment: int | None = None):
+        """``(channels, cross)`` at ``speed`` (rad/s): the 4 PIDGains and the CrossGains (or
+        None) with the schedule applied (``segment``: see :meth:`GainSchedule.value`)."""
+        sch = self.schedule
+        if sch is None:
+            return self.channels, self.cross
+        rep = {k: sch.value(k, speed, segment) for k in ("kP", "kI", "kD") if sch.has(k)}
+        chans = tuple(dataclasses.replace(g, **rep) for g in self.channels)
+        cross = self.cross
+        if cross is not None:
+            cr = {k[6:]: sch.value(k, speed, segment) for k in ("cross_kP", "cross_kD")}
+            cross = dataclasses.replace(cross, **{k: v for k, v in cr.items() if sch.has(k)})
+        return chans, cross
+
+    def lti(self):
+        """The user controller (``ss``, ``tf``) as a python-control state space: SISO, or
+        4x4 (block diagonal for a per-channel ``tf``); None for the PID."""
+        import control as ct
+        import numpy as np
+
+        if self.ss is not None:
+            m = len(self.ss[3])
+            n = len(self.ss[0])
+            shapes = ((n, n), (n, m), (m, n), (m, m))
+            return ct.ss(
+                *(np.array(M, float).reshape(sh) for M, sh in zip(self.ss, shapes, strict=True))
+            )
+        if self.tf is None:
+            return None
+        if all(t == self.tf[0] for t in self.tf):
+            return ct.ss(ct.tf(list(self.tf[0][0]), list(self.tf[0][1])))
+        import scipy.linalg as sla
+
+        parts = [ct.ss(ct.tf(list(n), list(d))) for n, d in self.tf]
+        return ct.ss(*(sla.block_diag(*[getattr(p, m) for p in parts]) for m in "ABCD"))
 
 
 @dataclass(frozen=True)
@@ -708,6 +876,8 @@ class Design:
     def loop_gain_per_m(self) -> tuple[float, ...]:
         """Per-channel proportional stiffness ks*Kad*kP*Kw*Ki (N/m)."""
         s, a, b = self.sensors, self.amplifier, self.bearings
+        if self.controller.type != "pid":  # a user controller has no kP
+            return (math.nan,) * 4
         return tuple(
             s.ks * s.adc_gain * g.kP * a.gain * ki
             for g, ki in zip(self.controller.channels, b.Ki, strict=True)
@@ -1340,6 +1510,253 @@ def _parse_notch(raw: Mapping) -> Notch:
     )
 
 
+_PID_KEYS = {"kP", "kI", "kD", "N"}
+_CONTROLLER_KEYS = {
+    "type",
+    "Ts",
+    "delay_samples",
+    "delay",
+    "pade_order",
+    "discretization",
+    "channels",
+    "cross",
+    "schedule",
+}
+
+
+def _parse_controller(t: Mapping):
+    """``[controller]``'s structure: (type, channels, cross, schedule, ss, tf)."""
+    ctype = _string(t, "type", "controller", "pid", choices=("pid", "ss", "tf"))
+    own = {"pid": _PID_KEYS, "ss": {"A", "B", "C", "D"}, "tf": {"num", "den"}}[ctype]
+    for k in t:
+        if k not in own and k in (_PID_KEYS | {"A", "B", "C", "D", "num", "den"}):
+            raise DesignError(
+                f"controller.{k}",
+                f"not a key of controller.type = {ctype!r}; expected among {sorted(own)}",
+            )
+    _check_keys(t, _CONTROLLER_KEYS | own, "controller")
+    if ctype != "pid":
+        for k in ("cross", "schedule"):
+            if k in t:
+                raise DesignError(
+                    f"controller.{k}", f"only for controller.type = 'pid'; got type {ctype!r}"
+                )
+    chans = _table(t, "channels", "controller", required=False)
+    _check_keys(chans, set(CHANNELS), "controller.channels")
+    if ctype == "ss":
+        if chans:
+            raise DesignError(
+                "controller.channels",
+                "a state-space controller is one system (SISO on every channel or 4x4); "
+                "expected no per-channel tables",
+            )
+        return ctype, (), None, None, _parse_ss(t), None
+    if ctype == "tf":
+        return ctype, (), None, None, None, _parse_tf(t, chans)
+    sched_tbl = _table(t, "schedule", "controller", required=False)
+    scheduled = set(sched_tbl) & {"kP", "kI", "kD"}
+    gains = []
+    for c in CHANNELS:
+        over = _table(chans, c, "controller.channels", required=False)
+        _check_keys(over, _PID_KEYS, f"controller.channels.{c}")
+        both = sorted(scheduled & set(over))
+        if both:
+            raise DesignError(
+                f"controller.channels.{c}.{both[0]}",
+                f"a per-channel value of a gain that controller.schedule.{both[0]} schedules "
+                "(the schedule is shared by all channels); give one or the other",
+            )
+        merged = {k: t[k] for k in _PID_KEYS if k in t} | over
+        p = f"controller.channels.{c}" if over else "controller"
+        missing = sorted(_PID_KEYS - set(merged) - scheduled)
+        if missing:
+            raise DesignError(
+                f"controller.{missing[0]}",
+                "missing; expected a number (shared) or per channel under controller.channels",
+            )
+        gains.append(
+            {
+                "kP": _number(merged, "kP", p, unit="(counts/count)", default=1.0, positive=True),
+                "kI": _number(merged, "kI", p, unit="1/s", default=0.0, nonneg=True),
+                "kD": _number(merged, "kD", p, unit="s", default=0.0, nonneg=True),
+                "N": _number(merged, "N", p, unit="rad/s", positive=True),
+            }
+        )
+    cross = None
+    ct_ = _table(t, "cross", "controller", required=False)
+    if "cross" in t:
+        _check_keys(ct_, {"kP", "kD", "N"}, "controller.cross")
+        cross = CrossGains(
+            kP=_number(ct_, "kP", "controller.cross", unit="s/rad", default=0.0),
+            kD=_number(ct_, "kD", "controller.cross", unit="s^2/rad", default=0.0),
+            N=_number(
+                ct_, "N", "controller.cross", unit="rad/s", default=gains[0]["N"], positive=True
+            ),
+        )
+    schedule = None
+    if "schedule" in t:
+        schedule = _parse_schedule(sched_tbl, cross is not None)
+        # the constant (channels) value of a scheduled gain: the schedule's at 0 rpm
+        for k in scheduled:
+            for g in gains:
+                g[k] = schedule.value(k, 0.0)
+    return ctype, tuple(PIDGains(**g) for g in gains), cross, schedule, None, None
+
+
+def _parse_schedule(t: Mapping, has_cross: bool) -> GainSchedule:
+    p = "controller.schedule"
+    _check_keys(t, {"speed_rpm", *SCHEDULE_GAINS}, p)
+    if "speed_rpm" not in t:
+        raise DesignError(f"{p}.speed_rpm", "missing; expected a list of breakpoints (rpm)")
+    sp = _numbers(t["speed_rpm"], f"{p}.speed_rpm", "rpm")
+    if len(sp) < 2:
+        raise DesignError(f"{p}.speed_rpm", f"expected at least 2 breakpoints; got {len(sp)}")
+    for a, b in itertools.pairwise(sp):
+        if not b > a:
+            raise DesignError(
+                f"{p}.speed_rpm", f"expected strictly increasing speeds (rpm); got {a:g}, {b:g}"
+            )
+    if max(abs(sp[0]), abs(sp[-1])) > MAX_SPEED_RPM:
+        raise DesignError(f"{p}.speed_rpm", f"must be within +-{MAX_SPEED_RPM:g} rpm; got {sp}")
+    listed = [k for k in SCHEDULE_GAINS if k in t]
+    if not listed:
+        raise DesignError(p, f"schedules no gain; expected some of {list(SCHEDULE_GAINS)}")
+    units = {"kP": "counts/count", "kI": "1/s", "kD": "s", "cross_kP": "s/rad"}
+    gains = []
+    for k in listed:
+        fld = f"{p}.{k}"
+        if k.startswith("cross_"):
+            if not has_cross:
+                raise DesignError(fld, "a scheduled cross gain needs a [controller.cross] table")
+            raise DesignError(
+                fld,
+                "a scheduled cross gain (W times a gain linear in W) makes the loop quadratic "
+                "in speed, which the exact speed certificate does not cover; give the constant "
+                f"controller.cross.{k[6:]} instead",
+            )
+        v = _numbers(t[k], fld, units.get(k, "s^2/rad"))
+        if len(v) != len(sp):
+            raise DesignError(
+                fld,
+                f"expected one value per breakpoint of {p}.speed_rpm ({len(sp)}); got {len(v)}",
+            )
+        for x in v:
+            if (k == "kP" and not x > 0) or x < 0:
+                raise DesignError(
+                    fld, f"must be {'> 0' if k == 'kP' else '>= 0'} at every breakpoint; got {x:g}"
+                )
+        gains.append((k, tuple(v)))
+    return GainSchedule(speeds=tuple(x * RPM for x in sp), gains=tuple(gains))
+
+
+def _matrix(v: Any, fld: str) -> tuple[tuple[float, ...], ...]:
+    """A list of equal-length lists of finite numbers (may be empty: a static controller)."""
+    if not isinstance(v, list) or not all(isinstance(r, list) for r in v):
+        raise DesignError(fld, f"expected a list of lists of numbers (a matrix); got {_show(v)}")
+    rows = tuple(tuple(_as_float(x, fld, "(-)") for x in r) for r in v)
+    if len({len(r) for r in rows}) > 1:
+        raise DesignError(fld, f"rows of unequal length {[len(r) for r in rows]}")
+    return rows
+
+
+def _parse_ss(t: Mapping) -> tuple:
+    import numpy as np
+
+    p = "controller"
+    for k in ("A", "B", "C", "D"):
+        if k not in t:
+            raise DesignError(f"{p}.{k}", "missing; controller.type = 'ss' needs A, B, C and D")
+    A, B, C, D = (_matrix(t[k], f"{p}.{k}") for k in ("A", "B", "C", "D"))
+    n = len(A)
+    m = len(D[0]) if D else 0
+    q = len(D)
+    if (q, m) not in ((1, 1), (4, 4)):
+        raise DesignError(
+            f"{p}.D",
+            f"expected 1x1 (SISO, on every channel) or 4x4 (xu, xd, yu, yd); got {q}x{m}",
+        )
+    if n * (4 if m == 1 else 1) > MAX_CONTROLLER_STATES:
+        raise DesignError(
+            f"{p}.A",
+            f"at most {MAX_CONTROLLER_STATES} controller states over the four channels; got "
+            f"{n} states" + (" (SISO, times 4 channels)" if m == 1 else ""),
+        )
+    for k, M, shape in (("A", A, (n, n)), ("B", B, (n, m)), ("C", C, (q, n))):
+        got = (len(M), len(M[0]) if M else 0)
+        if n and got != shape:
+            raise DesignError(
+                f"{p}.{k}", f"expected shape {shape[0]}x{shape[1]}; got {got[0]}x{got[1]}"
+            )
+        if not n and any(len(r) for r in M) and k != "A":
+            raise DesignError(f"{p}.{k}", f"expected no columns/rows with A empty; got {_show(M)}")
+    if n:
+        lam = np.linalg.eigvals(np.array(A, float))
+        _refuse_unstable(lam, f"{p}.A")
+    return (A, B if n else (), C if n else (), D)
+
+
+def _refuse_unstable(roots, fld: str) -> None:
+    import numpy as np
+
+    roots = np.asarray(roots, complex)
+    scale = max(1.0, float(np.max(np.abs(roots)))) if roots.size else 1.0
+    bad = roots[roots.real > 1e-9 * scale]
+    if bad.size:
+        raise DesignError(
+            fld,
+            f"an unstable controller (pole at {complex(bad[0]):.4g} rad/s); expected poles with "
+            "real part <= 0 (an integrator at 0 is fine)",
+        )
+
+
+def _parse_tf(t: Mapping, chans: Mapping) -> tuple:
+    import numpy as np
+
+    out = []
+    for c in CHANNELS:
+        over = _table(chans, c, "controller.channels", required=False)
+        _check_keys(over, {"num", "den"}, f"controller.channels.{c}")
+        merged = {k: t[k] for k in ("num", "den") if k in t} | over
+        p = f"controller.channels.{c}" if over else "controller"
+        polys = []
+        for k in ("num", "den"):
+            fld = f"{p}.{k}"
+            if k not in merged:
+                raise DesignError(
+                    fld, "missing; controller.type = 'tf' needs num and den (shared or per channel)"
+                )
+            v = merged[k]
+            if not isinstance(v, list) or not v or len(v) > MAX_CONTROLLER_STATES + 1:
+                raise DesignError(
+                    fld,
+                    f"expected a list of 1 to {MAX_CONTROLLER_STATES + 1} coefficients "
+                    f"(descending powers of s); got {_show(v)}",
+                )
+            polys.append(tuple(_as_float(x, fld, "(-)") for x in v))
+        num, den = polys
+        if den[0] == 0.0:
+            raise DesignError(f"{p}.den", f"the leading coefficient must not be 0; got {list(den)}")
+        while len(num) > 1 and num[0] == 0.0:
+            num = num[1:]
+        if len(num) > len(den):
+            raise DesignError(
+                f"{p}.num",
+                f"an improper transfer function (numerator degree {len(num) - 1} > denominator "
+                f"degree {len(den) - 1}); expected a proper one",
+            )
+        if len(den) > 1:
+            _refuse_unstable(np.roots(den), f"{p}.den")
+        out.append((num, den))
+    states = sum(len(d) - 1 for _, d in out)
+    if states > MAX_CONTROLLER_STATES:
+        raise DesignError(
+            "controller.den",
+            f"at most {MAX_CONTROLLER_STATES} controller states over the four channels; the "
+            f"denominators' degrees sum to {states}",
+        )
+    return tuple(out)
+
+
 def design_from_dict(raw: Mapping[str, Any], source: str = "", sha256: str = "") -> Design:
     """Validate a nested dict (as read from TOML, edge units) into a :class:`Design`.
 
@@ -1457,44 +1874,7 @@ def design_from_dict(raw: Mapping[str, Any], source: str = "", sha256: str = "")
 
     # controller
     t = _table(raw, "controller", "")
-    gain_keys = {"kP", "kI", "kD", "N"}
-    _check_keys(
-        t,
-        gain_keys
-        | {
-            "type",
-            "Ts",
-            "delay_samples",
-            "delay",
-            "pade_order",
-            "discretization",
-            "channels",
-        },
-        "controller",
-    )
-    ctype = _string(t, "type", "controller", "pid", choices=("pid",))
-    chans = _table(t, "channels", "controller", required=False)
-    _check_keys(chans, set(CHANNELS), "controller.channels")
-    gains = []
-    for c in CHANNELS:
-        over = _table(chans, c, "controller.channels", required=False)
-        _check_keys(over, gain_keys, f"controller.channels.{c}")
-        merged = {k: t[k] for k in gain_keys if k in t} | over
-        p = f"controller.channels.{c}" if over else "controller"
-        missing = sorted(gain_keys - set(merged))
-        if missing:
-            raise DesignError(
-                f"controller.{missing[0]}",
-                "missing; expected a number (shared) or per channel under controller.channels",
-            )
-        gains.append(
-            PIDGains(
-                kP=_number(merged, "kP", p, unit="(counts/count)", positive=True),
-                kI=_number(merged, "kI", p, unit="1/s", nonneg=True),
-                kD=_number(merged, "kD", p, unit="s", nonneg=True),
-                N=_number(merged, "N", p, unit="rad/s", positive=True),
-            )
-        )
+    ctype, gains, cross, schedule, lti_ss, lti_tf = _parse_controller(t)
     Ts = _number(
         t, "Ts", "controller", unit="s", default=0.0, nonneg=True, maximum=MAX_TS, slip="seconds"
     )
@@ -1513,6 +1893,10 @@ def design_from_dict(raw: Mapping[str, Any], source: str = "", sha256: str = "")
     controller = Controller(
         type=ctype,
         channels=tuple(gains),
+        cross=cross,
+        schedule=schedule,
+        ss=lti_ss,
+        tf=lti_tf,
         Ts=Ts,
         delay_samples=nd,
         delay=_number(

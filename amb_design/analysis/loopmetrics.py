@@ -207,7 +207,8 @@ def loop_metrics(
     T = fam.scale
     ii, oo = fam.input_index(list(ins)), fam.output_index(list(outs))
     Bf = fam.B_stack(speeds)  # affine, banded (notch) or rebuilt per speed (sampled)
-    Bb, Cb, Db = Bf[:, :, ii] / T[None, :, None], (fam.C * T[None, :])[oo], fam.D[np.ix_(oo, ii)]
+    Bb = Bf[:, :, ii] / T[None, :, None]
+    Cb, Db = fam.outputs_at(speeds, oo, ii)
     res = factorize(A, Bb, Cb, Db, fam.dt, eig=e)
     nan = np.full((S, J), np.nan)
     out = {

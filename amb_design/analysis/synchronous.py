@@ -657,9 +657,9 @@ def _phases(design: Design, sch, hi: float, n: int = 121):
 def maneuver_axes(design: Design) -> tuple[str, ...]:
     """The maneuver axes to run: one suffices for an x/y-symmetric design (the model's
     rotation symmetry), else both."""
-    ki, kh, ch = design.bearings.Ki, design.bearings.Kh, design.controller.channels
+    ki, kh = design.bearings.Ki, design.bearings.Kh
     sym = ki[0] == ki[2] and ki[1] == ki[3] and kh[0] == kh[2] and kh[1] == kh[3]
-    sym = sym and ch[0] == ch[2] and ch[1] == ch[3]
+    sym = sym and design.controller.xy_symmetric
     sym = sym and design.base.pivot_offset == (0.0, 0.0, 0.0)
     return ("x",) if sym else ("x", "y")
 

@@ -63,22 +63,42 @@ def counts_per_metre(design: Design) -> float:
     return design.sensors.ks * design.sensors.adc_gain
 
 
-def _pid_block(design: Design) -> Block:
-    """Decentralized PID, input ADC counts e, output v with u = -v (counts).
+def _pid_block(design: Design, speed: float = 0.0, segment: int | None = None) -> Block:
+    """Decentralized PID, input ADC counts e, output v with u = -v (counts), with the
+    speed-scaled tilt cross-feedback of ``controller.cross`` and the gains of
+    ``controller.schedule`` at ``speed`` (rad/s; ``segment``: the affine formula of that
+    schedule band, :meth:`~amb_design.design.GainSchedule.value`).
 
     States are scaled to metres of sensor displacement (integral in m s, filter in m), which
-    keeps the realization well conditioned.
+    keeps the realization well conditioned. The state set does not depend on the speed (an
+    integral or filter state is kept when its gain is non-zero at any breakpoint), so ``A``
+    and ``B`` are speed independent and ``C``, ``D`` are affine in the speed on each schedule
+    band: the closed loop stays (piecewise) affine.
+
+    Cross-feedback (:class:`~amb_design.design.CrossGains`): with ``e_tx = (e_xu - e_xd)/2``,
+    ``e_ty = (e_yu - e_yd)/2`` and ``D(s) = N s/(s + N)``, ``c_x = -W (kP + kD D) e_ty``,
+    ``c_y = +W (kP + kD D) e_tx``; ``v_xu += c_x``, ``v_xd -= c_x``, ``v_yu += c_y``,
+    ``v_yd -= c_y``. Positive ``kD`` counteracts the gyroscopic coupling.
     """
     c = counts_per_metre(design)
+    ctrl = design.controller
+    chans, cross = ctrl.gains_at(speed, segment)
+    sch = ctrl.schedule
+
+    def ever(k: str, j: int) -> bool:
+        if sch is not None and sch.has(k):
+            return any(v > 0 for v in sch.values(k))
+        return getattr(ctrl.channels[j], k) > 0
+
     As, Bs, Cs, Ds, names = [], [], [], [], []
-    for ch, g in zip(CHANNELS, design.controller.channels, strict=True):
+    for j, (ch, g) in enumerate(zip(CHANNELS, chans, strict=True)):
         a, b, cc, d = [], [], [], g.kP
-        if g.kI > 0:
+        if ever("kI", j):
             a.append(0.0)
             b.append(1.0 / c)
             cc.append(g.kI * c)
             names.append(f"pid_int_{ch}")
-        if g.kD > 0:
+        if ever("kD", j):
             a.append(-g.N)
             b.append(g.N / c)
             cc.append(-g.kD * g.N * c)
@@ -88,11 +108,30 @@ def _pid_block(design: Design) -> Block:
         Bs.append(np.array(b).reshape(-1, 1))
         Cs.append(np.array(cc).reshape(1, -1))
         Ds.append(np.array([[d]]))
+    A = sla.block_diag(*As) if names else np.zeros((0, 0))
+    B = sla.block_diag(*Bs) if names else np.zeros((0, 4))
+    C = sla.block_diag(*Cs) if names else np.zeros((4, 0))
+    D = sla.block_diag(*Ds)
+    if cross is not None:
+        W = float(speed)
+        # differential errors (counts) from e; the outputs' pattern from c_x, c_y
+        Ed = np.array([[0.5, -0.5, 0.0, 0.0], [0.0, 0.0, 0.5, -0.5]])  # e_tx, e_ty
+        # [c_x, c_y] = W * R @ f(e_t), R = [[0, -1], [1, 0]] (c_x from e_ty, c_y from e_tx)
+        R = np.array([[0.0, -1.0], [1.0, 0.0]])
+        Out = np.array([[1.0, 0.0], [-1.0, 0.0], [0.0, 1.0], [0.0, -1.0]])
+        G = W * Out @ R  # (4, 2): v per unit f(e_tx), f(e_ty)
+        D = D + (cross.kP + cross.kD * cross.N) * (G @ Ed)
+        if cross.kD != 0.0 or (sch is not None and sch.has("cross_kD")):
+            # filter states z_t (m): z' = -N z + (N/c) e_t; D(s) e_t = N e_t - N c z
+            A = sla.block_diag(A, -cross.N * np.eye(2))
+            B = np.vstack([B, (cross.N / c) * Ed])
+            C = np.hstack([C, -cross.kD * cross.N * c * G])
+            names += ["cross_der_tx", "cross_der_ty"]
     return Block(
-        sla.block_diag(*As) if names else np.zeros((0, 0)),
-        sla.block_diag(*Bs) if names else np.zeros((0, 4)),
-        sla.block_diag(*Cs) if names else np.zeros((4, 0)),
-        sla.block_diag(*Ds),
+        A,
+        B,
+        C,
+        D,
         tuple(f"e_{c}" for c in CHANNELS),
         tuple(f"v_{c}" for c in CHANNELS),
         tuple(names),
@@ -143,14 +182,24 @@ def _discretize_ctrl(A, B, C, D, design: Design):
     return discretize_filter(design, A, B, C, D)
 
 
-def controller_block(design: Design, controller: ct.LTI | None = None) -> Block:
+def controller_block(
+    design: Design,
+    controller: ct.LTI | None = None,
+    speed: float = 0.0,
+    segment: int | None = None,
+) -> Block:
     """The feedback controller as a block (inputs ``e_*`` counts, outputs ``v_*``; u = -v).
 
-    Continuous for a continuous design, discretized for a sampled one.
+    Continuous for a continuous design, discretized for a sampled one. ``controller``
+    replaces the design's; a design of ``controller.type`` ``"ss"`` or ``"tf"`` uses its own
+    user system. ``speed`` (rad/s) and ``segment`` matter for a PID with cross-feedback or a
+    gain schedule (:func:`_pid_block`).
     """
+    if controller is None and design.controller.type != "pid":
+        controller = design.controller.lti()
     if controller is not None:
         return _lti_block(controller, design)
-    blk = _pid_block(design)
+    blk = _pid_block(design, speed, segment)
     if design.controller.sampled:
         A, B, C, D = _discretize_ctrl(blk.A, blk.B, blk.C, blk.D, design)
         blk = Block(A, B, C, D, blk.inputs, blk.outputs, blk.states)
@@ -243,10 +292,10 @@ def _output_block(design: Design) -> Block:
     return Block.static(D, ins, outs)
 
 
-def _parts(design: Design, speed: float, controller: ct.LTI | None):
+def _parts(design: Design, speed: float, controller: ct.LTI | None, segment: int | None = None):
     """Blocks, wiring and signal names of the loop at ``speed`` (rad/s)."""
     mech = _mech_block(design, speed)
-    ctrl = controller_block(design, controller)
+    ctrl = controller_block(design, controller, speed, segment)
     amp = _amplifier_block(design)
     mm_w = [n for n in mech.inputs if not n.startswith("i_")]
     coupled = design.base.model == "coupled"
@@ -383,7 +432,9 @@ class SampledLoop:
         # amp_in seen by the loop includes d_amp (held): the amp_in output of the plant block
         # already carries hold_*, which is u + d_amp here.
         self._notch = notch
-        if notch is not None:
+        # a PID with cross-feedback or a gain schedule changes with the speed: rebuilt per call
+        self._varies = controller is None and design.controller.speed_dependent
+        if notch is not None or self._varies:
             # the speed-tracking notch's block depends on the speed's band: connected per call
             self._design, self._plant0 = design, plant0
             self._blocks, self._wiring, self._exo = [ctrl, *extra], dwiring, exo
@@ -391,7 +442,9 @@ class SampledLoop:
             from .notch import notch_block
 
             self._notch_block = notch_block
-            blocks = [plant0, ctrl, *extra, notch_block(design, notch.band_at(0.0), 0.0, self.Ts)]
+            blocks = [plant0, ctrl, *extra]
+            if notch is not None:
+                blocks.append(notch_block(design, notch.band_at(0.0), 0.0, self.Ts))
         else:
             blocks = [plant0, ctrl, *extra]
         con = connect(blocks, dwiring, exo, ["po_" + o for o in outputs])
@@ -435,6 +488,12 @@ class SampledLoop:
                 "the batched closure does not model the speed-tracking notch (its block "
                 "changes with the speed's band); call the loop with a speed instead",
             )
+        if self._varies:
+            raise InputError(
+                "controller",
+                "the batched closure does not model a speed-dependent controller (cross-"
+                "feedback or gain schedule); call the loop with a speed instead",
+            )
         n = self._n
         hi = list(self.held_inputs) if held_inputs is None else list(held_inputs)
         rows = [self.held_inputs.index(h) for h in hi]
@@ -460,13 +519,19 @@ class SampledLoop:
 
     def __call__(self, speed: float):
         Phi, Gam, _ = self._discretize(*self.held(speed), self.Ts, "zoh")
-        if self._notch is None:
+        if self._notch is None and not self._varies:
             A, B = self.close(Phi, Gam)
             return A, B, self.C, self.D, self.inputs, self.outputs, self.states, self.Ts
         p0 = self._plant0
         plant_d = Block(Phi, Gam, p0.C, p0.D, p0.inputs, p0.outputs, p0.states)
-        nb = self._notch_block(self._design, self._notch.band_at(speed), speed, self.Ts)
-        con = connect([plant_d, *self._blocks, nb], self._wiring, self._exo, self._d_out)
+        blocks = list(self._blocks)
+        if self._varies:
+            blocks[0] = controller_block(self._design, None, float(speed))
+        if self._notch is not None:
+            blocks.append(
+                self._notch_block(self._design, self._notch.band_at(speed), speed, self.Ts)
+            )
+        con = connect([plant_d, *blocks], self._wiring, self._exo, self._d_out)
         outs = tuple(o[3:] for o in con.outputs)
         return con.A, con.B, con.C, con.D, con.inputs, outs, con.states, self.Ts
 
@@ -493,7 +558,7 @@ def discretize_filter(design: Design, A, B, C, D):
     return Ad, Bd, Cd, Dd
 
 
-def assemble(design: Design, speed: float, controller: ct.LTI | None, notch=None):
+def assemble(design: Design, speed: float, controller: ct.LTI | None, notch=None, segment=None):
     """Return (A, B, C, D, inputs, outputs, states, dt) of the closed loop at ``speed`` (rad/s).
 
     Continuous: the interconnection of the blocks; sampled: the exact zero-order-hold
@@ -505,14 +570,17 @@ def assemble(design: Design, speed: float, controller: ct.LTI | None, notch=None
     """
     if design.controller.sampled:
         return sampled_closer(design, controller, notch)(speed)
-    return assemble_bands(design, speed, controller, [notch])[0]
+    return assemble_bands(design, speed, controller, [notch], segment)[0]
 
 
-def assemble_bands(design: Design, speed: float, controller: ct.LTI | None, bands) -> list:
+def assemble_bands(
+    design: Design, speed: float, controller: ct.LTI | None, bands, segment: int | None = None
+) -> list:
     """:func:`assemble` (continuous) once per notch band of ``bands`` (None for no notch),
-    building the plant and controller blocks once."""
+    building the plant and controller blocks once (``segment``: the gain schedule's band
+    whose affine formula the controller uses, :func:`_pid_block`)."""
     mech, ctrl, amp, outb, amp_in_blk, _, exo, outputs, cpm, wiring0 = _parts(
-        design, speed, controller
+        design, speed, controller, segment
     )
     out = []
     for notch in bands:
@@ -605,6 +673,7 @@ def notch_loop_map(design: Design, controller: ct.LTI | None = None):
         A1, B1, *_ = assemble(design, 1.0, controller)
         A1, B1 = A1 - A0, B1 - B0
         Ts = 0.0
+    varies = controller is None and design.controller.speed_dependent
     inj = "d_sensor_{c}" if nt.placement == "series" else "d_amp_{c}"
     ii = [list(ins).index(inj.format(c=c)) for c in CHANNELS]
     oo = [list(outs).index(f"sensor_{c}") for c in CHANNELS]
@@ -616,6 +685,9 @@ def notch_loop_map(design: Design, controller: ct.LTI | None = None):
             if A0 is None:
                 A, B, C_, D_, *_ = closer(float(w))
                 x = np.exp(1j * h * w * Ts)
+            elif varies:  # a scheduled or cross-fed PID: the loop at this speed, exactly
+                A, B, C_, D_, *_ = assemble(design, float(w), controller)
+                x = 1j * h * w
             else:
                 A, B, C_, D_ = A0 + w * A1, B0 + w * B1, C, D
                 x = 1j * h * w

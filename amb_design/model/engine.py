@@ -434,8 +434,7 @@ def family_responses(
     A = fam.A_stack(speeds)
     T = fam.scale
     Bb = fam.B_stack(speeds)[:, :, ii] / T[None, :, None]
-    Cb = (fam.C * T[None, :])[oo]
-    Db = fam.D[np.ix_(oo, ii)]
+    Cb, Db = fam.outputs_at(speeds, oo, ii)  # stacks when a controller output varies
     return factorize(A, Bb, Cb, Db, fam.dt, method)
 
 
@@ -583,9 +582,12 @@ def family_synchronous(fam, speeds, inputs: Sequence[str], outputs: Sequence[str
     sp = np.atleast_1d(np.asarray(speeds, float))
     ii, oo = fam.input_index(list(inputs)), fam.output_index(list(outputs))
     T = fam.scale
-    C = (fam.C * T[None, :])[oo]
-    D = fam.D[np.ix_(oo, ii)]
-    if fam.dt:
+    C, D = fam.outputs_at(sp, oo, ii)
+    if fam.dt or fam.outputs_vary:  # per speed (sampled, or a speed-dependent controller)
+        if not fam.dt:
+            A = fam.A_stack(sp)
+            B = fam.B_stack(sp)[:, :, ii] / T[None, :, None]
+            return solve_at(A, B, C, D, 1j * harmonic * sp, U)
         A = fam.A_stack(sp)
         B = fam.B_stack(sp)[:, :, ii] / T[None, :, None]
         return solve_at(A, B, C, D, np.exp(1j * harmonic * sp * fam.dt), U)
@@ -599,7 +601,7 @@ def family_synchronous(fam, speeds, inputs: Sequence[str], outputs: Sequence[str
     out = np.empty((sp.size, len(oo), U.shape[2]), complex)
     for j in np.unique(k):
         sel = k == j
-        _, _, A0, A1, B0, B1 = parts[j]
+        _, _, A0, A1, B0, B1 = parts[j][:6]
         key = ("qz", int(j), int(harmonic))
         qz = fam._pencils.get(key)
         if qz is None:  # the family is immutable: its factorizations can be kept

@@ -14,8 +14,19 @@ the continuous family is *piecewise* affine: ``A(Omega) = A0_k + Omega*A1_k`` on
 band. The one stability verdict, :func:`amb_design.analysis.speed_stability`, certifies such a
 family band by band (:func:`amb_design.model.exact.banded_speed_certificate`); every other
 view reads the matrices through :meth:`at`, :meth:`A_stack`, :meth:`B_stack` or
-:meth:`affine_bands`, which know the bands. To make ``B``, ``C`` or ``D`` speed dependent too,
-extend the band tuple (``C``, ``D`` are one pair for all bands today).
+:meth:`affine_bands`, which know the bands.
+
+Speed-dependent controller (``[controller.cross]``, ``[controller.schedule]``). The cross-
+feedback scales controller gains by Omega, so the controller's ``C`` and ``D`` are affine in
+Omega; the closed loop stays affine (no path goes through two speed-dependent matrices: the
+plant has no feedthrough from current to position), and the outputs fed by the controller
+(``amp_in_*``) make the closed loop's ``C`` and ``D`` affine too: ``C = C0 + Omega*C1``,
+``D = D0 + Omega*D1`` (:attr:`ClosedLoopFamily.C1`, ``D1``). A gain schedule is linear in
+Omega between its breakpoints, so the loop is piecewise affine with bands at the breakpoints,
+merged with the notch's; each band is ``(lo, hi, A0, A1, B0, B1, C0, C1, D0, D1)``. ``C`` and
+``D`` read per speed through :meth:`at`, :meth:`C_stack` and :meth:`D_stack`; the attributes
+``C``, ``D`` are their values at speed 0 (the speed-independent rows are the same at every
+speed; :attr:`outputs_vary` says whether any row changes).
 
 Balancing. The seed loop is badly scaled (state rows from 1 to 1e10 when the controller works in
 ADC counts). The family carries one diagonal, power-of-two similarity ``T``
@@ -74,16 +85,20 @@ class ClosedLoopFamily:
         Affine parts (continuous designs); None for a sampled design and for a continuous one
         with the speed-tracking notch (piecewise affine: see ``bands``).
     C, D : ndarray
-        Output matrices (speed independent).
+        Output matrices at speed 0 (at every speed unless ``outputs_vary``).
     scale : ndarray
         Balancing scale ``T``: state ``i`` of the balanced system is ``x_i / T_i``.
     speed_ref : float
         Speed (rad/s) at which the scale was computed.
     bands : tuple
-        Continuous design with the notch: ``(lo, hi, A0, A1, B0, B1)`` per speed band
-        ``[lo, hi)`` (rad/s), covering the real line; empty otherwise.
+        Continuous design with the notch or a gain schedule: ``(lo, hi, A0, A1, B0, B1, C0,
+        C1, D0, D1)`` per speed band ``[lo, hi)`` (rad/s), covering the real line; empty
+        otherwise.
     notch : NotchSchedule or None
         The notch resolved over speed (:func:`amb_design.model.chain.notch_schedule`).
+    C1, D1 : ndarray or None
+        Affine speed parts of ``C``, ``D`` of an affine continuous family (cross-feedback);
+        None when they are zero.
     """
 
     design: Design
@@ -106,6 +121,9 @@ class ClosedLoopFamily:
     notch: object = None
     _pencils: dict = field(default_factory=dict, repr=False)
     _derived: dict = field(default_factory=dict, repr=False)
+    C1: np.ndarray | None = None
+    D1: np.ndarray | None = None
+    outputs_vary: bool = False
 
     # ---- matrices -----------------------------------------------------------------------------
     @property
@@ -120,10 +138,13 @@ class ClosedLoopFamily:
         one.
         """
         if self.A0 is not None:
-            return self.A0 + speed * self.A1, self.B0 + speed * self.B1, self.C, self.D
+            C, D = self.C, self.D
+            if self.C1 is not None:
+                C, D = C + speed * self.C1, D + speed * self.D1
+            return self.A0 + speed * self.A1, self.B0 + speed * self.B1, C, D
         if self.bands:
-            _, _, A0, A1, B0, B1 = self.bands[self._band(speed)]
-            return A0 + speed * A1, B0 + speed * B1, self.C, self.D
+            _, _, A0, A1, B0, B1, C0, C1, D0, D1 = self.bands[self._band(speed)]
+            return A0 + speed * A1, B0 + speed * B1, C0 + speed * C1, D0 + speed * D1
         key = float(speed)
         m = self._rebuilt.get(key)
         if m is None:
@@ -181,6 +202,32 @@ class ClosedLoopFamily:
     def B_stack(self, speeds: Sequence[float]) -> np.ndarray:
         """``B`` at every speed (not balanced), shape (len(speeds), n, m)."""
         return self._stack(speeds, 1)
+
+    def C_stack(self, speeds: Sequence[float]) -> np.ndarray:
+        """``C`` at every speed (not balanced), shape (len(speeds), p, n)."""
+        sp = np.atleast_1d(np.asarray(speeds, float))
+        if not self.outputs_vary:
+            return np.broadcast_to(self.C, (sp.size, *self.C.shape))
+        return np.stack([self.at(w)[2] for w in sp])
+
+    def D_stack(self, speeds: Sequence[float]) -> np.ndarray:
+        """``D`` at every speed, shape (len(speeds), p, m)."""
+        sp = np.atleast_1d(np.asarray(speeds, float))
+        if not self.outputs_vary:
+            return np.broadcast_to(self.D, (sp.size, *self.D.shape))
+        return np.stack([self.at(w)[3] for w in sp])
+
+    def outputs_at(self, speeds, outputs_idx, inputs_idx, balanced: bool = True):
+        """``(C, D)`` restricted to output rows ``outputs_idx`` and input columns
+        ``inputs_idx``: one pair (2-D) when they do not change with speed, else stacks over
+        ``speeds`` (3-D); ``C`` balanced (times the scale) when ``balanced``."""
+        oo, ii = outputs_idx, inputs_idx
+        T = self.scale if balanced else np.ones(self.scale.shape)
+        if not self.outputs_vary:
+            return (self.C * T[None, :])[oo], self.D[np.ix_(oo, ii)]
+        Cs = self.C_stack(speeds)[:, oo] * T[None, None, :]
+        Ds = self.D_stack(speeds)[:, oo][:, :, ii]
+        return Cs, Ds
 
     def affine_bands(self) -> list[tuple[float, float, np.ndarray, np.ndarray]]:
         """``(lo, hi, A0, A1)`` per speed band of a continuous family (one band
@@ -245,9 +292,9 @@ class ClosedLoopFamily:
         if cached is not None:
             return cached
         d = self.design
-        ki, kh, ch = d.bearings.Ki, d.bearings.Kh, d.controller.channels
+        ki, kh = d.bearings.Ki, d.bearings.Kh
         sym = ki[0] == ki[2] and ki[1] == ki[3] and kh[0] == kh[2] and kh[1] == kh[3]
-        sym = sym and ch[0] == ch[2] and ch[1] == ch[3] and self.controller is None
+        sym = sym and d.controller.xy_symmetric and self.controller is None
         sym = sym and tuple(d.base.pivot_offset) == (0.0, 0.0, 0.0)
         if sym:
             sym = self._symmetric_on_matrices()
@@ -334,6 +381,9 @@ def closed_loop_family(
     sampled = design.controller.sampled
     schedule = None
     bands = ()
+    C1 = D1 = None
+    varies = controller is None and design.controller.speed_dependent
+    gains = design.controller.schedule if controller is None else None
     if design.notch.enable:
         schedule = notch_schedule(design, controller)
     closer = sampled_closer(design, controller, schedule) if sampled else None
@@ -341,21 +391,24 @@ def closed_loop_family(
         A0, B0, C, D, ins, outs, st, dt = closer(0.0)
         A1 = B1 = None
         Aref = closer(ref)[0]
-    elif schedule is not None:
+    elif schedule is not None or gains is not None:
         bands = []
-        at0 = assemble_bands(design, 0.0, controller, schedule.bands)
-        at1 = assemble_bands(design, 1.0, controller, schedule.bands)
-        for b, m0, m1 in zip(schedule.bands, at0, at1, strict=True):
+        for lo, hi, nb, seg in _merged_bands(schedule, gains):
+            m0 = assemble_bands(design, 0.0, controller, [nb], seg)[0]
+            m1 = assemble_bands(design, 1.0, controller, [nb], seg)[0]
             A0, B0, C, D, ins, outs, st, dt = m0
-            bands.append((b.lo, b.hi, A0, m1[0] - A0, B0, m1[1] - B0))
+            bands.append((lo, hi, A0, m1[0] - A0, B0, m1[1] - B0, C, m1[2] - C, D, m1[3] - D))
         bands = tuple(bands)
         k = int(np.searchsorted([b[1] for b in bands[:-1]], ref, side="right"))
         Aref = bands[k][2] + ref * bands[k][3]
-        A0 = bands[int(np.searchsorted([b[1] for b in bands[:-1]], 0.0, side="right"))][2]
+        k0 = bands[int(np.searchsorted([b[1] for b in bands[:-1]], 0.0, side="right"))]
+        A0, C, D = k0[2], k0[6], k0[8]
     else:
         A0, B0, C, D, ins, outs, st, dt = assemble(design, 0.0, controller)
-        A1_, B1_, *_ = assemble(design, 1.0, controller)
+        A1_, B1_, C1_, D1_, *_ = assemble(design, 1.0, controller)
         A1, B1 = A1_ - A0, B1_ - B0
+        if varies:
+            C1, D1 = C1_ - C, D1_ - D
         Aref = A0 + ref * A1
     scale = balancing_scale(np.abs(Aref) + np.abs(A0))
     affine = not sampled and not bands
@@ -378,6 +431,15 @@ def closed_loop_family(
         closer,
         bands,
         schedule,
+        C1=C1,
+        D1=D1,
+        outputs_vary=bool(varies)
+        or any(
+            not (np.array_equal(b[6], bands[0][6]) and np.array_equal(b[8], bands[0][8]))
+            or np.any(b[7])
+            or np.any(b[9])
+            for b in bands
+        ),
     )
     if sampled:
         fam._rebuilt[0.0] = (A0, B0, C, D)
@@ -386,3 +448,20 @@ def closed_loop_family(
         while len(_memo) > _MEMO_SIZE:
             _memo.popitem(last=False)
     return fam
+
+
+def _merged_bands(notch, gains) -> list:
+    """``(lo, hi, notch_band, segment)`` per band of the notch (``NotchSchedule`` or None)
+    merged with the gain schedule's (``GainSchedule`` or None) breakpoints, covering the real
+    line in increasing order."""
+    nb = [(b.lo, b.hi, b) for b in notch.bands] if notch is not None else [(-np.inf, np.inf, None)]
+    if gains is None:
+        return [(lo, hi, b, None) for lo, hi, b in nb]
+    e = [-np.inf, *gains.speeds, np.inf]
+    out = []
+    for lo, hi, b in nb:
+        for k in range(len(e) - 1):
+            a2, b2 = max(lo, e[k]), min(hi, e[k + 1])
+            if b2 > a2:
+                out.append((a2, b2, b, k))
+    return out

@@ -90,6 +90,62 @@ class Report:
 # --------------------------------------------------------------------------------------------
 # sections
 # --------------------------------------------------------------------------------------------
+
+
+def _controller_tables(c) -> str:
+    """The controller's structure as HTML: the PID gains per channel (with the cross-feedback
+    and the schedule when present), or the user system's size and poles."""
+    if c.type == "pid":
+        out = table(
+            ["channel", "kP", "kI (1/s)", "kD (s)", "N (rad/s)"],
+            [
+                (ch, fmt(g.kP), fmt(g.kI), fmt(g.kD), fmt(g.N))
+                for ch, g in zip(("xu", "xd", "yu", "yd"), c.channels, strict=True)
+            ],
+        )
+        if c.cross is not None:
+            x = c.cross
+            out += (
+                "<p>Tilt cross-feedback, scaled by the rotor speed W (positive kD opposes "
+                "the gyroscopic coupling):</p>"
+            ) + table(
+                ["kP (s/rad)", "kD (s<sup>2</sup>/rad)", "N (rad/s)"],
+                [(fmt(x.kP), fmt(x.kD), fmt(x.N))],
+            )
+        if c.schedule is not None:
+            sch = c.schedule
+            names = [n for n, _ in sch.gains]
+            out += "<p>Gain schedule (linear between breakpoints, constant outside):</p>" + table(
+                ["speed (rpm)", *names],
+                [
+                    (fmt(w / RPM, ".6g"), *(fmt(sch.values(n)[j]) for n in names))
+                    for j, w in enumerate(sch.speeds)
+                ],
+            )
+        return out
+    K = c.lti()
+    poles = np.linalg.eigvals(K.A) if K.nstates else np.zeros(0)
+    kind = "state space" if c.type == "ss" else "transfer function"
+    shape = f"{K.noutputs}x{K.ninputs}"
+    return table(
+        ["controller", "size", "states", "slowest / fastest pole (rad/s)"],
+        [
+            (
+                esc(f"user {kind}"),
+                esc(shape + (" (on every channel)" if shape == "1x1" else "")),
+                str(c.n_states),
+                (
+                    fmt(float(np.min(np.abs(poles))), ".4g")
+                    + " / "
+                    + fmt(float(np.max(np.abs(poles))), ".4g")
+                )
+                if poles.size
+                else "static",
+            )
+        ],
+    )
+
+
 def section_design(ctx: Context) -> Section:
     d = ctx.design
     r, b, s, a, c = d.rotor, d.bearings, d.sensors, d.amplifier, d.controller
@@ -112,7 +168,10 @@ def section_design(ctx: Context) -> Section:
             "amplifier Kw, tau_w",
             f"{fmt(a.gain, '.4g')} A/count, {fmt(a.time_constant * 1e6, '.4g')} &micro;s",
         ),
-        ("proportional stiffness ks Kad kP Kw Ki", fmt(d.loop_gain_per_m[0], ".4g", "N/m")),
+        (
+            "proportional stiffness ks Kad kP Kw Ki",
+            fmt(d.loop_gain_per_m[0], ".4g", "N/m") if c.type == "pid" else "n/a (user controller)",
+        ),
         (
             "speed range (nominal)",
             f"{fmt(d.speed.min_rpm, '.5g')} to {fmt(d.speed.max_rpm, '.5g')} rpm "
@@ -121,15 +180,14 @@ def section_design(ctx: Context) -> Section:
         ("base model, JD", f"{esc(d.base.model)}, {fmt(d.base.JD, '.4g')} kg m<sup>2</sup>"),
         ("pivot offset", ", ".join(fmt(x, ".3g") for x in d.base.pivot_offset) + " m"),
     ]
-    gains = table(
-        ["channel", "kP", "kI (1/s)", "kD (s)", "N (rad/s)"],
-        [
-            (ch, fmt(g.kP), fmt(g.kI), fmt(g.kD), fmt(g.N))
-            for ch, g in zip(("xu", "xd", "yu", "yd"), c.channels, strict=True)
-        ],
-    )
+    gains = _controller_tables(c)
+    kind = {
+        "pid": "decentralized PID",
+        "ss": f"user state space, {c.n_states} states",
+        "tf": f"user transfer function per channel, {c.n_states} states",
+    }[c.type]
     ctrl = (
-        f"Controller: decentralized {esc(c.type.upper())} on ADC counts, "
+        f"Controller: {esc(kind)} on ADC counts, "
         + (
             f"sampled at Ts = {fmt(c.Ts * 1e6, '.4g')} &micro;s with {c.delay_samples} sample(s) "
             f"of computation delay ({esc(c.discretization)} discretization)"

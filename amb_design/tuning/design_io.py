@@ -40,12 +40,13 @@ def tuning_values(design: Design) -> dict[str, float]:
     >>> tuning_values(amb.load_design())["kD"]
     0.02
     """
-    g = design.controller.channels[0]
+    nan = float("nan")  # a user (ss, tf) controller has no PID gains
+    g = design.controller.channels[0] if design.controller.channels else None
     return {
-        "kP": float(g.kP),
-        "kI": float(g.kI),
-        "kD": float(g.kD),
-        "N": float(g.N),
+        "kP": float(g.kP) if g else nan,
+        "kI": float(g.kI) if g else nan,
+        "kD": float(g.kD) if g else nan,
+        "N": float(g.N) if g else nan,
         "speed_rpm": float(design.speed.nominal_rpm),
         "lam": float(design.feedforward.lam),
         "notch": float(design.notch.enable),
