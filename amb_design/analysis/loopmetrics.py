@@ -265,7 +265,11 @@ def _search(
         return res.entries(kk[rows], jj[rows], jj[rows])(np.asarray(w, float))
 
     A, B, C, D = stack
-    stk = SisoStack(A[kk], B[kk, :, jj], C[jj, :], D[jj, jj], res.dt, evaluate)
+    if C.ndim == 3:  # per speed (a speed-dependent controller feeds the outputs)
+        Cq, Dq = C[kk, jj, :], D[kk, jj, jj]
+    else:
+        Cq, Dq = C[jj, :], D[jj, jj]
+    stk = SisoStack(A[kk], B[kk, :, jj], Cq, Dq, res.dt, evaluate)
     with np.errstate(divide="ignore", invalid="ignore"):
         Sg = res.diagonal(ks, W)[:, :, reps].transpose(0, 2, 1).reshape(K * J, F)  # (Q, F)
         pk, wpk = peak_search(lambda w: np.abs(Sq(w)), Wp, np.abs(Sg))

@@ -178,22 +178,23 @@ class _Model:
         fam = closed_loop_family(design)
         st = list(fam.states)
         R, _, P = structure.rows(st)
-        comps = structure.split(fam.A0, fam.A1 * self.speed, st)
-        M0, A1 = comps[0], comps[5]
+        A0_, A1_, B0_, B1_ = _affine_parts(fam, self.speed)
+        comps = structure.split(A0_, A1_ * self.speed, st)
+        M0, A1 = comps[0], sum(comps[5:])
         ins = list(fam.inputs)
         Bcols = {}
         for a in axes:
             cr, ca = ins.index(f"thetadot_{a}"), ins.index(f"thetaddot_{a}")
-            Bcols[a] = (structure.clean(fam.B1[:, [cr]] * self.speed, R), fam.B0[:, ca].copy())
-            if Bcols[a][0] is None or np.abs(fam.B0[:, cr]).max() > 1e-12 * np.abs(fam.B1).max():
+            Bcols[a] = (structure.clean(B1_[:, [cr]] * self.speed, R), B0_[:, ca].copy())
+            if Bcols[a][0] is None or np.abs(B0_[:, cr]).max() > 1e-12 * np.abs(B1_).max():
                 raise RuntimeError("rate input at zero speed: model structure changed")
         dam = [ins.index(f"d_amp_{c}") for c in CHANNELS]
-        Bd = fam.B0[:, dam]
+        Bd = B0_[:, dam]
         Bd = structure.clean(Bd, P)
         if Bd is None:
             raise RuntimeError("d_amp enters outside the amplifier rows: model structure changed")
         outs = list(fam.outputs)
-        C = fam.C[[outs.index(o) for o in outputs]]
+        C = fam.at(self.speed)[2][[outs.index(o) for o in outputs]]
         Bcols = {a: (b[0][:, 0], b[1]) for a, b in Bcols.items()}
         # channel vectors (believed), per axis: d_amp per unit basis signal
         self.V = {a: channel_vectors(design, speed, sensors, basis, a) for a in axes}
@@ -252,6 +253,17 @@ class _Model:
                     "structured scaling of the closed loop does not match a rebuild with "
                     "Design.with_params: the model's structure changed"
                 )
+
+
+def _affine_parts(fam, speed: float):
+    """``(A0, A1, B0, B1)`` of the continuous family's affine formula at ``speed`` (rad/s):
+    the family's, or that of the gain schedule's band holding ``speed`` (a mismatched speed
+    ``speed * fW`` is evaluated with that band's formula, extended linearly)."""
+    if fam.A0 is not None:
+        return fam.A0, fam.A1, fam.B0, fam.B1
+    if fam.bands:
+        return fam.bands[fam._band(speed)][2:6]
+    raise InputError("family", "a sampled loop is not affine in speed")
 
 
 def _segments(profile, axes, tail):

@@ -68,11 +68,15 @@ def rows(states: Sequence[str]) -> tuple[list[int], list[int], list[int]]:
 
 
 def split(A0: np.ndarray, A1: np.ndarray, states: Sequence[str]) -> list[np.ndarray]:
-    """``[M0, M1, M2, M3, M4, G]`` with ``A0 = M0 + ... + M4`` and ``G = A1`` (the gyroscopic
-    part times the reference speed), scaled per scenario by :func:`factors`.
+    """``[M0, M1, M2, M3, M4, G, GP, GO]`` with ``A0 = M0 + ... + M4`` and ``A1 = G + GP +
+    GO`` (the speed part times the reference speed), scaled per scenario by :func:`factors`:
+    ``G`` the gyroscopic terms (tilt rows), ``GP`` a speed-dependent controller's terms in the
+    amplifier rows (cross-feedback or gain schedule: scaled by the speed and 1/tau_w), ``GO``
+    its terms in other rows (a Pade delay's: scaled by the speed). ``GP`` and ``GO`` are zero
+    for a plain PID.
 
-    Raises RuntimeError when the loop's structure is not the expected one (gyroscopic terms
-    outside the tilt rows)."""
+    Raises RuntimeError when the loop's structure is not the expected one (speed terms in the
+    translation rows)."""
     R, Rt, P = rows(states)
     n = A0.shape[0]
     notP = [j for j in range(n) if j not in P]
@@ -85,10 +89,17 @@ def split(A0: np.ndarray, A1: np.ndarray, states: Sequence[str]) -> list[np.ndar
     M1, M2, M3 = part(R, P), part(R, notP), part(Rt, P)
     M4 = part(P, list(range(n)))
     M0 = A0 - M1 - M2 - M3 - M4
-    G = clean(A1, R)
-    if G is None:
-        raise RuntimeError("gyroscopic terms outside the tilt rows: model structure changed")
-    return [M0, M1, M2, M3, M4, G]
+    G = np.zeros((n, n))
+    G[R] = A1[R]
+    GP = np.zeros((n, n))
+    GP[P] = A1[P]
+    GO = A1 - G - GP
+    _, Rt, _ = rows(states)
+    big = np.abs(A1).max()
+    if big > 0 and np.abs(GO[Rt]).max() > 1e-12 * big:
+        raise RuntimeError("speed terms in the translation rows: model structure changed")
+    GO[np.abs(GO) <= 1e-12 * big] = 0.0
+    return [M0, M1, M2, M3, M4, G, GP, GO]
 
 
 def factors(JdJD: float, eq21: bool, fJp, fJd, fKi, ftau, fW):
@@ -96,6 +107,16 @@ def factors(JdJD: float, eq21: bool, fJp, fJd, fKi, ftau, fW):
     the rate input (the gyroscopic disturbance), from the true/believed factors."""
     e = (1.0 + fJd * JdJD) / (1.0 + JdJD) if eq21 else np.ones_like(fJd)
     phi = np.stack(
-        [np.ones_like(fJd), fKi * e / fJd, e / fJd, fKi, 1.0 / ftau, fJp * fW / fJd], axis=1
+        [
+            np.ones_like(fJd),
+            fKi * e / fJd,
+            e / fJd,
+            fKi,
+            1.0 / ftau,
+            fJp * fW / fJd,
+            fW / ftau,
+            fW * np.ones_like(fJd),
+        ],
+        axis=1,
     )
     return phi, fJp * fW * e / fJd
