@@ -199,9 +199,11 @@ texts = st.text(alphabet=st.characters(exclude_categories=("Cs",)), max_size=40)
     chans=st.booleans(),
     seed_int=st.integers(0, 2**63 - 1),
     gate_off=st.booleans(),
+    cross=st.one_of(st.none(), st.floats(-1e-3, 1e-3)),
+    sched=st.one_of(st.none(), st.lists(st.floats(1.0, 30.0), min_size=2, max_size=4)),
 )
 def test_every_accepted_design_round_trips(
-    tmp_path_factory, name, description, mass, kI, ts, chans, seed_int, gate_off
+    tmp_path_factory, name, description, mass, kI, ts, chans, seed_int, gate_off, cross, sched
 ):
     raw = copy.deepcopy(SEED)
     raw["name"], raw["description"] = name, description
@@ -212,6 +214,14 @@ def test_every_accepted_design_round_trips(
     if chans:
         raw["controller"]["channels"] = {"xd": {"kP": 16.0}, "yu": {"kD": 0.021, "N": 9e3}}
     raw["gates"] = {"min_disk_margin": False} if gate_off else {"maneuvers": ["B"]}
+    if cross is not None:
+        raw["controller"]["cross"] = {"kD": cross, "kP": -0.5 * cross}
+    if sched is not None:
+        raw["controller"].setdefault("channels", {}).get("xd", {}).pop("kP", None)
+        raw["controller"]["schedule"] = {
+            "speed_rpm": [1000.0 * k for k in range(len(sched))],
+            "kP": sched,
+        }
     d = amb.design_from_dict(raw)
     _round_trip(d, tmp_path_factory)
 
