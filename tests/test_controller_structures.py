@@ -173,6 +173,25 @@ def test_sampled_cross_feedback_follows_the_continuous_loop(seed):
     np.testing.assert_allclose(s.real, ref.real, atol=6.0)
 
 
+def test_series_notch_with_a_speed_dependent_controller_stays_affine(seed):
+    # the notch's rotation moves to its input side for a speed-dependent controller (else the
+    # series notch's speed-linear output would meet the controller's speed-linear gains): the
+    # same filter, so a zero cross gain (which switches the realization) changes nothing ...
+    d0 = seed.updated({"notch.enable": True})
+    dz = d0.updated({"controller.cross.kD": 0.0})
+    dc = d0.updated({"controller.cross.kD": 2e-4})
+    for rpm in (700.0, 3900.0):
+        W = rpm * RPM
+        _same_spectrum(_eig(dz, W), _eig(d0, W), 1e-12)
+        g0 = amb.closed_loop(d0, W)["sensor_xu", "d_sensor_xu"](300j)
+        gz = amb.closed_loop(dz, W)["sensor_xu", "d_sensor_xu"](300j)
+        assert abs(gz - g0) <= 1e-10 * abs(g0)
+        # ... and the banded family of the cross design is its loop at every speed
+        A = amb.closed_loop(dc, W).A
+        fam = amb.closed_loop_family(dc)
+        np.testing.assert_allclose(fam.at(W)[0], A, rtol=0, atol=1e-11 * np.abs(A).max())
+
+
 # ---- (d) ss and tf with the PID's own realization --------------------------------------------
 def _pid_tf(g):
     """kP + kI/s + kD N s/(s + N) over the common denominator s (s + N)."""

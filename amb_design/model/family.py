@@ -441,6 +441,8 @@ def closed_loop_family(
             for b in bands
         ),
     )
+    if varies and not sampled:
+        _check_affine(fam, design, controller, ref)
     if sampled:
         fam._rebuilt[0.0] = (A0, B0, C, D)
     if memo:
@@ -465,3 +467,18 @@ def _merged_bands(notch, gains) -> list:
             if b2 > a2:
                 out.append((a2, b2, b, k))
     return out
+
+
+def _check_affine(fam, design, controller, speed: float) -> None:
+    """A speed-dependent controller's family against a direct assembly at ``speed`` (rad/s,
+    the balancing speed): the affine (banded) parts must give the loop there. A loop whose
+    speed terms multiply (quadratic in speed) would disagree: refused, not answered wrongly."""
+    notch = fam.notch.band_at(speed) if fam.notch is not None else None
+    A, B, C, D, *_ = assemble(design, speed, controller, notch)
+    for got, want in zip(fam.at(speed), (A, B, C, D), strict=True):
+        if np.abs(got - want).max() > 1e-9 * max(np.abs(want).max(), 1e-300):
+            raise InputError(
+                "controller",
+                "the closed loop with this speed-dependent controller is not affine in speed "
+                "(a speed term multiplies another); the exact speed family cannot represent it",
+            )

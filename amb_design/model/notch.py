@@ -198,15 +198,27 @@ def notch_block(design: Design, band: NotchBand, speed: float, Ts: float = 0.0) 
     A = np.zeros((n, n))
     B = np.zeros((n, 4))
     C = np.zeros((4, n))
+    # With a speed-dependent controller (cross-feedback, gain schedule) the rotation goes to
+    # the input side: C, which a series notch feeds into the controller's speed-linear D,
+    # stays constant, and the loop stays affine in speed. The two realizations have the same
+    # transfer function: with P_ij = Re T_ij I + Im T_ij J2 (commuting with J2, so with R),
+    # the states u_i = sum_j P_ij x_j obey u_i' = R u_i + sum_j P_ij [g, 0]^T z_j and give
+    # w_i = [1, 0] u_i = sum_j [Re T_ij, Im T_ij] x_j.
+    on_input = design.controller.speed_dependent
     for k, h in enumerate(hs):
         R = sla.expm(h * speed * Ts * J2) if Ts else h * speed * J2
         g = 2.0 * eps * (Ts if Ts else 1.0)
         for j in range(4):
             r = 8 * k + 2 * j
             A[r : r + 2, r : r + 2] = R
-            B[r, j] = g
-            C[:, r] = T[k, :, j].real
-            C[:, r + 1] = T[k, :, j].imag
+            if on_input:  # state pair r belongs to output channel j
+                B[r, :] = g * T[k, j, :].real
+                B[r + 1, :] = -g * T[k, j, :].imag
+                C[j, r] = 1.0
+            else:  # state pair r belongs to input channel j
+                B[r, j] = g
+                C[:, r] = T[k, :, j].real
+                C[:, r + 1] = T[k, :, j].imag
     return Block(A, B, C, np.zeros((4, 4)), ins, outs, names)
 
 
