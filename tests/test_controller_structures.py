@@ -369,3 +369,22 @@ def test_gates_run_on_a_cross_and_a_tf_design(seed, tmp_path, capsys, which):
     assert main(["--design", str(path)]) in (0, 1)
     out = capsys.readouterr().out
     assert "summary:" in out and "stable_over_speed_range" in out and "PROVED" in out
+
+
+@pytest.mark.parametrize("which", ["cross", "sched", "tf"])
+def test_tuning_view_evaluates_every_structure_and_refuses_absent_gains(seed, which):
+    from amb_design.errors import InputError
+    from amb_design.tuning import evaluate, tuned_design
+
+    d = {
+        "cross": lambda: seed.updated({"controller.cross.kD": 2e-4}),
+        "sched": lambda: seed.updated(SCHED),
+        "tf": lambda: _user(seed, "tf"),
+    }[which]()
+    r = evaluate(d, speeds=np.linspace(0.0, d.speed.max, 5), maneuver=None)
+    assert np.isfinite(r.channel_summary("xu")["peak"]) and r.zones["xu"] in "AB"
+    if which == "cross":
+        assert tuned_design(d, {"kD": 0.025}).controller.cross == d.controller.cross
+    else:  # a scheduled kP, or no kP at all: the slider has nothing to set
+        with pytest.raises(InputError, match=r"values\.kP"):
+            tuned_design(d, {"kP": 20.0})

@@ -124,6 +124,9 @@ def tuning_app(
     ------
     ImportError
         If ipywidgets is not installed (``pip install amb_design[notebook]``).
+    InputError
+        For a design whose controller has no shared PID gains to slide (a user ``ss`` or
+        ``tf`` system, or a gain schedule).
     """
     try:
         import ipywidgets as W
@@ -138,6 +141,17 @@ def tuning_app(
     base = load_design(design) if isinstance(design, str | Path) else design
     if not isinstance(base, Design):
         raise InputError("design", f"expected a Design or preset name; got {type(design)}")
+    if base.controller.type != "pid" or base.controller.schedule is not None:
+        raise InputError(
+            "design",
+            "the tuning app's sliders set the shared PID gains; this design's controller is "
+            + (
+                f"a user {base.controller.type!r} system"
+                if base.controller.type != "pid"
+                else "gain-scheduled (controller.schedule)"
+            )
+            + ": evaluate it with amb_design.tuning.evaluate or the report",
+        )
     vals = tuning_values(base)
     if lam is not None:
         vals["lam"] = float(lam)

@@ -87,6 +87,22 @@ def tuned_design(design: Design, values: Mapping[str, float]) -> Design:
         Re-validated by :meth:`Design.updated` (a bad value raises ``DesignError``).
     """
     vals = _check_values(values)
+    ctrl = design.controller
+    for k in ("kP", "kI", "kD", "N"):
+        if k not in vals:
+            continue
+        if ctrl.type != "pid":
+            raise InputError(
+                f"values.{k}",
+                f"a PID gain; the design's controller is a user {ctrl.type!r} system "
+                "(controller.type), which has none",
+            )
+        if ctrl.schedule is not None and ctrl.schedule.has(k):
+            raise InputError(
+                f"values.{k}",
+                f"the design schedules {k} over speed (controller.schedule.{k}), which "
+                "replaces the constant gain; change the schedule instead",
+            )
     for k in _SWITCHES:
         if k in vals:
             if vals[k] not in (0.0, 1.0):
