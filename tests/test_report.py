@@ -173,8 +173,10 @@ def test_bad_speeds_are_rejected(tmp_path, capsys):
         {"controller.Ts": 1e-4, "controller.delay_samples": 1},
         {"base.model": "coupled", "base.attitude_bandwidth_hz": 0.5},
         {"base.model": "eq21"},
+        # a speed-dependent controller: its C, D change with speed (amp_in rows)
+        {"controller.cross.kD": 2e-4},
     ],
-    ids=["sampled_100us", "coupled", "eq21"],
+    ids=["sampled_100us", "coupled", "eq21", "cross_feedback"],
 )
 def test_quick_report_on_every_kind_of_design(tmp_path, seed, changes, quick_report):
     path = amb.dump_design(seed.updated(changes), tmp_path / "d.toml")
