@@ -453,8 +453,10 @@ class Controller:
         chans = tuple(dataclasses.replace(g, **rep) for g in self.channels)
         cross = self.cross
         if cross is not None:
-            cr = {k[6:]: sch.value(k, speed, segment) for k in ("cross_kP", "cross_kD")}
-            cross = dataclasses.replace(cross, **{k: v for k, v in cr.items() if sch.has(k)})
+            cr = {
+                k[6:]: sch.value(k, speed, segment) for k in ("cross_kP", "cross_kD") if sch.has(k)
+            }
+            cross = dataclasses.replace(cross, **cr)
         return chans, cross
 
     def lti(self):
@@ -895,11 +897,22 @@ class Design:
         changes : mapping
             ``{"controller.kP": 20.0, "speed.nominal_rpm": 2000.0}``; keys in file units.
             ``controller.kP`` etc. set every channel's shared gain (per-channel overrides go
-            under ``controller.channels.xu.kP``).
+            under ``controller.channels.xu.kP``); ``controller.cross.kD`` a cross-feedback
+            gain, ``controller.schedule.kP`` a list (one value per breakpoint of
+            ``controller.schedule.speed_rpm``).
 
         Returns
         -------
         Design
+
+        Examples
+        --------
+        >>> import amb_design as amb
+        >>> d = amb.load_design().updated({"controller.cross.kD": 3e-4,
+        ...     "controller.schedule.speed_rpm": [0.0, 4000.0],
+        ...     "controller.schedule.kD": [0.02, 0.03]})
+        >>> d.controller.cross.kD, d.controller.gains_at(2000 * amb.RPM)[0][0].kD
+        (0.0003, 0.025)
         """
         raw = self.to_dict()
         for key, value in changes.items():

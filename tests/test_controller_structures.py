@@ -115,14 +115,15 @@ SCHED = {
 }
 
 
+@pytest.mark.parametrize("cross", [{}, {"controller.cross.kD": 2e-4}], ids=["pid", "cross"])
 @pytest.mark.parametrize("rpm", [1000.0, 2500.0, 4000.0, 5000.0])
-def test_schedule_is_the_pid_of_the_interpolated_gains(seed, rpm):
-    d = seed.updated(SCHED)
+def test_schedule_is_the_pid_of_the_interpolated_gains(seed, rpm, cross):
+    d = seed.updated({**SCHED, **cross})
     W = rpm * RPM
     sp = SCHED["controller.schedule.speed_rpm"]
     kP = float(np.interp(rpm, sp, SCHED["controller.schedule.kP"]))  # constant outside
     kD = float(np.interp(rpm, sp, SCHED["controller.schedule.kD"]))
-    plain = seed.updated({"controller.kP": kP, "controller.kD": kD})
+    plain = seed.updated({"controller.kP": kP, "controller.kD": kD, **cross})
     ref = _eig(plain, W)
     _same_spectrum(_eig(d, W), ref, 1e-10)  # rounding of the interpolation only
     fam = amb.closed_loop_family(d)
