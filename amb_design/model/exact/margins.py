@@ -241,12 +241,27 @@ def gain_margins(A, B, C, D, dt: float = 0.0) -> GainMargins:
             if mg > 100 * noise:
                 break
         else:
-            raise SolverFailure(
-                f"cannot decide the unstable count for k in ({a:.9g}, {b:.9g}): a pole is "
-                "within rounding of the stability boundary throughout",
-                status="marginal",
-            )
+            c = -1  # undecided: from a neighbour below, or a bound
         counts[i] = c
+    if np.any(counts < 0):
+        # the count changes only where a pole crosses: across a candidate gain where no
+        # pole's real part changes sign (Newton step), an undecided interval takes its
+        # neighbour's count
+        passable = []
+        for k in ks:
+            kp = k / (1.0 + k * d)
+            crossing = (k_ill is not None and k == k_ill) or _axis_check(
+                A0, A1, kp, max(abs(kp), 1.0), newton_only=True
+            )[0]
+            passable.append(not crossing)
+        changed = True
+        while changed and np.any(counts < 0):
+            changed = False
+            for i in np.flatnonzero(counts < 0):
+                for j, e in ((i - 1, i - 1), (i + 1, i)):
+                    if 0 <= j < counts.size and counts[j] >= 0 and passable[e]:
+                        counts[i], changed = counts[j], True
+                        break
     cg, cf, cc = [], [], []
     for j, k in enumerate(ks):
         change = counts[j + 1] - counts[j]
@@ -262,8 +277,16 @@ def gain_margins(A, B, C, D, dt: float = 0.0) -> GainMargins:
             cc.append(change)
     cg, cf, cc = np.asarray(cg, float), np.asarray(cf, float), np.asarray(cc, int)
     i1 = int(np.searchsorted(edges, 1.0, side="right") - 1)
+    if counts[i1] < 0:
+        raise SolverFailure(
+            f"cannot decide the unstable count for k in ({edges[i1]:.9g}, "
+            f"{edges[i1 + 1]:.9g}), the nominal gain's interval: a pole is within rounding "
+            "of the stability boundary throughout",
+            status="marginal",
+        )
     nominal_is_edge = bool(np.any(np.isclose(ks, 1.0, rtol=_MERGE_TOL, atol=0)))
     stable = bool(counts[i1] == 0 and not nominal_is_edge)
+    bounded = []
     if stable:
         lo_i, hi_i = i1, i1
         while lo_i > 0 and counts[lo_i - 1] == counts[i1]:
@@ -271,6 +294,12 @@ def gain_margins(A, B, C, D, dt: float = 0.0) -> GainMargins:
         while hi_i < counts.size - 1 and counts[hi_i + 1] == counts[i1]:
             hi_i += 1
         k_down, k_up = float(edges[lo_i]), float(edges[hi_i + 1])
+        # an undecided interval next to the stable stretch: the margin reaches at least to
+        # its edge (a bound, said so), e.g. a gain beyond 1e4 where A - k B C is rounding
+        if lo_i > 0 and counts[lo_i - 1] < 0:
+            bounded.append(f"gain may drop at least to {k_down:.6g} (below: undecided)")
+        if hi_i < counts.size - 1 and counts[hi_i + 1] < 0:
+            bounded.append(f"gain may rise at least to {k_up:.6g} (above: undecided)")
     else:
         k_down = k_up = 1.0
 
@@ -303,8 +332,9 @@ def gain_margins(A, B, C, D, dt: float = 0.0) -> GainMargins:
             "where the n-pencil or the bialternate pencil in kappa is singular; unstable count "
             "checked inside each k interval"
             + ("; discrete loop via the bilinear map, counts on the unit circle" if dt else "")
+            + "".join(f"; {b}" for b in bounded)
         ),
-        bound="exact",
+        bound="lower bound" if bounded else "exact",
         elapsed_s=time.perf_counter() - t0,
     )
 
