@@ -40,12 +40,13 @@ def tuning_values(design: Design) -> dict[str, float]:
     >>> tuning_values(amb.load_design())["kD"]
     0.02
     """
-    g = design.controller.channels[0]
+    nan = float("nan")  # a user (ss, tf) controller has no PID gains
+    g = design.controller.channels[0] if design.controller.channels else None
     return {
-        "kP": float(g.kP),
-        "kI": float(g.kI),
-        "kD": float(g.kD),
-        "N": float(g.N),
+        "kP": float(g.kP) if g else nan,
+        "kI": float(g.kI) if g else nan,
+        "kD": float(g.kD) if g else nan,
+        "N": float(g.N) if g else nan,
         "speed_rpm": float(design.speed.nominal_rpm),
         "lam": float(design.feedforward.lam),
         "notch": float(design.notch.enable),
@@ -86,6 +87,22 @@ def tuned_design(design: Design, values: Mapping[str, float]) -> Design:
         Re-validated by :meth:`Design.updated` (a bad value raises ``DesignError``).
     """
     vals = _check_values(values)
+    ctrl = design.controller
+    for k in ("kP", "kI", "kD", "N"):
+        if k not in vals:
+            continue
+        if ctrl.type != "pid":
+            raise InputError(
+                f"values.{k}",
+                f"a PID gain; the design's controller is a user {ctrl.type!r} system "
+                "(controller.type), which has none",
+            )
+        if ctrl.schedule is not None and ctrl.schedule.has(k):
+            raise InputError(
+                f"values.{k}",
+                f"the design schedules {k} over speed (controller.schedule.{k}), which "
+                "replaces the constant gain; change the schedule instead",
+            )
     for k in _SWITCHES:
         if k in vals:
             if vals[k] not in (0.0, 1.0):
