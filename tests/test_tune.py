@@ -9,7 +9,7 @@ import pytest
 import amb_design as amb
 from amb_design.design import CHANNELS, RPM
 from amb_design.tune import ccp as C
-from amb_design.tune.structure import basis, gains_of
+from amb_design.tune.structure import basis, gains_of, unit_designs
 
 A, KD, MS = 1.0, 2.0, 2.0  # P = 1/(s^2 - a^2), PD kP + kD s with kD fixed; max kP s.t. |S| <= Ms
 
@@ -97,8 +97,10 @@ def test_siso_step_keeps_the_constraint_at_the_points():
             assert C.peak(blocks, np.array(s.gains)) <= MS * (1 + 1e-9)
 
 
-@pytest.mark.parametrize("speed_rpm", [0.0, 4000.0])
-def test_plant_parametrization_matches_the_engine(speed_rpm):
+@pytest.mark.parametrize(
+    "speed_rpm, cross", [(0.0, (0.0, 0.0)), (4000.0, (0.0, 0.0)), (4000.0, (2e-3, 3e-4))]
+)
+def test_plant_parametrization_matches_the_engine(speed_rpm, cross):
     """G from the engine's S at the seed gains, closed with other gains through the affine
     basis, equals the engine's S of the design with those gains (rebuilt independently)."""
     from amb_design.analysis.loops import frequency_responses
@@ -109,9 +111,12 @@ def test_plant_parametrization_matches_the_engine(speed_rpm):
     w = np.logspace(0, 4, 25)
     pl = _Plants(d, gains_of(d))
     G, B, _ = pl.plant({}, W, w)
-    k1 = np.array([40.0, 20.0, 0.05, 0.0, 0.0])
+    k1 = np.array([40.0, 20.0, 0.05, *cross])
     S = np.linalg.inv(np.eye(4) + G @ np.tensordot(k1, B, axes=(0, 0)))
-    d1 = d.updated({"controller.kP": 40.0, "controller.kI": 20.0, "controller.kD": 0.05})
+    ch = {"controller.kP": 40.0, "controller.kI": 20.0, "controller.kD": 0.05}
+    if any(cross):
+        ch |= {"controller.cross.kP": cross[0], "controller.cross.kD": cross[1]}
+    d1 = d.updated(ch)
     io = [f"d_sensor_{c}" for c in CHANNELS], [f"sensor_{c}" for c in CHANNELS]
     S1 = frequency_responses(d1, [W], w, *io)[0]
     # both are O(1) responses of a 20-state loop: 1e-7 absolute is far above rounding
@@ -120,13 +125,14 @@ def test_plant_parametrization_matches_the_engine(speed_rpm):
 
 def test_basis_is_the_pid():
     """kP + kI/s + kD N s/(s + N) on the diagonal (the PID of model.chain's docstring)."""
+    d = amb.load_design("seed_table1")
     w = np.array([3.0, 300.0])
-    N = 1e4
-    K = np.tensordot(np.array([15.0, 0.5, 0.02, 0, 0]), basis(w, 100.0, N), axes=(0, 0))
+    N = d.controller.channels[0].N
+    K = np.tensordot(np.array([15.0, 0.5, 0.02, 0, 0]), basis(unit_designs(d), w, 100.0), 1)
     s = 1j * w
     ref = 15.0 + 0.5 / s + 0.02 * N * s / (s + N)
     np.testing.assert_allclose(np.diagonal(K, axis1=1, axis2=2), np.repeat(ref[:, None], 4, 1))
-    assert np.all(K[:, 0, 1:] == 0)
+    assert np.all(np.abs(K[:, 0, 1:]) < 1e-12 * np.abs(ref[:, None]))
 
 
 def test_cli_refuses_a_foreign_out(tmp_path, capsys):

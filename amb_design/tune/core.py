@@ -33,7 +33,7 @@ import numpy as np
 from ..design import CHANNELS, MAX_SPEED_RPM, RPM, Design
 from ..errors import DesignError, InputError
 from . import ccp as _ccp
-from .structure import GAINS, basis, cross_matrix, gains_of, structure_gains
+from .structure import GAINS, basis, gains_of, structure_gains, unit_designs
 
 __all__ = ["TuneGoals", "TuneResult", "tune"]
 
@@ -263,7 +263,8 @@ class _Plants:
     def __init__(self, design: Design, k0: np.ndarray):
         self.design = design
         self.k0 = k0
-        self.N = design.controller.channels[0].N
+        self.units = unit_designs(design)
+        self._basis: dict = {}
         self._fam: dict = {}
         self._designs: dict = {}
 
@@ -287,7 +288,10 @@ class _Plants:
             d, [speed], omega, ins, [f"sensor_{c}" for c in CHANNELS], family=fam
         )[0]
         S0 = H[..., :4]
-        B = basis(omega, speed, self.N)
+        key = (float(speed), np.asarray(omega).tobytes())
+        if key not in self._basis:
+            self._basis[key] = basis(self.units, omega, speed)
+        B = self._basis[key]
         K0 = np.tensordot(self.k0, B, axes=(0, 0))
         Si = np.linalg.inv(S0)
         G = (Si - np.eye(4)) @ np.linalg.inv(K0)
@@ -606,5 +610,3 @@ def tune(design: Design, goals: TuneGoals | None = None, *, progress=None) -> Tu
         goals=goals,
     )
 
-
-_ = cross_matrix  # the cross pattern lives in .structure

@@ -3,9 +3,11 @@ gains) and the design it writes.
 
 The structure is the design file's ``[controller]``: shared PID gains ``kP, kI (1/s), kD (s)``
 on every channel (``N`` fixed) and, optionally, the tilt cross-feedback ``[controller.cross]``
-scaled by the rotor speed W (``cross_kP`` s/rad, ``cross_kD`` s^2/rad). At a fixed speed the
-4x4 controller frequency response ``K(jw; k) = sum_j k_j B_j(jw, W)`` is linear in the gains
-``k``; this module holds the basis ``B_j``.
+scaled by the rotor speed W (``cross_kP`` s/rad, ``cross_kD`` s^2/rad; its sign convention is
+:class:`amb_design.design.CrossGains`'). At a fixed speed the 4x4 controller frequency
+response ``K(jw; k) = sum_j k_j B_j(jw, W)`` is linear in the gains ``k``; the basis ``B_j``
+is the chain's own controller block of unit-gain designs (nothing of the controller is
+re-implemented here).
 
 Sign convention (the PID's, :mod:`amb_design.model.chain`): the controller maps ADC counts ``e``
 to ``v`` and the amplifier receives ``u = -v``; the loop's output sensitivity is
@@ -19,7 +21,7 @@ import numpy as np
 from ..design import Design
 from ..errors import DesignError
 
-__all__ = ["GAINS", "STRUCTURES", "basis", "cross_matrix", "gains_of", "structure_gains"]
+__all__ = ["GAINS", "STRUCTURES", "basis", "gains_of", "structure_gains", "unit_designs"]
 
 #: Names of the tunable gains, in the order of the gain vector.
 GAINS = ("kP", "kI", "kD", "cross_kP", "cross_kD")
@@ -36,36 +38,47 @@ def structure_gains(structure: str) -> tuple[str, ...]:
     return STRUCTURES[structure]
 
 
-def cross_matrix() -> np.ndarray:
-    """The 4x4 cross-feedback pattern X (channels xu, xd, yu, yd): ``v += W c(s) X e``.
+def unit_designs(design: Design) -> list[Design]:
+    """The design at the gains ``b = (1, 0, 0, 0, 0)`` and at ``b + e_j`` for the other gains
+    (all channels, filters ``N`` kept; kP must stay > 0 in a design): the controller is
+    linear in the gains, so ``K(b)`` and the differences ``K(b + e_j) - K(b)`` are the basis of
+    :func:`basis`. A design without ``[controller.cross]`` gets one with its channels' ``N``."""
+    N = design.controller.channels[0].N
+    cross = design.controller.cross
+    out = []
+    for j in range(len(GAINS)):
+        v = np.eye(len(GAINS))[0] + (np.eye(len(GAINS))[j] if j else 0.0)
+        out.append(
+            design.updated(
+                {
+                    "controller.kP": v[0],
+                    "controller.kI": v[1],
+                    "controller.kD": v[2],
+                    "controller.cross.kP": v[3],
+                    "controller.cross.kD": v[4],
+                    "controller.cross.N": cross.N if cross is not None else N,
+                }
+            )
+        )
+    return out
 
-    ``e_tx = (e_xu - e_xd)/2``, ``e_ty = (e_yu - e_yd)/2``; ``c_x = W c e_ty`` goes to
-    ``v_xu += c_x, v_xd -= c_x``; ``c_y = -W c e_tx`` to ``v_yu += c_y, v_yd -= c_y``.
-    """
-    a_x = np.array([0.5, -0.5, 0.0, 0.0])
-    a_y = np.array([0.0, 0.0, 0.5, -0.5])
-    b_x = np.array([1.0, -1.0, 0.0, 0.0])
-    b_y = np.array([0.0, 0.0, 1.0, -1.0])
-    return np.outer(b_x, a_y) - np.outer(b_y, a_x)
 
-
-def basis(omega, speed: float, N: float) -> np.ndarray:
+def basis(units: list[Design], omega, speed: float) -> np.ndarray:
     """The controller's frequency response per gain: shape (5, len(omega), 4, 4), complex.
 
-    ``K(jw) = sum_j k_j B_j(jw)`` with ``k = (kP, kI, kD, cross_kP, cross_kD)`` in the units
-    of :data:`GAINS`, ``speed`` W (rad/s), derivative filter corner ``N`` (rad/s).
+    ``K(jw) = sum_j k_j B_j(jw)`` with ``k`` in the units of :data:`GAINS` at ``speed`` W
+    (rad/s): differences of the chain's own controller block (:func:`amb_design.model.controller_block`)
+    of each of the :func:`unit_designs`, evaluated by the engine's direct response.
     """
+    from ..model import controller_block, direct_response
+
     s = 1j * np.asarray(omega, float)
-    one = np.ones_like(s)
-    filt = N * s / (s + N)
-    eye = np.eye(4)
-    X = cross_matrix() * float(speed)
-    out = np.empty((5, s.size, 4, 4), complex)
-    out[0] = one[:, None, None] * eye
-    out[1] = (1.0 / s)[:, None, None] * eye
-    out[2] = filt[:, None, None] * eye
-    out[3] = one[:, None, None] * X
-    out[4] = filt[:, None, None] * X
+    out = []
+    for d in units:
+        blk = controller_block(d, speed=float(speed))
+        out.append(direct_response(blk.A, blk.B, blk.C, blk.D, s))
+    out = np.stack(out)
+    out[1:] -= out[0]
     return out
 
 
@@ -89,8 +102,13 @@ def gains_of(design: Design) -> np.ndarray:
             "controller.Ts",
             f"the tuner works on a continuous controller; got Ts = {design.controller.Ts:g} s",
         )
+    if design.controller.type != "pid" or design.controller.schedule is not None:
+        raise DesignError(
+            "controller",
+            "the tuner tunes the constant gains of a pid (with or without [controller.cross]); "
+            "this design has a schedule or a user system",
+        )
     g = ch[0]
-    cross = getattr(design.controller, "cross", None)
-    ckp = float(getattr(cross, "kP", 0.0) or 0.0) if cross is not None else 0.0
-    ckd = float(getattr(cross, "kD", 0.0) or 0.0) if cross is not None else 0.0
+    cross = design.controller.cross
+    ckp, ckd = (cross.kP, cross.kD) if cross is not None else (0.0, 0.0)
     return np.array([g.kP, g.kI, g.kD, ckp, ckd], float)
