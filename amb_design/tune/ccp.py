@@ -61,14 +61,20 @@ class Step:
 
 
 def _K(B: np.ndarray, k: np.ndarray) -> np.ndarray:
-    return np.tensordot(k, B, axes=(0, 0))
+    nk = B.shape[0]
+    return (np.asarray(k, complex) @ B.reshape(nk, -1)).reshape(B.shape[1:])
 
 
-def sensitivity(block: Block, k: np.ndarray) -> np.ndarray:
-    """Output sensitivity S (F, n, n) of a block at gains k."""
-    K = _K(block.B, k)
-    n = block.G.shape[-1]
-    return np.linalg.inv(np.eye(n) + block.G @ K)
+def sensitivity(block, k: np.ndarray) -> np.ndarray:
+    """Output sensitivity S (F, n, n) of a block at gains k (the last one is kept: the
+    steps ask it several times at the same gains)."""
+    key = np.asarray(k, float).tobytes()
+    memo = block.__dict__.setdefault("_memo", {})
+    if memo.get("key") != key:
+        K = _K(block.B, k)
+        n = block.G.shape[-1]
+        memo["key"], memo["S"] = key, np.linalg.inv(np.eye(n) + block.G @ K)
+    return memo["S"]
 
 
 def peak(blocks: list[Block], k: np.ndarray, Ms: float = 1.0) -> float:

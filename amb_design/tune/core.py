@@ -32,12 +32,13 @@ import numpy as np
 
 from ..design import CHANNELS, MAX_SPEED_RPM, RPM, Design
 from ..errors import DesignError, InputError
+from ..model.blas import blas1
 from . import ccp as _ccp
 from .structure import GAINS, basis, gains_of, structure_gains, unit_designs
 
 __all__ = ["TuneGoals", "TuneResult", "tune"]
 
-_SCALE = np.array([1.0, 1.0, 1e-3, 1e-4, 1e-7])  # trust-region floor per gain (GAINS units)
+_SCALE = np.array([1.0, 1.0, 1e-3, 1e-4, 1e-5])  # trust-region floor per gain (GAINS units)
 _LOWER = np.array([0.0, 0.0, 0.0, -np.inf, -np.inf])
 
 
@@ -390,6 +391,7 @@ def _fmt(p: dict) -> str:
     return "nominal" if not p else ", ".join(f"{k}={v:.4g}" for k, v in sorted(p.items()))
 
 
+@blas1  # small dense products: one BLAS thread (the machine's cores are the caller's)
 def tune(design: Design, goals: TuneGoals | None = None, *, progress=None) -> TuneResult:
     """Tune the shared gains of ``design`` (see :mod:`amb_design.tune`).
 
@@ -496,13 +498,24 @@ def tune(design: Design, goals: TuneGoals | None = None, *, progress=None) -> Tu
     if target is not None and target > speeds[-1]:
         check_speeds = np.concatenate([speeds, np.linspace(speeds[-1], target, 41)[1:]])
 
-    def stable_at(kk) -> bool:
-        """Nominal closed-loop eigenvalues at the tuning speeds (exact at those speeds)."""
+    def unstable_counts(kk) -> np.ndarray:
+        """Unstable nominal closed-loop eigenvalues at the check speeds (exact there)."""
         from ..model import closed_loop_family
 
         fam = closed_loop_family(_design_with(design, kk, names, rng))
         ev = np.linalg.eigvals(fam.A_stack(check_speeds))
-        return bool(np.all(ev.real < 0))
+        return np.sum(ev.real >= 0, axis=-1)
+
+    counts = {"now": unstable_counts(k0)}
+
+    def stable_at(kk) -> bool:
+        """A step may not add an unstable eigenvalue at any check speed (the start may be
+        unstable above its first unstable speed; the certificate asks the target)."""
+        c = unstable_counts(kk)
+        if np.all(c <= counts["now"]):
+            counts["now"] = c  # accepted steps are the last ones checked
+            return True
+        return False
 
     def step_line(s):
         say(
