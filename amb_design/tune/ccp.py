@@ -154,7 +154,8 @@ def objective_value(obj_blocks: list, linear: np.ndarray | None, k: np.ndarray) 
     if linear is not None:
         return float(linear @ k)
     return max(
-        float(np.max(np.abs(b.lin(k)[0]))) if hasattr(b, "lin")
+        float(np.max(np.abs(b.lin(k)[0])))
+        if hasattr(b, "lin")
         else float(np.linalg.norm(_compliance(b, k)[0]))
         for b in obj_blocks
     )

@@ -38,7 +38,7 @@ from .structure import GAINS, basis, gains_of, structure_gains, unit_designs
 
 __all__ = ["TuneGoals", "TuneResult", "tune"]
 
-_SCALE = np.array([1.0, 1.0, 1e-3, 1e-4, 1e-5])  # trust-region floor per gain (GAINS units)
+_SCALE = np.array([1.0, 1.0, 1e-3, 1e-4, 1e-7])  # trust-region floor per gain (GAINS units)
 _LOWER = np.array([0.0, 0.0, 0.0, -np.inf, -np.inf])
 
 
@@ -594,7 +594,7 @@ def tune(design: Design, goals: TuneGoals | None = None, *, progress=None) -> Tu
             or (ok == best[1].certified and worst < best[1].worst_peak_s and not ok)
         ):
             best = (k.copy(), cert)
-        if ok and all(v[0] <= Ms * 1.005 for v in viol):
+        if ok:  # the certificate holds: exact |S| below the zone boundary everywhere checked
             best = (k.copy(), cert)
             break
         for pk, p, W, w, stable in viol:
@@ -622,4 +622,3 @@ def tune(design: Design, goals: TuneGoals | None = None, *, progress=None) -> Tu
         cpu_s=time.process_time() - c0,
         goals=goals,
     )
-

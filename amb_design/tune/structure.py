@@ -67,8 +67,9 @@ def basis(units: list[Design], omega, speed: float) -> np.ndarray:
     """The controller's frequency response per gain: shape (5, len(omega), 4, 4), complex.
 
     ``K(jw) = sum_j k_j B_j(jw)`` with ``k`` in the units of :data:`GAINS` at ``speed`` W
-    (rad/s): differences of the chain's own controller block (:func:`amb_design.model.controller_block`)
-    of each of the :func:`unit_designs`, evaluated by the engine's direct response.
+    (rad/s): differences of the chain's own controller block
+    (:func:`amb_design.model.controller_block`) of each of the :func:`unit_designs`,
+    evaluated by the engine's direct response.
     """
     from ..model import controller_block, direct_response
 
