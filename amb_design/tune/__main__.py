@@ -69,7 +69,50 @@ def _physics_notes(d) -> list[str]:
     return out
 
 
-def render(result, command: str) -> str:
+def restore_gates(tuned):
+    """The tuned design with the start's loosened margin limits back at their defaults where
+    the library's gates show the tuned loop meets them; where it does not, the start's limit
+    stays and a note says what the structure reached. Returns (design, notes)."""
+    from ..design import zone_margins
+    from ..gates import evaluate_gates
+
+    defs = zone_margins(tuned.limits.sensitivity_zones[0])
+    raw = tuned.to_dict().get("gates", {})
+    ch, old = {}, {}
+    for path, tbl in (("gates", raw), ("gates.box", raw.get("box", {}))):
+        for k, v in tbl.items():
+            if k.startswith("min_") and isinstance(v, int | float) and v < defs.get(k, -1e300):
+                ch[f"{path}.{k}"] = defs[k]
+                old[f"{path}.{k}"] = v
+    if not ch:
+        return tuned, []
+    box_old = {k: getattr(tuned.gates.box, k) for k in defs if hasattr(tuned.gates.box, k)}
+    trial = tuned.updated(ch)
+    res = {r.name: r for r in evaluate_gates(trial).gates}
+    notes, back = [], {}
+    for key in ch:
+        k = key.rsplit(".", 1)[1]
+        box = key.startswith("gates.box.")
+        r = res.get(k + ("_box" if box else ""))
+        if r is not None and not r.passed:
+            back[key] = old[key]
+            notes.append(
+                f"# {r.name}: {r.measured:.4g} at {r.where}; the default "
+                f"{defs[k]:.4g} is not met: the start's {old[key]:g} kept"
+            )
+        if not box:  # the box limit of the same name followed the nominal one
+            r = res.get(k + "_box")
+            bkey = f"gates.box.{k}"
+            if r is not None and not r.passed and bkey not in ch:
+                back[bkey] = box_old[k]
+                notes.append(
+                    f"# {r.name}: {r.measured:.4g} at {r.where}; the default "
+                    f"{defs[k]:.4g} is not met: the start's {box_old[k]:g} kept"
+                )
+    return tuned.updated({**ch, **back}), notes
+
+
+def render(result, command: str, notes=()) -> str:
     """The tuned design file: a header (command, certificate, before/after) and the design."""
     c = result.certificate
     g = ", ".join(f"{k} {v:.6g}" for k, v in result.gains.items())
@@ -92,6 +135,7 @@ def render(result, command: str) -> str:
             )
         )
     lines += _physics_notes(result.design)
+    lines += list(notes)
     lines.append(
         f"# {len(result.history)} convex-concave steps, {result.rounds} certificate "
         f"rounds, {result.cpu_s:.1f} s CPU"
@@ -137,11 +181,14 @@ def main(argv: list[str] | None = None) -> int:
         # no longer needed (the tuner never loosens a gate)
         ch["gates.box.max_zone"] = r.design.gates.max_zone
     tuned = r.design.updated(ch)
+    notes = []
+    if r.certificate.certified:
+        tuned, notes = restore_gates(tuned)
     r = dataclasses.replace(r, design=tuned)
     cmd = "python -m amb_design.tune " + " ".join(shlex.quote(a) for a in argv)
     from .._output import write_atomic
 
-    write_atomic(out, render(r, cmd))
+    write_atomic(out, render(r, cmd, notes))
     back = load_design(out)
     if back.controller != tuned.controller:  # pragma: no cover - the dump round-trips
         print("amb_design.tune: error: the written file does not load back", file=sys.stderr)
