@@ -315,3 +315,24 @@ def test_docstring_examples():
     for mod in (view, design_io, app):
         res = doctest.testmod(mod, optionflags=doctest.ELLIPSIS | doctest.NORMALIZE_WHITESPACE)
         assert res.attempted > 0 and res.failed == 0, mod.__name__
+
+
+def test_tuning_app_tune_button(seed):
+    """The tune button runs amb_design.tune from the current values and puts the tuned gains
+    on the sliders (a cheap goal: nominal only, two speeds, one certificate round)."""
+    pytest.importorskip("ipywidgets")
+    from amb_design.tune import TuneGoals
+    from amb_design.tuning import tuning_app
+
+    app = tuning_app(seed, speeds=[0.0, 4000 * RPM])
+    goals = TuneGoals(
+        box=False, n_speeds=2, n_freqs=30, max_rounds=1, stable_to_rpm=None, max_steps=4
+    )
+    r = app.tune(None, goals=goals)
+    assert r is not None and app.state["tune"] is r
+    for k in ("kP", "kI", "kD"):
+        assert app.sliders[k].value == pytest.approx(r.gains[k], rel=1e-6)
+        assert app.state["design"].controller.channels[0].__getattribute__(k) == pytest.approx(
+            r.gains[k], rel=1e-6
+        )
+    assert app.children[2].value  # the before/after figure

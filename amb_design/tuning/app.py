@@ -100,7 +100,9 @@ def tuning_app(
     speed-tracking notch (on/off, gain, fraction); the sensitivity peak and zone per channel,
     the Campbell diagram and the maneuver A response with its limits (all with the notch in
     the loop when it is on), and the 1X load with and without the notch, re-evaluated on each
-    change; a button that writes the tuned design to TOML.
+    change; a button that writes the tuned design to TOML, and a "tune" button that runs
+    :func:`amb_design.tune.tune` from the current values (the sliders take the tuned gains;
+    the before/after sensitivity is shown below).
 
     Parameters
     ----------
@@ -194,6 +196,12 @@ def tuning_app(
     status = W.HTML()
     fname = W.Text(value=str(path), description="TOML file", style=style, layout=layout)
     button = W.Button(description="write tuned design", icon="save", button_style="primary")
+    tune_button = W.Button(
+        description="tune",
+        icon="magic",
+        tooltip="amb_design.tune: shared PID gains over the speed range and the uncertainty box",
+    )
+    tune_out = W.Image(format="png")  # before/after sensitivity of the last tune
     state: dict = {}
 
     def update(values=None):
@@ -229,14 +237,52 @@ def tuning_app(
             f"{p}</code> and <code>python -m amb_design.report --design {p}</code>"
         )
 
+    def on_tune(_b=None, goals=None):
+        """Run :func:`amb_design.tune.tune` (shared PID gains) from the current design, set
+        the sliders to the tuned gains and show the before/after sensitivity."""
+        from ..tune import TuneGoals, tune
+
+        d = state.get("design")
+        if d is None:
+            status.value = "<span style='color:#c62828'>nothing evaluated yet</span>"
+            return None
+        status.value = "tuning (about half a minute) ..."
+        try:
+            r = tune(d, goals or TuneGoals())
+        except Exception as exc:  # shown in the app
+            status.value = f"<span style='color:#c62828'>{type(exc).__name__}: {exc}</span>"
+            return None
+        state["tune"] = r
+        for k in ("kP", "kI", "kD"):
+            sl = sliders[k]
+            sl.unobserve(on_change, names="value")
+            sl.max = max(sl.max, 1.5 * r.gains[k])
+            sl.value = r.gains[k]
+            sl.observe(on_change, names="value")
+        update()
+        fig, ax = plt.subplots(figsize=(7, 3.5))
+        r.plot(ax=ax)
+        tune_out.value = figure_bytes(fig, "png", dpi=80)
+        plt.close(fig)
+        c = r.certificate
+        status.value = (
+            f"tuned in {r.elapsed_s:.0f} s: "
+            + ", ".join(f"{k} {v:.4g}" for k, v in r.gains.items())
+            + f"; worst exact |S| {c.worst_peak_s:.3f} at {c.worst_where} "
+            + ("(certified)" if c.certified else "<b>(not certified: the best reached)</b>")
+        )
+        return r
+
     for s in sliders.values():
         s.observe(on_change, names="value")
     button.on_click(on_write)
-    controls = W.VBox([*sliders.values(), W.HBox([fname, button]), status])
-    app = W.VBox([W.HBox([controls, table]), plot_out])
+    tune_button.on_click(on_tune)
+    controls = W.VBox([*sliders.values(), W.HBox([fname, button]), tune_button, status])
+    app = W.VBox([W.HBox([controls, table]), plot_out, tune_out])
     app.update = update
     app.state = state
     app.sliders = sliders
     app.write = on_write
+    app.tune = on_tune
     update()
     return app
