@@ -189,3 +189,45 @@ def test_shipped_tuned_preset_certificate_recomputed():
     b = d.bearings
     need = d.rotor.Jp * d.speed.max * 0.1 / (b.Ki[0] * (b.l_mu + b.l_md))
     assert need > min(b.bias_current, b.max_current - b.bias_current)
+
+
+def test_maneuver_objective_is_the_simulated_tilt():
+    """The objective's maneuver A tilt, written through the loop's frequency response on a
+    periodic FFT grid, against the time simulation of amb.simulate (a second method): the
+    peak within 2 % (the grid keeps 60 rad/s and one 144 s period: truncation and wrap-around
+    of the slow integral mode, ~1 %)."""
+    from amb_design.model import counts_per_metre
+    from amb_design.tune.core import _Plants, maneuver_peak
+
+    d = amb.load_design("seed_table1")
+    tp = maneuver_peak(_Plants(d, gains_of(d)), 3000 * RPM, None)
+    y = tp.response(gains_of(d))  # (T, 2) tilt error counts (e_u - e_d)/2
+    beta = 2 * y[:, 0] / (counts_per_metre(d) * (d.sensors.l_su + d.sensors.l_sd))
+    sim = amb.simulate(d, amb.maneuver_A("x"), speed=3000 * RPM).summary()
+    assert np.degrees(np.max(np.abs(beta))) == pytest.approx(sim["peak_tilt_deg"], rel=0.02)
+
+
+def test_result_dict_plot_and_progress(capsys):
+    """A cheap tune (nominal only, two speeds, one round): JSON-able result, the
+    before/after figure, one progress line per step on stderr."""
+    import json
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from amb_design.tune import TuneGoals, TuneResult, tune
+
+    d = amb.load_design("seed_table1")
+    goals = TuneGoals(
+        box=False, n_speeds=2, n_freqs=30, max_rounds=1, stable_to_rpm=None, max_steps=3
+    )
+    r = tune(d, goals, progress=True)
+    assert isinstance(r, TuneResult) and amb.TuneResult is TuneResult
+    json.dumps(r.to_dict())
+    lines = capsys.readouterr().err.count("tune step")  # solved steps print (failed: none)
+    assert 0 < lines <= len(r.history)
+    ax = r.plot()
+    assert len(ax.lines) == 5  # start and tuned at two speeds, the zone line
+    plt.close(ax.figure)
