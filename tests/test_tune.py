@@ -231,3 +231,13 @@ def test_result_dict_plot_and_progress(capsys):
     ax = r.plot()
     assert len(ax.lines) == 5  # start and tuned at two speeds, the zone line
     plt.close(ax.figure)
+
+
+def test_amb_tune_is_callable_after_the_package_import():
+    """``amb_design.tune`` names the package once imported: it calls the function."""
+    import amb_design.tune as pkg
+    from amb_design.tune import core
+
+    assert callable(amb.tune) and (amb.tune is core.tune or amb.tune is pkg)
+    with pytest.raises(amb.InputError, match="design"):
+        amb.tune("seed_table1")  # a name, not a Design

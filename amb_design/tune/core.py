@@ -84,6 +84,13 @@ class TuneGoals:
     max_gain_ratio : float or None
         Each tuned PID gain at most this multiple of the start's (a noise/current ceiling on
         the loop gain); None: no ceiling.
+
+    Examples
+    --------
+    >>> from amb_design.tune import TuneGoals
+    >>> g = TuneGoals(structure="pid+cross", speed_rpm=(0.0, 6000.0))
+    >>> g.objective, g.box
+    ('maneuver', True)
     """
 
     max_sensitivity: float | None = None
@@ -406,6 +413,19 @@ def tune(design: Design, goals: TuneGoals | None = None, *, progress=None) -> Tu
     Returns
     -------
     TuneResult
+
+    Examples
+    --------
+    A cheap goal: nominal parameters, two speeds, one certificate round, no stability range
+    above the speeds. The exact check then finds the peak the two-speed grid missed, and
+    says so (the result is the best reached, not certified); the preset
+    ``seed_table1_tuned`` is the full run (``python -m amb_design.tune``, its file's header):
+
+    >>> import amb_design as amb
+    >>> goals = amb.TuneGoals(box=False, n_speeds=2, max_rounds=1, stable_to_rpm=None)
+    >>> r = amb.tune(amb.load_design("seed_table1"), goals)
+    >>> r.certificate.certified, r.certificate.worst_peak_s > r.certificate.zone_limit
+    (False, True)
     """
     goals = goals or TuneGoals()
     if not isinstance(design, Design):
@@ -544,7 +564,7 @@ def tune(design: Design, goals: TuneGoals | None = None, *, progress=None) -> Tu
             max_iter=goals.max_steps,
         )
         d = _design_with(design, k, names, rng)
-        viol, worst, where, nominal = _certify(d, points, cert_speeds, limit, search=True)
+        viol, worst, where, nominal = _certify(d, points, cert_speeds, limit, search=goals.box)
         say(
             f"tune round {rnd}: certificate worst |S| {worst:.4f} at {where} "
             f"({time.process_time() - c0:.1f} s CPU)"
