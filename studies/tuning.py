@@ -101,6 +101,28 @@ app = tuning_app(design, lam=0.0, path="tuned_design.toml")
 display(app)
 
 # %% [markdown]
+# ## The tune button, and the tuned preset
+#
+# The app's **tune** button runs `amb.tune` from the sliders' values: convex-concave steps on
+# the ISO 14839-3 sensitivity over the speed range and the `[uncertainty]` box, each result
+# certified by the library's exact checks (about half a minute), and puts the tuned gains on
+# the sliders with the before/after sensitivity below the app. The shipped preset
+# `seed_table1_tuned` is the same tool's result from the seed over 0-6000 rpm with the tilt
+# cross-feedback (`python -m amb_design.tune ... --structure pid+cross`, the command is in its
+# file). Before and after, over the same speeds:
+
+# %%
+tuned_preset = amb.load_design("seed_table1_tuned")
+seed_6000 = design.updated({"speed.max_rpm": 6000.0})
+for name, d in (("seed over 0-6000 rpm", seed_6000), ("seed_table1_tuned", tuned_preset)):
+    r = evaluate(d)
+    w, m = r.worst, r.maneuver_summary()
+    print(
+        f"{name}: worst |S| {w['peak']:.3f} (zone {w['zone']}), peak tilt "
+        f"{m['peak_tilt_deg']:.4f} deg (maneuver A at {d.speed.nominal_rpm:.0f} rpm)"
+    )
+
+# %% [markdown]
 # ## A changed kD, without the widgets
 #
 # `tuning_update` is the app's update step as a plain function: it applies slider values to the
