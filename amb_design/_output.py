@@ -59,11 +59,15 @@ __all__ = [
     "decimate_lines",
     "deferred_signals",
     "figure_bytes",
+    "generator_tag",
     "interrupts_raise",
+    "is_generator_tag",
     "public_mode",
     "report_dir",
     "safe_name",
+    "vet_owned_file",
     "write_atomic",
+    "write_owned",
 ]
 
 
@@ -208,6 +212,173 @@ def write_atomic(path: str | os.PathLike, data: bytes | str) -> Path:
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise
+    return path
+
+
+# --------------------------------------------------------------------------------------------
+# single files amb_design owns (the gates' --json and --junit)
+# --------------------------------------------------------------------------------------------
+#: Largest existing file read to look for our generator mark (a gates file is a few kB).
+_OWNED_MAX_BYTES = 16 << 20
+
+
+def generator_tag() -> str:
+    """``"amb_design <version>"``: the mark a file amb_design writes carries inside it (the
+    ``generator`` key of the gates' JSON, a ``generator`` property of their JUnit XML)."""
+    from . import __version__
+
+    return f"{_TMP_TAG} {__version__}"
+
+
+def is_generator_tag(value: object) -> bool:
+    """Whether ``value`` is a :func:`generator_tag` (of any version).
+
+    Examples
+    --------
+    >>> is_generator_tag(generator_tag()), is_generator_tag("amb_design"), is_generator_tag("x")
+    (True, True, False)
+    """
+    return isinstance(value, str) and (value == _TMP_TAG or value.startswith(_TMP_TAG + " "))
+
+
+def vet_owned_file(path: str | os.PathLike, option: str, owned) -> Path:
+    """Check that ``path`` may receive a file amb_design writes; returns it as given.
+
+    A missing entry may be written (missing parent folders are made, as for a report's
+    ``--out``); an existing regular file only when ``owned(content: bytes)`` recognizes our
+    mark in it. A symbolic link (dangling or not), a folder or any other kind of entry is never
+    replaced. Raises ``InputError(option, ...)`` saying why.
+    """
+    path = Path(path)
+    try:
+        st = os.lstat(path)
+    except FileNotFoundError:
+        return path
+    except NotADirectoryError:
+        raise InputError(
+            option, f"{str(path)!r} cannot be made: a part of its folder path is a file"
+        ) from None
+    except OSError as exc:
+        raise InputError(option, f"{str(path)!r} cannot be examined ({exc.strerror})") from None
+    if stat.S_ISLNK(st.st_mode):
+        dangling = "dangling " if not os.path.exists(path) else ""
+        raise InputError(
+            option,
+            f"{str(path)!r} is a {dangling}symbolic link (to {os.readlink(path)!r}); "
+            "amb_design never replaces a link: give the file itself or another name",
+        )
+    if stat.S_ISDIR(st.st_mode):
+        raise InputError(option, f"{str(path)!r} is a folder, not a file; not replaced")
+    if not stat.S_ISREG(st.st_mode):
+        raise InputError(option, f"{str(path)!r} is not a regular file; not replaced")
+    try:
+        with open(path, "rb") as fh:
+            head = fh.read(_OWNED_MAX_BYTES + 1)
+    except OSError as exc:
+        raise InputError(option, f"{str(path)!r} cannot be read ({exc.strerror})") from None
+    mine = False
+    if len(head) <= _OWNED_MAX_BYTES:
+        try:
+            mine = bool(owned(head))
+        except Exception:  # anything unreadable is not ours
+            mine = False
+    if not mine:
+        raise InputError(
+            option,
+            f"{str(path)!r} exists and was not written by amb_design (no {_TMP_TAG!r} "
+            "generator mark in it); it is replaced only when an earlier run wrote it: remove "
+            "it or choose another file",
+        )
+    return path
+
+
+def write_owned(path: str | os.PathLike, data: bytes | str, option: str, owned) -> Path:
+    r"""Write ``data`` to ``path`` all-or-nothing, replacing only a file amb_design wrote.
+
+    ``path`` is vetted by :func:`vet_owned_file` (``owned`` recognizes our mark in an existing
+    file's bytes; ``data`` must carry that mark, so the next run may replace it). Missing
+    parent folders are made, and removed again when the write fails. The content goes to a
+    hidden temporary file beside the target (``.<name>.amb_design-<random>``), which is renamed
+    into place: a new target by ``renameat2(RENAME_NOREPLACE)`` on Linux (an entry that appears
+    meanwhile is left alone), an earlier file of ours by ``rename`` after vetting it again. An
+    error, SIGINT or SIGTERM (under :func:`interrupts_raise`) removes the temporary file.
+    Raises ``InputError(option, ...)``.
+
+    Examples
+    --------
+    >>> import tempfile, pathlib
+    >>> root = pathlib.Path(tempfile.mkdtemp())
+    >>> mine = lambda b: b.startswith(b"amb_design")
+    >>> _ = write_owned(root / "a" / "x.txt", "amb_design 1\n", "out", mine)
+    >>> _ = write_owned(root / "a" / "x.txt", "amb_design 2\n", "out", mine)
+    >>> (root / "a" / "x.txt").read_text()
+    'amb_design 2\n'
+    >>> _ = (root / "y.txt").write_text("someone else's")
+    >>> try:
+    ...     write_owned(root / "y.txt", "amb_design 1\n", "out", mine)
+    ... except InputError as exc:
+    ...     print(exc.field, "|", str(exc).split("' ", 1)[1][:34])
+    out | exists and was not written by amb_
+    >>> (root / "y.txt").read_text()
+    "someone else's"
+    """
+    path = vet_owned_file(path, option, owned)
+    blob = data.encode() if isinstance(data, str) else bytes(data)
+    created: list[Path] = []
+
+    def remove_created() -> None:
+        for q in reversed(created):
+            with contextlib.suppress(OSError):
+                q.rmdir()  # only if still empty
+
+    p = path.parent
+    missing = []
+    while not os.path.lexists(p):
+        missing.append(p)
+        p = p.parent
+    try:
+        for q in reversed(missing):
+            q.mkdir()
+            created.append(q)
+    except OSError as exc:
+        remove_created()
+        raise InputError(
+            option, f"{str(path)!r}: folder {str(q)!r} cannot be made ({exc.strerror})"
+        ) from None
+    tmp: str | None = None
+    ok = False
+    try:
+        with deferred_signals():  # no signal between making the temporary file and noting it
+            fd, tmp = tempfile.mkstemp(prefix=f".{path.name[:40]}.{_TMP_TAG}-", dir=path.parent)
+        with os.fdopen(fd, "wb") as fh:
+            os.fchmod(fh.fileno(), public_mode())
+            fh.write(blob)
+        _test_delay()
+        with deferred_signals():
+            existed = os.path.lexists(path)
+            if existed:
+                vet_owned_file(path, option, owned)  # it may have changed meanwhile
+                os.replace(tmp, path)
+            else:
+                try:
+                    done = _renameat2(Path(tmp), path, _RENAME_NOREPLACE)
+                except FileExistsError:
+                    done = None
+                if done is None or (not done and os.path.lexists(path)):
+                    raise InputError(
+                        option, f"{str(path)!r} appeared while it was written; left alone"
+                    )
+                if not done:
+                    os.rename(tmp, path)
+            tmp, ok = None, True
+    except OSError as exc:
+        raise InputError(option, f"cannot write {str(path)!r}: {exc.strerror}") from None
+    finally:
+        if not ok:
+            with deferred_signals():
+                if tmp is not None:
+                    Path(tmp).unlink(missing_ok=True)
+                remove_created()
     return path
 
 
@@ -529,6 +700,14 @@ def _test_write_delay() -> float:
     return v if 0.0 < v <= 60.0 else 0.0
 
 
+def _test_delay() -> None:
+    d = _test_write_delay()
+    if d:
+        import time
+
+        time.sleep(d)
+
+
 class report_dir:  # lower case: a context manager used like a function
     """Build a report folder under a hidden name; put it in place only if the block succeeds.
 
@@ -619,11 +798,7 @@ class report_dir:  # lower case: a context manager used like a function
 
     def pause(self) -> None:
         """Between two files: the test-only delay hook (see ``_test_write_delay``)."""
-        d = _test_write_delay()
-        if d:
-            import time
-
-            time.sleep(d)
+        _test_delay()
 
     # -- exit -------------------------------------------------------------------------------
     def __exit__(self, exc_type, exc, tb) -> bool:

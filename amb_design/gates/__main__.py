@@ -28,6 +28,11 @@ certificate (continuous designs); peaks and margins are exact over frequency and
 over speed and over the box (a FAIL is a counterexample, a PASS is not proved between the
 points evaluated)
 
+--json and --junit replace an existing file only when an earlier run of the gates wrote it
+(its "generator": "amb_design ..." key, its <property name="generator"> element); any other
+file, a link or a folder is never replaced (exit 2, before anything is computed). Missing
+folders are made; each file is written to a hidden name beside it and renamed into place.
+
 exit status: 0 all gates pass, 1 a gate fails, 2 cannot evaluate (one line on stderr says why;
 --junit gets one error test case), 130/143 interrupted.
 """
@@ -57,36 +62,61 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
 
     from .._cli import report_error
-    from .._output import Interrupted, interrupts_raise, write_atomic
-    from ..errors import InputError
-    from .core import junit_error_xml
+    from .._output import Interrupted, interrupts_raise, vet_owned_file, write_owned
+    from .core import is_gates_json, is_gates_junit, junit_error_xml
 
     t0 = time.perf_counter()
     label = str(args.design)
+    junit_ok = False  # --junit vetted: the error file may go there
 
     def fail(exc: BaseException, tail: str = "cannot evaluate the gates") -> int:
         line = report_error(exc, args.debug, _OPTIONS, tail)
-        if args.junit:
+        if args.junit and junit_ok:
+            doc = junit_error_xml(label, line.removeprefix("error: "), time.perf_counter() - t0)
             try:
-                write_atomic(
-                    args.junit,
-                    junit_error_xml(label, line.removeprefix("error: "), time.perf_counter() - t0),
-                )
-            except OSError as err:
-                print(
-                    f"error: --junit: cannot write {str(args.junit)!r}: {err.strerror}",
-                    file=sys.stderr,
-                )
+                with interrupts_raise():  # a signal here removes the temporary file too
+                    write_owned(args.junit, doc, "junit", is_gates_junit)
+            except Interrupted as sig:
+                print(f"error: {sig}; --junit not written", file=sys.stderr)
+                return sig.exit_code
+            except Exception as err:
+                report_error(err, False, _OPTIONS, "")
         return 2
 
     try:
         with interrupts_raise():
+            # the outputs first: a file amb_design did not write is never replaced, and
+            # nothing is computed for a run that could not write its results
+            if args.junit:
+                vet_owned_file(args.junit, "junit", is_gates_junit)
+                junit_ok = True
+            if args.json:
+                vet_owned_file(args.json, "json", is_gates_json)
             from ..design import load_design
             from .core import evaluate_gates
 
             design = load_design(args.design)
             label = design.name
             rep = evaluate_gates(design)
+            print(f"gates for design {rep.design} ({design.source})")
+            for g in rep.gates:
+                print(g.line())
+            for n in rep.notes:
+                print(f"note: {n}")
+            verdict = (
+                f"all {len(rep.gates)} gates pass"
+                if rep.passed
+                else f"{len(rep.failed)} of {len(rep.gates)} gates FAIL"
+            )
+            print(
+                f"summary: {verdict} ({rep.seconds:.1f} s wall, "
+                f"{rep.cpu_seconds:.1f} s CPU computing)"
+            )
+            if args.json:
+                doc = json.dumps(rep.to_dict(), indent=2, default=str) + "\n"
+                write_owned(args.json, doc, "json", is_gates_json)
+            if args.junit:
+                write_owned(args.junit, rep.junit_xml(), "junit", is_gates_junit)
     except (Interrupted, KeyboardInterrupt) as exc:
         code = exc.exit_code if isinstance(exc, Interrupted) else 130
         print(
@@ -95,31 +125,9 @@ def main(argv: list[str] | None = None) -> int:
         )
         return code
     except Exception as exc:
+        if getattr(exc, "field", None) == "junit":
+            junit_ok = False  # the JUnit file itself cannot be written: no error file either
         return fail(exc)
-    print(f"gates for design {rep.design} ({design.source})")
-    for g in rep.gates:
-        print(g.line())
-    for n in rep.notes:
-        print(f"note: {n}")
-    verdict = (
-        f"all {len(rep.gates)} gates pass"
-        if rep.passed
-        else f"{len(rep.failed)} of {len(rep.gates)} gates FAIL"
-    )
-    print(f"summary: {verdict} ({rep.seconds:.1f} s wall, {rep.cpu_seconds:.1f} s CPU computing)")
-    if args.json:
-        try:
-            write_atomic(args.json, json.dumps(rep.to_dict(), indent=2, default=str) + "\n")
-        except OSError as exc:
-            return fail(InputError("json", f"cannot write {str(args.json)!r}: {exc.strerror}"))
-    if args.junit:
-        try:
-            write_atomic(args.junit, rep.junit_xml())
-        except OSError as exc:
-            print(
-                f"error: --junit: cannot write {str(args.junit)!r}: {exc.strerror}", file=sys.stderr
-            )
-            return 2
     return 0 if rep.passed else 1
 
 

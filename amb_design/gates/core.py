@@ -6,18 +6,28 @@ frequency). :func:`evaluate_gates` computes everything once and returns a :class
 
 from __future__ import annotations
 
+import json
 import math
 import re
 import time
 import xml.etree.ElementTree as ET
 from dataclasses import asdict, dataclass, field
 
+from .._output import generator_tag, is_generator_tag
 from .._repr import short_repr
 from ..design import Design
 from . import checks
 from .results import GateResult
 
-__all__ = ["GateReport", "GateResult", "evaluate_gates", "junit_error_xml", "xml_text"]
+__all__ = [
+    "GateReport",
+    "GateResult",
+    "evaluate_gates",
+    "is_gates_json",
+    "is_gates_junit",
+    "junit_error_xml",
+    "xml_text",
+]
 
 # characters XML 1.0 does not allow anywhere (ElementTree escapes & < > " but not these)
 _XML_INVALID = re.compile("[\x00-\x08\x0b\x0c\x0e-\x1f\ud800-\udfff\ufffe\uffff]")
@@ -30,6 +40,11 @@ def xml_text(s: object) -> str:
 
 
 def _document(suite: ET.Element) -> str:
+    # the mark that lets a later run replace this file (and only a file with it): a
+    # <properties> element is the first child of a <testsuite> in the JUnit schema
+    props = ET.Element("properties")
+    ET.SubElement(props, "property", name="generator", value=generator_tag())
+    suite.insert(0, props)
     ET.indent(suite)
     return '<?xml version="1.0" encoding="UTF-8"?>\n' + ET.tostring(suite, "unicode") + "\n"
 
@@ -58,6 +73,46 @@ def junit_error_xml(design: str, message: str, seconds: float = 0.0) -> str:
     err = ET.SubElement(case, "error", message=xml_text(message), type="cannot evaluate")
     err.text = xml_text(message)
     return _document(suite)
+
+
+def is_gates_junit(content: bytes) -> bool:
+    """Whether ``content`` is a JUnit XML file the gates wrote: a ``<testsuite>`` whose
+    ``<properties>`` hold ``generator = amb_design ...`` (what ``--junit`` may replace).
+
+    Examples
+    --------
+    >>> is_gates_junit(junit_error_xml("d", "why").encode())
+    True
+    >>> is_gates_junit(b'<testsuite name="pytest"><testcase name="t"/></testsuite>')
+    False
+    """
+    try:
+        root = ET.fromstring(content)
+    except (ET.ParseError, ValueError):
+        return False
+    return root.tag == "testsuite" and any(
+        p.get("name") == "generator" and is_generator_tag(p.get("value"))
+        for p in root.findall("properties/property")
+    )
+
+
+def is_gates_json(content: bytes) -> bool:
+    """Whether ``content`` is a JSON file the gates wrote: an object whose ``generator`` is
+    ``amb_design ...`` (what ``--json`` may replace).
+
+    Examples
+    --------
+    >>> import json
+    >>> is_gates_json(json.dumps(GateReport("d", ()).to_dict()).encode())
+    True
+    >>> is_gates_json(b'{"design": "d", "gates": []}'), is_gates_json(b"not json")
+    (False, False)
+    """
+    try:
+        data = json.loads(content)
+    except (ValueError, RecursionError):
+        return False
+    return isinstance(data, dict) and is_generator_tag(data.get("generator"))
 
 
 @short_repr
@@ -98,8 +153,10 @@ class GateReport:
         return tuple(g for g in self.gates if not g.passed)
 
     def to_dict(self) -> dict:
-        """Plain dict (for ``--json``): {design, passed, seconds, cpu_seconds, gates: [...],
-        notes}; non-finite numbers as strings ("inf")."""
+        """Plain dict (for ``--json``): {generator, design, passed, seconds, cpu_seconds,
+        gates: [...], notes}; non-finite numbers as strings ("inf"). ``generator`` is
+        ``"amb_design <version>"``: the mark by which ``--json`` recognizes a file it may
+        replace."""
 
         def plain(x):
             if isinstance(x, float) and not math.isfinite(x):
@@ -107,6 +164,7 @@ class GateReport:
             return x
 
         return {
+            "generator": generator_tag(),
             "design": self.design,
             "passed": self.passed,
             "seconds": self.seconds,
