@@ -137,3 +137,37 @@ def test_gates_evaluate_every_kind_of_design(tmp_path, capsys, seed, changes):
     assert "summary:" in out
     for gate in ("sensitivity_zone", "min_gain_margin_down_db", "min_phase_margin_deg"):
         assert gate in out, out
+
+
+def test_gates_at_a_stable_speed_report_their_value_when_the_top_speed_is_unstable(seed):
+    """A slow derivative filter with the range raised to 8000 rpm: unstable from about 4800 rpm
+    up, stable at the nominal 3000 rpm. The maneuver gates (nominal and top speed) report the
+    nominal speed's value and fail for the top speed; the feedforward gate (nominal speed)
+    is defined and reports its value; gates over the whole range stay not defined."""
+    from amb_design.analysis.stability import _growth_at
+    from amb_design.gates import checks
+    from amb_design.model import closed_loop_family
+
+    # no box: the worst case over it is not what this test is about (and costs seconds)
+    d = seed.updated({"controller.N": 300.0, "speed.max_rpm": 8000.0, "uncertainty": {}})
+    g, _ = _growth_at(closed_loop_family(d), [d.speed.nominal, d.speed.max])
+    assert g[0] < 0 < g[1]  # the premise, from the eigenvalues: stable at 3000, not at 8000
+    (stab,), _ = checks.stability_gates(d)
+    assert not stab.passed and stab.measured == "unstable"
+    (zone,), _ = checks.sensitivity_gates(d)
+    assert zone.measured == "unstable" and "not defined" in zone.detail
+    man, notes = checks.maneuver_gates(d)
+    assert {r.name for r in man} >= {"maneuver_A_displacement", "maneuver_A_current"}
+    for r in man:
+        assert isinstance(r.measured, float) and r.measured > 0, r
+        assert not r.passed and "unstable at 8000 rpm" in r.detail, r
+        assert "3000 rpm" in r.where
+    assert any("unstable at 8000 rpm" in n for n in notes)
+    # the same numbers as the stable design restricted to the nominal speed
+    ref, _ = checks.maneuver_gates(d.updated({"speed.max_rpm": 3000.0}))
+    for r, q in zip(man, ref, strict=True):
+        assert r.name == q.name and r.measured == pytest.approx(q.measured, rel=1e-9)
+    # few scenarios: only whether the gate is evaluated matters here
+    small = {"feedforward.n_scenarios": 50, "feedforward.n_certify": 50}
+    (ff,), _ = checks.feedforward_gates(d.updated({"gates.max_ff_worst_tilt_deg": 1.0, **small}))
+    assert isinstance(ff.measured, float) and ff.passed, ff

@@ -65,6 +65,38 @@ def _unstable(design: Design) -> bool:
     return not gate_analysis(design).stable
 
 
+def _unstable_speeds(design: Design, speeds) -> list[float]:
+    """The ``speeds`` (rad/s) at which the closed loop has a growing mode (its eigenvalues
+    there; rigid-body modes of a free base set aside). A gate evaluated at given speeds is
+    defined at the others even when the loop is unstable elsewhere in the range."""
+    if not _unstable(design):
+        return []
+    from ..analysis.stability import _growth_at
+    from ..model import closed_loop_family
+
+    w = np.asarray(sorted(speeds), float)
+    g, _ = _growth_at(closed_loop_family(design), w)
+    return [float(x) for x, gx in zip(w, g, strict=True) if not gx < 0]
+
+
+def _unstable_at_note(bad: list[float]) -> str:
+    return (
+        f"closed loop unstable at {', '.join(_rpm(w) for w in bad)}: not simulated there (its "
+        "response grows without bound), so the gate fails; the value is the stable speeds'"
+    )
+
+
+def _fail_for(res: GateResult, bad: list[float]) -> GateResult:
+    """``res`` failed because the loop is unstable at the speeds ``bad`` of the gate."""
+    if not bad:
+        return res
+    note = _unstable_at_note(bad)
+    return GateResult(
+        res.name, False, res.measured, res.limit, res.op, res.unit, res.where,
+        f"{res.detail}; {note}" if res.detail else note, res.basis, res.group,
+    )  # fmt: skip
+
+
 def _unstable_fail(
     name: str, limit, op: str, unit: str = "", group="nominal", where=""
 ) -> GateResult:
@@ -474,7 +506,11 @@ def maneuver_gates(design: Design) -> tuple[list[GateResult], list[str]]:
 
     out = []
     notes = []
-    if _unstable(design):
+    # gyroscopic torque grows with speed: the nominal and the top speed govern
+    all_speeds = sorted({design.speed.nominal, design.speed.max})
+    bad = _unstable_speeds(design, all_speeds)
+    speeds = [w for w in all_speeds if w not in bad]
+    if not speeds:
         for name in g.maneuvers:
             if g.max_displacement_fraction is not None:
                 out.append(
@@ -493,9 +529,10 @@ def maneuver_gates(design: Design) -> tuple[list[GateResult], list[str]]:
                 )
         return out, ["maneuvers not simulated: the closed loop is unstable"]
     basis = "simulated at the nominal and the top speed"
+    if bad:
+        basis = f"simulated at {', '.join(_rpm(w) for w in speeds)} (stable there)"
+        notes.append(f"maneuvers: {_unstable_at_note(bad)}")
     for name in g.maneuvers:
-        # gyroscopic torque grows with speed: the nominal and the top speed govern
-        speeds = sorted({design.speed.nominal, design.speed.max})
         # the default step (maneuver.default_dt): Ts for a sampled design, else 40 samples per
         # period of the fastest lightly damped mode, so sampled peaks are within 0.3 %
         dt, note = _maneuver_dt(design, name, speeds)
@@ -505,21 +542,24 @@ def maneuver_gates(design: Design) -> tuple[list[GateResult], list[str]]:
         if g.max_displacement_fraction is not None:
             frac = peaks["peak_bearing_displacement_m"] / design.bearings.clearance
             out.append(
-                gate(
-                    f"maneuver_{name}_displacement",
-                    float(frac),
-                    "<=",
-                    float(g.max_displacement_fraction),
-                    "of clearance",
-                    where=(
-                        f"{peaks['displacement_channel']}, "
-                        f"t = {peaks['displacement_time_s']:.2f} s, "
-                        f"{peaks['speed_rad_s'] / RPM:.0f} rpm"
+                _fail_for(
+                    gate(
+                        f"maneuver_{name}_displacement",
+                        float(frac),
+                        "<=",
+                        float(g.max_displacement_fraction),
+                        "of clearance",
+                        where=(
+                            f"{peaks['displacement_channel']}, "
+                            f"t = {peaks['displacement_time_s']:.2f} s, "
+                            f"{peaks['speed_rad_s'] / RPM:.0f} rpm"
+                        ),
+                        detail=f"{peaks['peak_bearing_displacement_m'] * 1e6:.1f} um of "
+                        f"{design.bearings.clearance * 1e6:.0f} um",
+                        basis=basis,
+                        group="maneuver",
                     ),
-                    detail=f"{peaks['peak_bearing_displacement_m'] * 1e6:.1f} um of "
-                    f"{design.bearings.clearance * 1e6:.0f} um",
-                    basis=basis,
-                    group="maneuver",
+                    bad,
                 )
             )
         if g.max_current_fraction is not None:
@@ -528,22 +568,25 @@ def maneuver_gates(design: Design) -> tuple[list[GateResult], list[str]]:
             lim_a = current_limit(design)
             ctrl = peaks["peak_coil_current_a"] - design.bearings.bias_current
             out.append(
-                gate(
-                    f"maneuver_{name}_current",
-                    float(ctrl / lim_a) if lim_a > 0 else math.inf,
-                    "<=",
-                    float(g.max_current_fraction),
-                    "of linear range",
-                    where=(
-                        f"{peaks['current_channel']}, t = {peaks['current_time_s']:.2f} s, "
-                        f"{peaks['current_speed_rad_s'] / RPM:.0f} rpm"
+                _fail_for(
+                    gate(
+                        f"maneuver_{name}_current",
+                        float(ctrl / lim_a) if lim_a > 0 else math.inf,
+                        "<=",
+                        float(g.max_current_fraction),
+                        "of linear range",
+                        where=(
+                            f"{peaks['current_channel']}, t = {peaks['current_time_s']:.2f} s, "
+                            f"{peaks['current_speed_rad_s'] / RPM:.0f} rpm"
+                        ),
+                        detail=f"control {ctrl:.3f} A of {lim_a:.3f} A = min(bias, max - bias): "
+                        f"coils {design.bearings.bias_current - ctrl:.3f} to "
+                        f"{design.bearings.bias_current + ctrl:.3f} A in [0, "
+                        f"{design.bearings.max_current:.3f}] A",
+                        basis=basis,
+                        group="maneuver",
                     ),
-                    detail=f"control {ctrl:.3f} A of {lim_a:.3f} A = min(bias, max - bias): "
-                    f"coils {design.bearings.bias_current - ctrl:.3f} to "
-                    f"{design.bearings.bias_current + ctrl:.3f} A in [0, "
-                    f"{design.bearings.max_current:.3f}] A",
-                    basis=basis,
-                    group="maneuver",
+                    bad,
                 )
             )
     return out, notes
@@ -556,10 +599,13 @@ def feedforward_gates(design: Design) -> tuple[list[GateResult], list[str]]:
     from ..feedforward import robust_lambda
     from ..maneuver import maneuver_A
 
-    if _unstable(design):
+    if _unstable_speeds(design, [design.speed.nominal]):  # evaluated at the nominal speed
         return [
-            _unstable_fail("feedforward_worst_case_tilt", lim, "<=", "deg", group="feedforward")
-        ], []
+            _unstable_fail(
+                "feedforward_worst_case_tilt", lim, "<=", "deg", group="feedforward",
+                where=f"maneuver A about x, nominal speed {_rpm(design.speed.nominal)}",
+            )
+        ], []  # fmt: skip
     n = design.feedforward.n_certify
     r = robust_lambda(design, maneuver_A("x"), certify_n=n)
     cert = r.certification
