@@ -33,7 +33,8 @@ finish in bounded time and memory, and the unit slips a number alone gives away:
   took 3.9 GB and over 200 s), ``feedforward.seed`` 0 to 2**63 - 1;
 * the ``[uncertainty]`` box keeps every parameter it scales inside the same bounds at both
   ends of its range (``controller.delay`` plus the box's largest delay at most 10 ms);
-* unit slips: ``bearings.clearance_um`` 1 um to 10 mm ("expects micrometres"), distances
+* unit slips: ``bearings.clearance_um`` 1 um to 10 mm ("expects micrometres"), ``sensors.ks``
+  at least 100 V/m = 0.1 V/mm ("expects V/m": 8 V/mm is 8000 V/m), distances
   ``l_mu, l_md, l_su, l_sd, unbalance_radius`` at most 5 m ("expects metres"),
   ``amplifier.time_constant`` at most 0.1 s and ``feedforward.gyro_delay`` at most 1 s
   ("expects seconds"); a delay range in ``[uncertainty]`` at most 10 ms, in
@@ -124,6 +125,10 @@ MAX_N_CERTIFY = 50_000
 MAX_SEED = 2**63 - 1
 MIN_CLEARANCE_UM, MAX_CLEARANCE_UM = 1.0, 10_000.0
 MAX_DISTANCE = 5.0  # m
+#: V/m: the least sensor sensitivity taken for V/m. Displacement sensors of magnetic bearings
+#: give about 1-20 V/mm (1000-20 000 V/m; the seed's eddy-current sensor 8 V/mm); below
+#: 0.1 V/mm a clearance of 0.25 mm would span 25 mV, so a smaller number is V/mm written as V/m.
+MIN_KS = 100.0
 MAX_AMP_TIME_CONSTANT = 0.1  # s
 MAX_GYRO_DELAY = 1.0  # s
 MANEUVER_NAMES = ("A", "B")
@@ -1432,8 +1437,15 @@ def design_from_dict(raw: Mapping[str, Any], source: str = "", sha256: str = "")
                 f"must be > 0 m (a distance from the rotor centre, upper sensor above and lower "
                 f"below); got {val:g}, which puts both sensors on the same side of the centre",
             )
+    ks = _number(t, "ks", "sensors", unit="V/m", positive=True)
+    if ks < MIN_KS:
+        raise DesignError(
+            "sensors.ks",
+            f"expects V/m; got {ks:g} (a sensitivity under {MIN_KS:g} V/m = "
+            f"{MIN_KS / 1e3:g} V/mm: V/mm given? {ks:g} V/mm is {ks * 1e3:g} V/m)",
+        )
     sensors = Sensors(
-        ks=_number(t, "ks", "sensors", unit="V/m", positive=True),
+        ks=ks,
         l_su=l_su,
         l_sd=l_sd,
         adc_gain=_number(t, "adc_gain", "sensors", unit="counts/V", positive=True),

@@ -96,6 +96,8 @@ BAD = [
     ("speed.max_rpm", 0.0, r"speed\.max_rpm: must be > speed\.min_rpm .*empty"),
     ("speed.min_rpm", -100.0, r"speed\.min_rpm: must be >= 0 rpm; got -100"),
     ("speed.nominal_rpm", 9000.0, r"speed\.nominal_rpm: must lie in \[0, 4000\] rpm"),
+    # unit slips a value gives away
+    ("sensors.ks", 8.0, r"sensors\.ks: expects V/m; got 8 \(.*V/mm given\? 8 V/mm is 8000 V/m"),
     # per-channel tables and boxes
     ("bearings.Ki", {"xu": 125.0, "xd": 125.0, "yu": 125.0}, r"bearings\.Ki\.yd: missing"),
     ("uncertainty", {"Ki": [1.1, 0.9]}, r"uncertainty\.Ki: low must be <= high"),
@@ -113,6 +115,16 @@ def test_bad_input_names_field_value_and_expectation(raw, path, value, match):
     with pytest.raises(DesignError, match=match) as info:
         amb.design_from_dict(bad)
     assert info.value.field.startswith(path.split(".")[0])
+    if path in ("sensors.ks", "speed.nominal_rpm"):
+        assert info.value.field == path  # the field that holds the slip, not its neighbour
+
+
+def test_sensor_sensitivity_bound_is_the_documented_one(seed):
+    from amb_design.design import MIN_KS
+
+    assert seed.updated({"sensors.ks": MIN_KS}).sensors.ks == MIN_KS  # the bound is accepted
+    with pytest.raises(DesignError, match=r"sensors\.ks: expects V/m"):
+        seed.updated({"sensors.ks": MIN_KS * (1 - 1e-9)})
 
 
 def test_bad_files(tmp_path):
