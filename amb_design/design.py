@@ -1585,6 +1585,16 @@ def design_from_dict(raw: Mapping[str, Any], source: str = "", sha256: str = "")
             f"must be > speed.min_rpm = {smin:g} rpm (the speed range is empty); got {smax:g}",
         )
     snom = _number(t, "nominal_rpm", "speed", unit="rpm", default=smax)
+    per_rad_s = 1.0 / RPM  # rpm per rad/s
+    if snom > smax and "nominal_rpm" in t and snom <= smax * per_rad_s <= 3.0 * snom:
+        # read as rad/s, the top of the range holds the nominal speed and is at most 3 times
+        # it (a range top a little above the nominal): the slip is in max_rpm (3000 rpm
+        # nominal with max_rpm = 418.9, 4000 rpm in rad/s); otherwise nominal_rpm is blamed
+        raise DesignError(
+            "speed.max_rpm",
+            f"expects rpm; got {smax:g}, below speed.nominal_rpm = {snom:g} rpm "
+            f"({smax:g} rad/s is {smax * per_rad_s:.6g} rpm: rad/s given?)",
+        )
     if not smin <= snom <= smax:
         raise DesignError(
             "speed.nominal_rpm", f"must lie in [{smin:g}, {smax:g}] rpm; got {snom:g}"

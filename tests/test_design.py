@@ -97,6 +97,7 @@ BAD = [
     ("speed.min_rpm", -100.0, r"speed\.min_rpm: must be >= 0 rpm; got -100"),
     ("speed.nominal_rpm", 9000.0, r"speed\.nominal_rpm: must lie in \[0, 4000\] rpm"),
     # unit slips a value gives away
+    ("speed.max_rpm", 418.879, r"speed\.max_rpm: expects rpm; got 418\.879, .*rad/s given\?"),
     ("sensors.ks", 8.0, r"sensors\.ks: expects V/m; got 8 \(.*V/mm given\? 8 V/mm is 8000 V/m"),
     # per-channel tables and boxes
     ("bearings.Ki", {"xu": 125.0, "xd": 125.0, "yu": 125.0}, r"bearings\.Ki\.yd: missing"),
@@ -115,8 +116,27 @@ def test_bad_input_names_field_value_and_expectation(raw, path, value, match):
     with pytest.raises(DesignError, match=match) as info:
         amb.design_from_dict(bad)
     assert info.value.field.startswith(path.split(".")[0])
-    if path in ("sensors.ks", "speed.nominal_rpm"):
+    if path in ("speed.max_rpm", "sensors.ks", "speed.nominal_rpm"):
         assert info.value.field == path  # the field that holds the slip, not its neighbour
+
+
+@pytest.mark.parametrize(
+    ("max_rpm", "nominal_rpm", "field"),
+    [
+        (418.879, 3000.0, "speed.max_rpm"),  # 4000 rpm in rad/s: max_rpm slipped
+        (314.16, 3000.0, "speed.max_rpm"),  # 3000 rpm in rad/s, the nominal speed itself
+        (4000.0, 9000.0, "speed.nominal_rpm"),  # 4000 rad/s would be 38 000 rpm: nominal
+        (2000.0, 3000.0, "speed.nominal_rpm"),  # 2000 rad/s = 19 000 rpm: not a slip of max
+    ],
+)
+def test_a_speed_range_below_its_nominal_speed_blames_the_slipped_field(
+    raw, max_rpm, nominal_rpm, field
+):
+    bad = copy.deepcopy(raw)
+    bad["speed"].update(max_rpm=max_rpm, nominal_rpm=nominal_rpm)
+    with pytest.raises(DesignError) as info:
+        amb.design_from_dict(bad)
+    assert info.value.field == field, str(info.value)
 
 
 def test_sensor_sensitivity_bound_is_the_documented_one(seed):
