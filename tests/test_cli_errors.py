@@ -127,3 +127,17 @@ def test_junit_is_well_formed_for_any_name(name):
         root = ET.fromstring(doc.encode("utf-8", "surrogatepass"))
         assert root.tag == "testsuite"
         assert "amb_design.gates[" in root.get("name")
+
+
+@pytest.mark.parametrize("cli", ["report", "gates"])
+def test_help_states_the_design_default(capsys, cli):
+    """Both commands run the seed when --design is not given, and --help says so."""
+    import re
+
+    run = report_main if cli == "report" else gates_main
+    with pytest.raises(SystemExit) as exc:
+        run(["--help"])
+    assert exc.value.code == 0
+    text = re.sub(r"\s+", " ", capsys.readouterr().out)
+    block = text[text.rindex("--design NAME_OR_PATH") :]  # the option list, not the usage
+    assert "(default: seed_table1)" in block.split("--", 2)[1], block[:200]

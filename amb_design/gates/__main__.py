@@ -54,7 +54,7 @@ def main(argv: list[str] | None = None) -> int:
         "--design",
         default="seed_table1",
         metavar="NAME_OR_PATH",
-        help="built-in preset name or path to a design TOML file",
+        help="built-in preset name or path to a design TOML file (default: seed_table1)",
     )
     ap.add_argument("--junit", type=Path, metavar="FILE", help="write a JUnit XML report")
     ap.add_argument("--json", type=Path, metavar="FILE", help="write the results as JSON")
