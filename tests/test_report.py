@@ -275,3 +275,59 @@ def test_a_copy_named_like_the_seed_is_not_the_seed(tmp_path, seed):
     text = (rep.out_dir / "index.html").read_text()
     assert 'Not the preset "seed_table1"' in text
     assert "Only for the seed design itself" in text
+
+
+@pytest.mark.parametrize(
+    ("changes", "quick", "announced"),
+    [
+        ({"controller.kD": 0.021}, True, False),  # a user's own design: no reproduction
+        ({"controller.kD": 0.021}, False, False),
+        ({}, True, False),  # the seed with --quick: its reproduction is not rerun
+    ],
+    ids=["own-quick", "own-full", "seed-quick"],
+)
+def test_progress_announces_the_seed_reproduction_only_when_it_runs(
+    tmp_path, seed, monkeypatch, changes, quick, announced
+):
+    """The real progress lines and numbering, with the expensive sections replaced by a tiny
+    one (the reproduction section is the real one: where it does not run it is a note)."""
+    import io
+    import sys
+    from pathlib import Path
+
+    sys.path.insert(0, str(Path(__file__).parent))
+    import _tiny_report
+
+    from amb_design.report import build
+    from amb_design.report.sections import section_reproduction
+
+    monkeypatch.setattr(
+        build,
+        "SECTIONS",
+        [("tiny", _tiny_report._tiny_section), ("seed reproduction", section_reproduction)],
+    )
+    monkeypatch.setattr(build, "_register_optional_sections", lambda: None)
+    monkeypatch.setattr(build, "load_schema", dict)
+    monkeypatch.setattr(
+        build, "QUICK_FIGURES", tuple(f"tiny_{k}" for k in range(_tiny_report.N_FIGURES))
+    )
+    err = io.StringIO()
+    design = seed.updated(changes) if changes else seed
+    build.make_report(design, out=tmp_path / "r", quick=quick, progress=True, stream=err, workers=1)
+    steps = [ln for ln in err.getvalue().splitlines() if ln.startswith("report: [")]
+    assert ("seed reproduction" in err.getvalue()) is announced
+    assert steps and steps[0].startswith("report: [1/1] tiny")  # numbered among the run steps
+    assert "Reproduction of the seed paper" in (tmp_path / "r" / "index.html").read_text()
+
+
+def test_the_seed_full_report_announces_its_reproduction(seed):
+    """The one case where the reproduction runs (the seed, not --quick) keeps its step."""
+    from types import SimpleNamespace
+
+    from amb_design.report import build
+
+    items = [(1, "tiny", None), (2, "seed reproduction", None)]
+    ctx = SimpleNamespace(design=seed, options=SimpleNamespace(quick=False))
+    assert build._steps(ctx, items) == {1: "[1/2]", 2: "[2/2]"}
+    ctx.options.quick = True
+    assert build._steps(ctx, items) == {1: "[1/1]"}

@@ -461,9 +461,26 @@ def _rendered(figs, quick: bool) -> list:
     return out
 
 
-def _run_sections(ctx, items, n, quick, progress, stream, render: bool):
+def _announced(name: str, ctx: Context) -> bool:
+    """Whether the progress lines announce the step ``name``: the seed paper's reproduction
+    only when it runs (the seed's own design, not --quick); otherwise its section is a note."""
+    if name != "seed reproduction":
+        return True
+    from .verdict import preset_of
+
+    return preset_of(ctx.design) == "seed_table1" and not ctx.options.quick
+
+
+def _steps(ctx: Context, items) -> dict[int, str]:
+    """``{number: "[i/n]"}`` of the announced steps among ``items`` ((number, name, fn), ...)."""
+    shown = [k for k, name, _ in items if _announced(name, ctx)]
+    return {k: f"[{i}/{len(shown)}]" for i, k in enumerate(shown, 1)}
+
+
+def _run_sections(ctx, items, steps, quick, progress, stream, render: bool):
     """Compute the sections ``items`` ((number, name, fn), ...); with ``render`` also draw
-    their figures. --quick keeps only the key figures."""
+    their figures. --quick keeps only the key figures. ``steps`` (from :func:`_steps`) numbers
+    the progress lines; a step it leaves out runs without a line."""
     out = []
     for k, name, fn in items:
         ts = time.perf_counter()
@@ -473,9 +490,9 @@ def _run_sections(ctx, items, n, quick, progress, stream, render: bool):
         if render:
             for f in sec.figures:
                 _render(f, quick)
-        if progress:
+        if progress and k in steps:
             print(
-                f"report: [{k}/{n}] {name} {time.perf_counter() - ts:.1f} s",
+                f"report: {steps[k]} {name} {time.perf_counter() - ts:.1f} s",
                 file=stream,
                 flush=True,
             )
@@ -483,13 +500,13 @@ def _run_sections(ctx, items, n, quick, progress, stream, render: bool):
     return out
 
 
-def _side_lane(ctx, items, n, quick, progress, stream):
+def _side_lane(ctx, items, steps, quick, progress, stream):
     """In the child: the side sections with their figures, and the metrics they wrote."""
     import matplotlib
 
     before = dict(ctx.metrics)
     with matplotlib.rc_context(_RC):
-        secs = _run_sections(ctx, items, n, quick, progress, stream, render=True)
+        secs = _run_sections(ctx, items, steps, quick, progress, stream, render=True)
     delta = {k: v for k, v in ctx.metrics.items() if k not in before or v is not before[k]}
     return secs, delta
 
@@ -513,8 +530,8 @@ def _compute_and_write(ctx, d, quick, progress, stream, writer, t0, workers=1) -
         },
         speeds_rpm=[float(x) for x in ctx.speeds / RPM],
     )
-    n = len(SECTIONS)
     items = [(k, name, fn) for k, (name, fn) in enumerate(SECTIONS, 1)]
+    steps = _steps(ctx, items)
     jobs = _workers(workers)
     side = [it for it in items if it[1] in SIDE_LANE] if jobs > 1 else []
     main = [it for it in items if it not in side]
@@ -525,11 +542,11 @@ def _compute_and_write(ctx, d, quick, progress, stream, writer, t0, workers=1) -
     with contextlib.ExitStack() as stack:
         stack.enter_context(matplotlib.rc_context(_RC))
         lane = (
-            stack.enter_context(Forked(_side_lane, ctx, side, n, quick, progress, stream))
+            stack.enter_context(Forked(_side_lane, ctx, side, steps, quick, progress, stream))
             if side
             else None
         )
-        done.update(_run_sections(ctx, main, n, quick, progress, stream, render=False))
+        done.update(_run_sections(ctx, main, steps, quick, progress, stream, render=False))
         figs = [f for k in sorted(done) for f in done[k].figures]
         tf = time.perf_counter()
         if jobs > 1 and len(figs) >= _MIN_SPLIT_FIGURES:
