@@ -166,15 +166,15 @@ def envelope(args, d, single, per_run_A):
     )
     print(
         f"  envelope lambda = {env.coefficients['lambda']:.4f}: certified worst peak tilt "
-        f"{math.degrees(c.worst_peak_tilt):.5g} deg, worst peak current "
+        f"{math.degrees(c.worst_peak_tilt_rad):.5g} deg, worst peak current "
         f"{c.worst_peak_current:.4g} A (at {c.worst['speed_rpm']:.0f} rpm, maneuver "
         f"{c.worst['maneuver']})"
     )
     print(
         f"  single-point lambda = {single.lam:.4f} (3000 rpm, maneuver A): on the same sample "
-        f"{math.degrees(sp.worst_peak_tilt):.5g} deg, {sp.worst_peak_current:.4g} A (at "
+        f"{math.degrees(sp.worst_peak_tilt_rad):.5g} deg, {sp.worst_peak_current:.4g} A (at "
         f"{sp.worst['speed_rpm']:.0f} rpm, maneuver {sp.worst['maneuver']}); "
-        f"uncompensated {math.degrees(env.uncompensated_peak_tilt):.5g} deg over the design "
+        f"uncompensated {math.degrees(env.uncompensated_peak_tilt_rad):.5g} deg over the design "
         "points"
     )
     # the brute force: one forced_response run of maneuver B at the top speed, timed

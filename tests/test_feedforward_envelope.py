@@ -152,7 +152,7 @@ def test_one_envelope_point_is_the_single_point_design(design, prof):
     env = envelope_gains(design, [prof], speeds=(W, W), n_speeds=1, scenarios=sc)
     sp = robust_lambda(design, prof, speed=W, scenarios=sc)
     assert env.lam(W) == pytest.approx(sp.lam, abs=1e-6)  # the same LP, Clarabel's tolerance
-    assert env.worst_peak_tilt == pytest.approx(sp.worst_peak_tilt_rad, rel=1e-6)  # rad
+    assert env.worst_peak_tilt_rad == pytest.approx(sp.worst_peak_tilt_rad, rel=1e-6)  # rad
 
 
 @pytest.fixture(scope="module")
@@ -171,9 +171,9 @@ def small_envelope(design):
 
 def test_richer_parametrizations_are_never_worse(small_envelope):
     env, _, _ = small_envelope
-    base = env["lambda"].worst_peak_tilt
+    base = env["lambda"].worst_peak_tilt_rad
     for kind in ("lambda_affine", "channels"):
-        assert env[kind].worst_peak_tilt <= base * (1 + 1e-7), kind
+        assert env[kind].worst_peak_tilt_rad <= base * (1 + 1e-7), kind
     assert all(e.status == "optimal" for e in env.values())
     a = env["lambda_affine"]
     lo, hi = RANGE
@@ -192,7 +192,24 @@ def test_certification_on_the_design_points_is_the_design_worst(design, small_en
         scenarios=sc.subset(np.tile(np.arange(len(sc)), e.design_speeds.size)),
     )
     c = certify_envelope(e, design, ("A", "B"), pts)
-    assert c.worst_peak_tilt == pytest.approx(e.worst_peak_tilt, rel=1e-9)
+    assert c.worst_peak_tilt_rad == pytest.approx(e.worst_peak_tilt_rad, rel=1e-9)
+
+
+def test_envelope_tilts_carry_rad_in_their_names_and_the_old_names_warn(small_envelope):
+    """Like the single-point result: ``*_rad`` fields, the old names deprecated aliases of
+    the same value."""
+    env, _, _ = small_envelope
+    e = env["lambda"]
+    for new, old in (
+        ("worst_peak_tilt_rad", "worst_peak_tilt"),
+        ("uncompensated_peak_tilt_rad", "uncompensated_peak_tilt"),
+    ):
+        with pytest.warns(DeprecationWarning, match=f"{old} is deprecated: use {new}"):
+            assert getattr(e, old) == getattr(e, new)
+    assert 0 < e.worst_peak_tilt_rad < e.uncompensated_peak_tilt_rad  # the feedforward helps
+    assert e.to_dict()["worst_peak_tilt_deg"] == pytest.approx(
+        np.degrees(e.worst_peak_tilt_rad), rel=1e-12
+    )
 
 
 def test_envelope_sample_and_single_point_comparison(design, small_envelope):

@@ -40,6 +40,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .._repr import deprecated_alias
 from ..design import RPM, Design
 from ..errors import InputError
 from .compensator import BASIS, SensorModel, _check_basis, sensor_model
@@ -205,7 +206,7 @@ class EnvelopeCertification:
     n : int
         Points per maneuver.
     profiles : tuple of str
-    worst_peak_tilt : float
+    worst_peak_tilt_rad : float
         rad, over points, maneuvers, grid times and both tilt axes.
     worst_peak_current : float
         A, peak |control current| of any channel.
@@ -226,7 +227,7 @@ class EnvelopeCertification:
 
     n: int
     profiles: tuple[str, ...]
-    worst_peak_tilt: float
+    worst_peak_tilt_rad: float
     worst_peak_current: float
     worst: dict
     worst_current: dict
@@ -236,11 +237,13 @@ class EnvelopeCertification:
     seed: int | None = None
     wall_time: float = 0.0
 
+    worst_peak_tilt = deprecated_alias("worst_peak_tilt_rad", "worst_peak_tilt", "rad")
+
     def to_dict(self) -> dict:
         return {
             "n": self.n,
             "profiles": list(self.profiles),
-            "worst_peak_tilt_deg": math.degrees(self.worst_peak_tilt),
+            "worst_peak_tilt_deg": math.degrees(self.worst_peak_tilt_rad),
             "worst_peak_current_A": float(self.worst_peak_current),
             "worst": dict(self.worst),
             "worst_current": dict(self.worst_current),
@@ -293,9 +296,9 @@ class EnvelopeFeedforward:
         Maneuver names.
     n_scenarios : int
         Mismatch scenarios per (speed, maneuver).
-    worst_peak_tilt : float
+    worst_peak_tilt_rad : float
         rad, over the design points.
-    uncompensated_peak_tilt : float
+    uncompensated_peak_tilt_rad : float
         rad, the same points without feedforward.
     worst_peak_current : float or None
         A, when currents were evaluated.
@@ -321,8 +324,8 @@ class EnvelopeFeedforward:
     design_speeds: np.ndarray = field(repr=False)
     profiles: tuple[str, ...] = ()
     n_scenarios: int = 0
-    worst_peak_tilt: float = 0.0
-    uncompensated_peak_tilt: float = 0.0
+    worst_peak_tilt_rad: float = 0.0
+    uncompensated_peak_tilt_rad: float = 0.0
     worst_peak_current: float | None = None
     worst: dict = field(default_factory=dict)
     objective: str = "peak"
@@ -335,6 +338,11 @@ class EnvelopeFeedforward:
     n_rows: int = 0
     certification: EnvelopeCertification | None = None
     unit_gains: tuple[float, ...] = (1.0, 1.0)
+
+    worst_peak_tilt = deprecated_alias("worst_peak_tilt_rad", "worst_peak_tilt", "rad")
+    uncompensated_peak_tilt = deprecated_alias(
+        "uncompensated_peak_tilt_rad", "uncompensated_peak_tilt", "rad"
+    )
 
     def gains(self, speed: float) -> dict[str, float]:
         """The gain per channel at rotor speed ``speed`` (rad/s)."""
@@ -365,8 +373,8 @@ class EnvelopeFeedforward:
             "design_speeds_rpm": [float(w / RPM) for w in self.design_speeds],
             "profiles": list(self.profiles),
             "n_scenarios": self.n_scenarios,
-            "worst_peak_tilt_deg": math.degrees(self.worst_peak_tilt),
-            "uncompensated_peak_tilt_deg": math.degrees(self.uncompensated_peak_tilt),
+            "worst_peak_tilt_deg": math.degrees(self.worst_peak_tilt_rad),
+            "uncompensated_peak_tilt_deg": math.degrees(self.uncompensated_peak_tilt_rad),
             "worst_peak_current_A": self.worst_peak_current,
             "worst": dict(self.worst),
             "objective": self.objective,
@@ -387,14 +395,14 @@ class EnvelopeFeedforward:
         if self.certification is not None:
             cc = self.certification
             cert = (
-                f"; certified on {cc.n} points per maneuver: {math.degrees(cc.worst_peak_tilt):.4g}"
-                f" deg, {cc.worst_peak_current:.4g} A"
+                f"; certified on {cc.n} points per maneuver: "
+                f"{math.degrees(cc.worst_peak_tilt_rad):.4g} deg, {cc.worst_peak_current:.4g} A"
             )
         return (
             f"<b>EnvelopeFeedforward</b> ({self.gains_kind}, {self.solver} {self.status}): {c}; "
             f"{lo / RPM:.0f}-{hi / RPM:.0f} rpm x {list(self.profiles)}: worst peak tilt "
-            f"{math.degrees(self.worst_peak_tilt):.4g} deg (uncompensated "
-            f"{math.degrees(self.uncompensated_peak_tilt):.4g}){cert}"
+            f"{math.degrees(self.worst_peak_tilt_rad):.4g} deg (uncompensated "
+            f"{math.degrees(self.uncompensated_peak_tilt_rad):.4g}){cert}"
         )
 
     def plot(self, ax=None):
@@ -562,8 +570,8 @@ def envelope_gains(
         design_speeds=Ws,
         profiles=tuple(p.name for p in profs),
         n_scenarios=len(sc),
-        worst_peak_tilt=float(pk.max()),
-        uncompensated_peak_tilt=float(np.abs(rs.Y[:, 0, tilt]).max()),
+        worst_peak_tilt_rad=float(pk.max()),
+        uncompensated_peak_tilt_rad=float(np.abs(rs.Y[:, 0, tilt]).max()),
         worst_peak_current=peak_cur,
         worst={
             "speed_rpm": float(rs.speeds[wi] / RPM),
@@ -667,7 +675,7 @@ def certify_envelope(
     return EnvelopeCertification(
         n=len(sample),
         profiles=tuple(p.name for p in profs),
-        worst_peak_tilt=float(pt.max()),
+        worst_peak_tilt_rad=float(pt.max()),
         worst_peak_current=float(pi.max()),
         worst=where(kt, st),
         worst_current=where(ki, si),
@@ -716,11 +724,11 @@ class DesignEnvelope:
             "design_speeds_rpm": [float(w / RPM) for w in e.design_speeds],
             "n_scenarios": e.n_scenarios,
             "n_certify": c.n,
-            "certified_worst_peak_tilt_deg": math.degrees(c.worst_peak_tilt),
+            "certified_worst_peak_tilt_deg": math.degrees(c.worst_peak_tilt_rad),
             "certified_worst_peak_current_A": c.worst_peak_current,
             "worst": dict(c.worst),
             "single_point_lambda": float(self.single_point.lam),
-            "single_point_worst_peak_tilt_deg": math.degrees(s.worst_peak_tilt),
+            "single_point_worst_peak_tilt_deg": math.degrees(s.worst_peak_tilt_rad),
             "single_point_worst_peak_current_A": s.worst_peak_current,
             "method": c.to_dict()["method"],
         }

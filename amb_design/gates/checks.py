@@ -644,7 +644,7 @@ def feedforward_envelope_gates(design: Design) -> tuple[list[GateResult], list[s
     return [
         gate(
             "feedforward_envelope_tilt",
-            math.degrees(c.worst_peak_tilt),
+            math.degrees(c.worst_peak_tilt_rad),
             "<=",
             float(lim),
             "deg",
