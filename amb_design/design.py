@@ -434,6 +434,35 @@ class Feedforward:
     seed: int = 0
 
 
+def zone_margins(s: float) -> dict[str, float]:
+    """The loop margins a sensitivity bound ``|S| < s`` guarantees (``|1 + L| >= 1/s``):
+    gains in [s/(s + 1), s/(s - 1)], phase 2 asin(1/(2s)), balanced disk 1/(s + 1/2).
+
+    Examples
+    --------
+    >>> from amb_design.design import zone_margins
+    >>> {k: round(v, 4) for k, v in zone_margins(3.0).items()}  # doctest: +NORMALIZE_WHITESPACE
+    {'min_gain_margin_down_db': 2.4988, 'min_gain_margin_up_db': 3.5218,
+     'min_phase_margin_deg': 19.1881, 'min_disk_margin': 0.2857,
+     'min_multiloop_disk_margin': 0.2857}
+    """
+    if not (s > 1 and math.isfinite(s)):
+        return {}
+    return {
+        "min_gain_margin_down_db": 20 * math.log10((s + 1) / s),
+        "min_gain_margin_up_db": 20 * math.log10(s / (s - 1)),
+        "min_phase_margin_deg": math.degrees(2 * math.asin(min(1.0, 1 / (2 * s)))),
+        "min_disk_margin": 1 / (s + 0.5),
+        "min_multiloop_disk_margin": 1 / (s + 0.5),
+    }
+
+
+#: What zone A of ISO 14839-3 (|S| < 3, the standard's first boundary) guarantees: the
+#: defaults of the margin limits in :class:`Gates` and :class:`BoxGates` (a design file whose
+#: ``limits.sensitivity_zones`` tighten zone A gets its own, from :func:`zone_margins`).
+_ZONE_A_MARGINS = zone_margins(3.0)
+
+
 @dataclass(frozen=True)
 class BoxGates:
     """Limits of the gates over the uncertainty box (``[gates.box]``). ``None`` disables one.
@@ -452,11 +481,11 @@ class BoxGates:
 
     stable: bool = True
     max_zone: str = "A"
-    min_gain_margin_down_db: float | None = 2.4988
-    min_gain_margin_up_db: float | None = 3.5218
-    min_phase_margin_deg: float | None = 19.19
-    min_disk_margin: float | None = 0.2857
-    min_multiloop_disk_margin: float | None = 0.2857
+    min_gain_margin_down_db: float | None = _ZONE_A_MARGINS["min_gain_margin_down_db"]
+    min_gain_margin_up_db: float | None = _ZONE_A_MARGINS["min_gain_margin_up_db"]
+    min_phase_margin_deg: float | None = _ZONE_A_MARGINS["min_phase_margin_deg"]
+    min_disk_margin: float | None = _ZONE_A_MARGINS["min_disk_margin"]
+    min_multiloop_disk_margin: float | None = _ZONE_A_MARGINS["min_multiloop_disk_margin"]
 
 
 @dataclass(frozen=True)
@@ -516,11 +545,11 @@ class Gates:
 
     stable: bool = True
     max_zone: str = "A"
-    min_gain_margin_down_db: float | None = 2.4988
-    min_gain_margin_up_db: float | None = 3.5218
-    min_phase_margin_deg: float | None = 19.19
-    min_disk_margin: float | None = 0.2857
-    min_multiloop_disk_margin: float | None = 0.2857
+    min_gain_margin_down_db: float | None = _ZONE_A_MARGINS["min_gain_margin_down_db"]
+    min_gain_margin_up_db: float | None = _ZONE_A_MARGINS["min_gain_margin_up_db"]
+    min_phase_margin_deg: float | None = _ZONE_A_MARGINS["min_phase_margin_deg"]
+    min_disk_margin: float | None = _ZONE_A_MARGINS["min_disk_margin"]
+    min_multiloop_disk_margin: float | None = _ZONE_A_MARGINS["min_multiloop_disk_margin"]
     min_damping_ratio: float | None = 0.05
     max_displacement_fraction: float | None = 0.3
     max_current_fraction: float | None = 1.0
@@ -531,29 +560,6 @@ class Gates:
     max_sync_current_fraction: float | None = None
     max_maneuver_sync_current_fraction: float | None = None
     box: BoxGates = field(default_factory=BoxGates)
-
-
-def zone_margins(s: float) -> dict[str, float]:
-    """The loop margins a sensitivity bound ``|S| < s`` guarantees (``|1 + L| >= 1/s``):
-    gains in [s/(s + 1), s/(s - 1)], phase 2 asin(1/(2s)), balanced disk 1/(s + 1/2).
-
-    Examples
-    --------
-    >>> from amb_design.design import zone_margins
-    >>> {k: round(v, 4) for k, v in zone_margins(3.0).items()}  # doctest: +NORMALIZE_WHITESPACE
-    {'min_gain_margin_down_db': 2.4988, 'min_gain_margin_up_db': 3.5218,
-     'min_phase_margin_deg': 19.1881, 'min_disk_margin': 0.2857,
-     'min_multiloop_disk_margin': 0.2857}
-    """
-    if not (s > 1 and math.isfinite(s)):
-        return {}
-    return {
-        "min_gain_margin_down_db": 20 * math.log10((s + 1) / s),
-        "min_gain_margin_up_db": 20 * math.log10(s / (s - 1)),
-        "min_phase_margin_deg": math.degrees(2 * math.asin(min(1.0, 1 / (2 * s)))),
-        "min_disk_margin": 1 / (s + 0.5),
-        "min_multiloop_disk_margin": 1 / (s + 0.5),
-    }
 
 
 @dataclass(frozen=True)

@@ -257,3 +257,24 @@ def test_an_older_file_one_sided_gain_margin_sets_both_sides(seed):
 def test_gate_limits_are_validated(seed, changes, match):
     with pytest.raises(DesignError, match=match):
         seed.updated(changes)
+
+
+def test_gate_defaults_are_what_zone_a_guarantees_from_one_place():
+    """Gates() and BoxGates() defaults are zone_margins(3.0) (ISO 14839-3 zone A), checked
+    against the closed forms |1 + L| >= 1/3 gives."""
+    import math
+
+    from amb_design.design import BoxGates, Gates, zone_margins
+
+    closed = {
+        "min_gain_margin_down_db": 20 * math.log10(4 / 3),
+        "min_gain_margin_up_db": 20 * math.log10(3 / 2),
+        "min_phase_margin_deg": math.degrees(2 * math.asin(1 / 6)),
+        "min_disk_margin": 1 / 3.5,
+        "min_multiloop_disk_margin": 1 / 3.5,
+    }
+    assert set(zone_margins(3.0)) == set(closed)
+    for cls in (Gates, BoxGates):
+        g = cls()
+        for k, v in closed.items():
+            assert getattr(g, k) == pytest.approx(v, rel=1e-12), (cls.__name__, k)
