@@ -157,3 +157,43 @@ def test_banded_certificate_refuses_a_gap():
     A = -np.eye(2)
     with pytest.raises(InputError, match="bands"):
         banded_speed_certificate([(-np.inf, 1.0, A, A * 0), (2.0, np.inf, A, A * 0)], 0.0, 3.0)
+
+
+def test_a_counterexample_that_overrides_the_certificate_fills_the_unstable_intervals(
+    seed, monkeypatch
+):
+    """The override branch (a growing eigenvalue at a speed where the certificate counted
+    none): the certificate of a design unstable at every speed (kP too small to hold the
+    negative stiffness) is made to say 'stable' (counts 0, no crossing). The eigenvalues
+    then decide: unstable, and the intervals name the stretches, each holding the speeds
+    found growing, consistent with first_unstable_speed."""
+    import dataclasses
+
+    from amb_design.analysis import stability as stab
+
+    real = stab.banded_speed_certificate
+
+    def blind(bands, lo, hi):
+        c = real(bands, lo, hi)
+        return dataclasses.replace(
+            c,
+            stable=True,
+            first_unstable_speed=None,
+            crossing_speeds=np.zeros(0),
+            crossing_frequencies=np.zeros(0),
+            crossing_changes=np.zeros(0, int),
+            interval_unstable=np.zeros_like(c.interval_unstable),
+        )
+
+    monkeypatch.setattr(stab, "banded_speed_certificate", blind)
+    d = seed.updated({"controller.kP": 0.3})
+    r = stab.speed_stability(d)
+    assert not r.stable and "exact counterexample" in r.method
+    assert r.unstable_intervals, "an unstable result names where"
+    lo, hi, n = r.unstable_intervals[0]
+    assert lo <= r.first_unstable_speed <= hi and n >= 1
+    for a, b, k in r.unstable_intervals:
+        assert d.speed.min <= a < b <= d.speed.max and k >= 1
+        g, _ = stab._growth_at(stab.closed_loop_family(d), [0.5 * (a + b)])
+        assert g[0] > 0  # independent check: the eigenvalues grow inside each interval
+    assert "UNSTABLE in" in r.statement and "growing" in r.statement

@@ -255,6 +255,21 @@ def _unstable_intervals(fam, lo: float, hi: float, cs) -> list:
     return out
 
 
+def _counterexample_intervals(fam, edges: np.ndarray, grow: np.ndarray) -> tuple:
+    """Where a growing eigenvalue overrides the certificate: the certificate's intervals
+    (between consecutive ``edges``) that hold a growing speed of ``grow``, each with the number
+    of growing eigenvalues at the first such speed, as ``(from, to, count)``. The certificate
+    cannot tell where in its interval the growth starts, so the interval is the stretch named."""
+    out = {}
+    for w in np.sort(np.asarray(grow, float)):
+        j = int(np.clip(np.searchsorted(edges, w, side="right") - 1, 0, edges.size - 2))
+        if j not in out:
+            s = fam.to_s(np.linalg.eigvals(fam.A_stack(np.array([w]))))
+            re = np.where(rigid_body(fam, s), -np.inf, s.real)
+            out[j] = (float(edges[j]), float(edges[j + 1]), max(1, int(np.sum(re > 0))))
+    return tuple(out[j] for j in sorted(out))
+
+
 def _growth_at(fam: ClosedLoopFamily, speeds) -> tuple[np.ndarray, np.ndarray]:
     """(largest real part, |Im| of that eigenvalue) at each speed (rigid-body modes out)."""
     speeds = np.atleast_1d(np.asarray(speeds, float))
@@ -351,10 +366,12 @@ def speed_stability(
     if first is None and cs.size:
         first = float(cs[0])  # on the axis at a crossing (marginal there)
     method = cert.method
+    intervals = tuple(cert.unstable_intervals)
     if stable and gmax > 0:
         # a counterexample outranks the certificate: a growing eigenvalue at a speed of the
         # range (a mode within the certificate's structural-zero tolerance of the axis)
         stable, first = False, float(pts[int(np.flatnonzero(g > 0)[0])])
+        intervals = _counterexample_intervals(fam, e, pts[g > 0])
         method += (
             f"; but an eigenvalue at {worst:.6g} rad/s grows ({gmax:.3g} 1/s): unstable "
             "(an exact counterexample)"
@@ -365,7 +382,7 @@ def speed_stability(
         stable=stable,
         proved=True,
         first_unstable_speed=None if stable else first,
-        unstable_intervals=tuple(cert.unstable_intervals),
+        unstable_intervals=intervals,
         crossing_speeds=cs,
         crossing_frequencies=cf,
         worst_speed=worst,
