@@ -37,6 +37,10 @@ def test_seed_passes_its_gates(tmp_path, capsys):
     assert root.get("failures") == "0"
     assert out.count("PASS") == n
     assert "summary: all" in out
+    # the mark by which a later run may replace these files (tests/test_gates_output.py)
+    (prop,) = root.findall("properties/property")
+    assert prop.get("name") == "generator" and prop.get("value").startswith("amb_design ")
+    assert json.loads((tmp_path / "g.json").read_text())["generator"].startswith("amb_design ")
 
 
 # each case: design changes, the gate that must fail
@@ -50,9 +54,22 @@ CASES = [
 ]
 
 
+#: what a case about another gate does not need: the uncertainty box (its search) and the
+#: maneuver runs; each case keeps the gate it is about and the rest of the gates
+NO_BOX = {"uncertainty": {}}
+NO_MANEUVERS = {"gates.max_displacement_fraction": False, "gates.max_current_fraction": False}
+
+
+def _lean(changes: dict, gate: str) -> dict:
+    extra = {} if "box" in gate else dict(NO_BOX)
+    if not gate.startswith("maneuver_"):
+        extra |= NO_MANEUVERS
+    return extra | changes
+
+
 @pytest.mark.parametrize(("changes", "gate"), CASES)
 def test_design_made_to_fail_names_the_gate(tmp_path, capsys, seed, changes, gate):
-    path = _write(tmp_path, seed.updated(changes))
+    path = _write(tmp_path, seed.updated(_lean(changes, gate)))
     code, out, junit = _run(tmp_path, path, capsys)
     assert code == 1, out
     assert gate in _failed(tmp_path), out
@@ -79,7 +96,7 @@ def test_disabled_gate_is_not_run(tmp_path, capsys, seed):
 
 
 def test_command_line_exit_status(tmp_path, seed):
-    path = _write(tmp_path, seed.updated({"controller.kP": 0.3}))
+    path = _write(tmp_path, seed.updated(NO_BOX | {"controller.kP": 0.3}))
     r = subprocess.run(
         [sys.executable, "-m", "amb_design.gates", "--design", path],
         capture_output=True,
@@ -97,13 +114,22 @@ LIMIT_CASES = [
     pytest.param({"gates.min_multiloop_disk_margin": 0.2}, "min_multiloop_disk_margin", id="ml"),
     pytest.param({"gates.min_disk_margin": 0.5}, "min_disk_margin", id="disk-margin"),
     pytest.param({"uncertainty.Kh": [1.0, 40.0]}, "stable_over_uncertainty_box", id="box-unstable"),
-    pytest.param({"gates.max_ff_worst_tilt_deg": 1e-4}, "feedforward_worst_case_tilt", id="ff"),
+    pytest.param(
+        # few scenarios: a limit far below what any lambda reaches fails on any set
+        {
+            "gates.max_ff_worst_tilt_deg": 1e-4,
+            "feedforward.n_scenarios": 50,
+            "feedforward.n_certify": 200,
+        },
+        "feedforward_worst_case_tilt",
+        id="ff",
+    ),
 ]
 
 
 @pytest.mark.parametrize(("changes", "gate"), LIMIT_CASES)
 def test_each_remaining_gate_can_fail(tmp_path, capsys, seed, changes, gate):
-    code, out, _ = _run(tmp_path, _write(tmp_path, seed.updated(changes)), capsys)
+    code, out, _ = _run(tmp_path, _write(tmp_path, seed.updated(_lean(changes, gate))), capsys)
     assert code == 1, out
     assert gate in _failed(tmp_path), out
 
@@ -117,7 +143,9 @@ def test_solver_failure_exits_2(tmp_path, capsys, seed, monkeypatch):
 
     monkeypatch.setattr(rb, "robust_lambda", boom)
     monkeypatch.setattr("amb_design.feedforward.robust_lambda", boom)
-    path = _write(tmp_path, seed.updated({"gates.max_ff_worst_tilt_deg": 1.0}))
+    path = _write(
+        tmp_path, seed.updated(NO_BOX | NO_MANEUVERS | {"gates.max_ff_worst_tilt_deg": 1.0})
+    )
     assert main(["--design", path]) == 2
     assert "SolverFailure" in capsys.readouterr().err
 

@@ -163,20 +163,19 @@ def test_missing_folders_are_made_and_removed_when_the_write_fails(
     assert not (tmp_path / "c").exists()
 
 
-def test_the_ci_line_works_twice_in_a_row(tmp_path, monkeypatch, capsys):
+def test_the_ci_line_works_twice_in_a_row(tmp_path, monkeypatch, capsys, stub):
     """.ci/run's gates line in a fresh checkout (reports/ holds other files), twice: the
-    second run replaces the file the first one wrote (the first is the real seed run, the
-    second a stub: what is checked is the file, not the gates)."""
+    second run replaces the file the first one wrote. (The gates are the stub: what is checked
+    is the file; the seed's real JUnit output is checked in tests/test_gates.py.)"""
     monkeypatch.chdir(tmp_path)
     (tmp_path / "reports").mkdir()
     (tmp_path / "reports" / "maneuver_A_vs_B.md").write_text("committed\n")
     argv = ["--design", "seed_table1", "--junit", "reports/gates-junit.xml"]
-    assert main(argv) == 0
-    root = ET.parse(tmp_path / "reports" / "gates-junit.xml").getroot()
-    assert root.get("failures") == "0" and int(root.get("tests")) >= 10
-    monkeypatch.setattr(core, "evaluate_gates", lambda d, progress=None: _stub_report())
-    assert main(argv) == 0
-    assert ET.parse(tmp_path / "reports" / "gates-junit.xml").getroot().get("tests") == "1"
+    for seconds in (1.0, 2.0):
+        stub.seconds = seconds
+        assert main(argv) == 0
+        root = ET.parse(tmp_path / "reports" / "gates-junit.xml").getroot()
+        assert root.get("time") == f"{seconds:.3f}"  # this run's file
     assert sorted(os.listdir(tmp_path / "reports")) == ["gates-junit.xml", "maneuver_A_vs_B.md"]
 
 

@@ -177,7 +177,11 @@ def test_bad_speeds_are_rejected(tmp_path, capsys):
     ids=["sampled_100us", "coupled", "eq21"],
 )
 def test_quick_report_on_every_kind_of_design(tmp_path, seed, changes, quick_report):
-    path = amb.dump_design(seed.updated(changes), tmp_path / "d.toml")
+    # without the uncertainty box: the gates' search over it on each kind of design is run by
+    # tests/test_gates.py (coupled, eq21) and tests/test_sampled_grid.py (sampled), and the
+    # report's box section by the seed's reports here; this test is about the sections
+    # every kind of design gets
+    path = amb.dump_design(seed.updated({"uncertainty": {}} | changes), tmp_path / "d.toml")
     out = tmp_path / "out"
     assert main(["--quick", "--design", str(path), "--out", str(out), "--no-progress"]) == 0
     m = json.loads((out / "metrics.json").read_text())
@@ -258,7 +262,8 @@ def test_a_copy_named_like_the_seed_is_not_the_seed(tmp_path, seed):
     from amb_design.report.build import default_out, make_report
     from amb_design.report.verdict import preset_of
 
-    copy = seed.updated({"controller.kD": 0.021})
+    # no box: its search is not what this test is about
+    copy = seed.updated({"controller.kD": 0.021, "uncertainty": {}})
     assert copy.name == "seed_table1" and preset_of(copy) is None
     assert preset_of(seed) == "seed_table1"
     assert default_out(seed).as_posix() == "reports/seed_table1"
