@@ -132,7 +132,14 @@ def test_quick_report_is_png_only_but_complete(quick_report):
     assert not list(quick_report.glob("*.svg"))
 
 
-def test_same_design_same_options_same_metrics_bytes(quick_report, tmp_path):
+def test_same_design_same_options_same_metrics_bytes(quick_report, tmp_path, monkeypatch):
+    # the gates computed again too (not the seed's GateReport tests/conftest.py keeps)
+    import amb_design.gates as gates_pkg
+    from amb_design.gates import core
+
+    real = getattr(core.evaluate_gates, "__wrapped__", core.evaluate_gates)
+    monkeypatch.setattr(core, "evaluate_gates", real)
+    monkeypatch.setattr(gates_pkg, "evaluate_gates", real)
     out = tmp_path / "again"
     assert main(["--quick", "--out", str(out), "--no-progress"]) == 0
     assert (out / "metrics.json").read_bytes() == (quick_report / "metrics.json").read_bytes()
