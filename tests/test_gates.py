@@ -172,13 +172,13 @@ def test_gates_at_a_stable_speed_report_their_value_when_the_top_speed_is_unstab
     up, stable at the nominal 3000 rpm. The maneuver gates (nominal and top speed) report the
     nominal speed's value and fail for the top speed; the feedforward gate (nominal speed)
     is defined and reports its value; gates over the whole range stay not defined."""
-    from amb_design.analysis.stability import _growth_at
+    from amb_design.analysis import max_growth
     from amb_design.gates import checks
     from amb_design.model import closed_loop_family
 
     # no box: the worst case over it is not what this test is about (and costs seconds)
     d = seed.updated({"controller.N": 300.0, "speed.max_rpm": 8000.0, "uncertainty": {}})
-    g, _ = _growth_at(closed_loop_family(d), [d.speed.nominal, d.speed.max])
+    g = max_growth(closed_loop_family(d), [d.speed.nominal, d.speed.max])
     assert g[0] < 0 < g[1]  # the premise, from the eigenvalues: stable at 3000, not at 8000
     (stab,), _ = checks.stability_gates(d)
     assert not stab.passed and stab.measured == "unstable"

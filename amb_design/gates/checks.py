@@ -71,11 +71,11 @@ def _unstable_speeds(design: Design, speeds) -> list[float]:
     defined at the others even when the loop is unstable elsewhere in the range."""
     if not _unstable(design):
         return []
-    from ..analysis.stability import _growth_at
+    from ..analysis import max_growth
     from ..model import closed_loop_family
 
     w = np.asarray(sorted(speeds), float)
-    g, _ = _growth_at(closed_loop_family(design), w)
+    g = max_growth(closed_loop_family(design), w)
     return [float(x) for x, gx in zip(w, g, strict=True) if not gx < 0]
 
 
