@@ -62,6 +62,7 @@ __all__ = [
     "generator_tag",
     "interrupts_raise",
     "is_generator_tag",
+    "is_owned_json",
     "public_mode",
     "report_dir",
     "safe_name",
@@ -239,6 +240,22 @@ def is_generator_tag(value: object) -> bool:
     (True, True, False)
     """
     return isinstance(value, str) and (value == _TMP_TAG or value.startswith(_TMP_TAG + " "))
+
+
+def is_owned_json(content: bytes) -> bool:
+    """Whether ``content`` is a JSON object carrying our ``generator`` key (a file an
+    amb_design command wrote with ``--json``, which a later run may replace).
+
+    Examples
+    --------
+    >>> is_owned_json(b'{"generator": "amb_design 0.1.0"}'), is_owned_json(b'{"a": 1}')
+    (True, False)
+    """
+    try:
+        data = json.loads(content)
+    except (ValueError, RecursionError):
+        return False
+    return isinstance(data, dict) and is_generator_tag(data.get("generator"))
 
 
 def vet_owned_file(path: str | os.PathLike, option: str, owned) -> Path:

@@ -104,11 +104,22 @@ def test_speed_column_or_argument_not_both(tmp_path, log, log_csv):
         telemetry_to_csv(log, log_csv)
 
 
+def test_cli_json_never_replaces_a_file_it_did_not_write(log_csv, tmp_path, capsys):
+    theirs = tmp_path / "notes.json"
+    theirs.write_text('{"lambda": 0.9}\n')
+    assert main(["identify", "--telemetry", str(log_csv), "--json", str(theirs)]) == 2
+    err = [ln for ln in capsys.readouterr().err.splitlines() if ln.strip()]
+    assert len(err) == 1 and err[0].startswith("error: --json: ") and "not written" in err[0]
+    assert theirs.read_text() == '{"lambda": 0.9}\n'
+
+
 def test_cli_identifies_and_writes_json(log_csv, tmp_path, capsys, design):
     out = tmp_path / "est.json"
     assert main(["identify", "--telemetry", str(log_csv), "--json", str(out)]) == 0
+    assert main(["identify", "--telemetry", str(log_csv), "--json", str(out)]) == 0  # replaced
     text = capsys.readouterr().out
     est = json.loads(out.read_text())
+    assert est["generator"].startswith("amb_design ")
     want = identify_lambda(design, telemetry_from_csv(log_csv, lam=1.0)).lam
     assert est["parameters"] == ["lambda"] and est["recommended"][0] == pytest.approx(want)
     assert "next to fly: lambda = " in text

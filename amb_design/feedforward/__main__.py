@@ -104,7 +104,12 @@ def _parser():
         action="store_true",
         help="bound the bias a model error in the design's mismatch box may cause",
     )
-    p.add_argument("--json", type=Path, metavar="FILE", help="write the estimates as JSON")
+    p.add_argument(
+        "--json",
+        type=Path,
+        metavar="FILE",
+        help="write the estimates as JSON (an existing file only if an earlier run wrote it)",
+    )
     p.add_argument("--debug", action="store_true", help="print the traceback of an error")
     return ap
 
@@ -163,30 +168,33 @@ def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
 
     from .._cli import report_error
-    from .._output import Interrupted, interrupts_raise, write_atomic
-    from ..errors import InputError
+    from .._output import (
+        Interrupted,
+        generator_tag,
+        interrupts_raise,
+        is_owned_json,
+        vet_owned_file,
+        write_owned,
+    )
 
     try:
         with interrupts_raise():
+            if args.json:  # before anything is computed: never over a file we did not write
+                vet_owned_file(args.json, "json", is_owned_json)
             out = _identify(args)
+            if args.json:
+                doc = {"generator": generator_tag(), **out}
+                write_owned(
+                    args.json, json.dumps(doc, indent=2, default=str) + "\n", "json", is_owned_json
+                )
     except (Interrupted, KeyboardInterrupt) as exc:
         code = exc.exit_code if isinstance(exc, Interrupted) else 130
         print(f"\nerror: {str(exc) or 'interrupted by SIGINT'}; nothing written", file=sys.stderr)
         return code
     except Exception as exc:
-        report_error(exc, args.debug, _OPTIONS, "nothing identified")
+        tail = "" if getattr(exc, "field", None) == "json" else "nothing identified"
+        report_error(exc, args.debug, _OPTIONS, tail)
         return 2
-    if args.json:
-        try:
-            write_atomic(args.json, json.dumps(out, indent=2, default=str) + "\n")
-        except OSError as exc:
-            report_error(
-                InputError("json", f"cannot write {str(args.json)!r}: {exc.strerror}"),
-                args.debug,
-                _OPTIONS,
-                "",
-            )
-            return 2
     return 0
 
 

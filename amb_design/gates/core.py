@@ -6,14 +6,13 @@ frequency). :func:`evaluate_gates` computes everything once and returns a :class
 
 from __future__ import annotations
 
-import json
 import math
 import re
 import time
 import xml.etree.ElementTree as ET
 from dataclasses import asdict, dataclass, field
 
-from .._output import generator_tag, is_generator_tag
+from .._output import generator_tag, is_generator_tag, is_owned_json
 from .._repr import short_repr
 from ..design import Design
 from . import checks
@@ -108,11 +107,7 @@ def is_gates_json(content: bytes) -> bool:
     >>> is_gates_json(b'{"design": "d", "gates": []}'), is_gates_json(b"not json")
     (False, False)
     """
-    try:
-        data = json.loads(content)
-    except (ValueError, RecursionError):
-        return False
-    return isinstance(data, dict) and is_generator_tag(data.get("generator"))
+    return is_owned_json(content)
 
 
 @short_repr
