@@ -33,7 +33,8 @@ finish in bounded time and memory, and the unit slips a number alone gives away:
   took 3.9 GB and over 200 s), ``feedforward.seed`` 0 to 2**63 - 1;
 * the ``[uncertainty]`` box keeps every parameter it scales inside the same bounds at both
   ends of its range (``controller.delay`` plus the box's largest delay at most 10 ms);
-* unit slips: ``bearings.clearance_um`` 1 um to 10 mm ("expects micrometres"), distances
+* unit slips: ``bearings.clearance_um`` 1 um to 10 mm ("expects micrometres"), ``sensors.ks``
+  at least 100 V/m = 0.1 V/mm ("expects V/m": 8 V/mm is 8000 V/m), distances
   ``l_mu, l_md, l_su, l_sd, unbalance_radius`` at most 5 m ("expects metres"),
   ``amplifier.time_constant`` at most 0.1 s and ``feedforward.gyro_delay`` at most 1 s
   ("expects seconds"); a delay range in ``[uncertainty]`` at most 10 ms, in
@@ -127,6 +128,10 @@ MAX_N_CERTIFY = 50_000
 MAX_SEED = 2**63 - 1
 MIN_CLEARANCE_UM, MAX_CLEARANCE_UM = 1.0, 10_000.0
 MAX_DISTANCE = 5.0  # m
+#: V/m: the least sensor sensitivity taken for V/m. Displacement sensors of magnetic bearings
+#: give about 1-20 V/mm (1000-20 000 V/m; the seed's eddy-current sensor 8 V/mm); below
+#: 0.1 V/mm a clearance of 0.25 mm would span 25 mV, so a smaller number is V/mm written as V/m.
+MIN_KS = 100.0
 MAX_AMP_TIME_CONSTANT = 0.1  # s
 MAX_GYRO_DELAY = 1.0  # s
 MANEUVER_NAMES = ("A", "B")
@@ -599,6 +604,35 @@ class Feedforward:
     seed: int = 0
 
 
+def zone_margins(s: float) -> dict[str, float]:
+    """The loop margins a sensitivity bound ``|S| < s`` guarantees (``|1 + L| >= 1/s``):
+    gains in [s/(s + 1), s/(s - 1)], phase 2 asin(1/(2s)), balanced disk 1/(s + 1/2).
+
+    Examples
+    --------
+    >>> from amb_design.design import zone_margins
+    >>> {k: round(v, 4) for k, v in zone_margins(3.0).items()}  # doctest: +NORMALIZE_WHITESPACE
+    {'min_gain_margin_down_db': 2.4988, 'min_gain_margin_up_db': 3.5218,
+     'min_phase_margin_deg': 19.1881, 'min_disk_margin': 0.2857,
+     'min_multiloop_disk_margin': 0.2857}
+    """
+    if not (s > 1 and math.isfinite(s)):
+        return {}
+    return {
+        "min_gain_margin_down_db": 20 * math.log10((s + 1) / s),
+        "min_gain_margin_up_db": 20 * math.log10(s / (s - 1)),
+        "min_phase_margin_deg": math.degrees(2 * math.asin(min(1.0, 1 / (2 * s)))),
+        "min_disk_margin": 1 / (s + 0.5),
+        "min_multiloop_disk_margin": 1 / (s + 0.5),
+    }
+
+
+#: What zone A of ISO 14839-3 (|S| < 3, the standard's first boundary) guarantees: the
+#: defaults of the margin limits in :class:`Gates` and :class:`BoxGates` (a design file whose
+#: ``limits.sensitivity_zones`` tighten zone A gets its own, from :func:`zone_margins`).
+_ZONE_A_MARGINS = zone_margins(3.0)
+
+
 @dataclass(frozen=True)
 class BoxGates:
     """Limits of the gates over the uncertainty box (``[gates.box]``). ``None`` disables one.
@@ -617,11 +651,11 @@ class BoxGates:
 
     stable: bool = True
     max_zone: str = "A"
-    min_gain_margin_down_db: float | None = 2.4988
-    min_gain_margin_up_db: float | None = 3.5218
-    min_phase_margin_deg: float | None = 19.19
-    min_disk_margin: float | None = 0.2857
-    min_multiloop_disk_margin: float | None = 0.2857
+    min_gain_margin_down_db: float | None = _ZONE_A_MARGINS["min_gain_margin_down_db"]
+    min_gain_margin_up_db: float | None = _ZONE_A_MARGINS["min_gain_margin_up_db"]
+    min_phase_margin_deg: float | None = _ZONE_A_MARGINS["min_phase_margin_deg"]
+    min_disk_margin: float | None = _ZONE_A_MARGINS["min_disk_margin"]
+    min_multiloop_disk_margin: float | None = _ZONE_A_MARGINS["min_multiloop_disk_margin"]
 
 
 @dataclass(frozen=True)
@@ -681,11 +715,11 @@ class Gates:
 
     stable: bool = True
     max_zone: str = "A"
-    min_gain_margin_down_db: float | None = 2.4988
-    min_gain_margin_up_db: float | None = 3.5218
-    min_phase_margin_deg: float | None = 19.19
-    min_disk_margin: float | None = 0.2857
-    min_multiloop_disk_margin: float | None = 0.2857
+    min_gain_margin_down_db: float | None = _ZONE_A_MARGINS["min_gain_margin_down_db"]
+    min_gain_margin_up_db: float | None = _ZONE_A_MARGINS["min_gain_margin_up_db"]
+    min_phase_margin_deg: float | None = _ZONE_A_MARGINS["min_phase_margin_deg"]
+    min_disk_margin: float | None = _ZONE_A_MARGINS["min_disk_margin"]
+    min_multiloop_disk_margin: float | None = _ZONE_A_MARGINS["min_multiloop_disk_margin"]
     min_damping_ratio: float | None = 0.05
     max_displacement_fraction: float | None = 0.3
     max_current_fraction: float | None = 1.0
@@ -696,29 +730,6 @@ class Gates:
     max_sync_current_fraction: float | None = None
     max_maneuver_sync_current_fraction: float | None = None
     box: BoxGates = field(default_factory=BoxGates)
-
-
-def zone_margins(s: float) -> dict[str, float]:
-    """The loop margins a sensitivity bound ``|S| < s`` guarantees (``|1 + L| >= 1/s``):
-    gains in [s/(s + 1), s/(s - 1)], phase 2 asin(1/(2s)), balanced disk 1/(s + 1/2).
-
-    Examples
-    --------
-    >>> from amb_design.design import zone_margins
-    >>> {k: round(v, 4) for k, v in zone_margins(3.0).items()}  # doctest: +NORMALIZE_WHITESPACE
-    {'min_gain_margin_down_db': 2.4988, 'min_gain_margin_up_db': 3.5218,
-     'min_phase_margin_deg': 19.1881, 'min_disk_margin': 0.2857,
-     'min_multiloop_disk_margin': 0.2857}
-    """
-    if not (s > 1 and math.isfinite(s)):
-        return {}
-    return {
-        "min_gain_margin_down_db": 20 * math.log10((s + 1) / s),
-        "min_gain_margin_up_db": 20 * math.log10(s / (s - 1)),
-        "min_phase_margin_deg": math.degrees(2 * math.asin(min(1.0, 1 / (2 * s)))),
-        "min_disk_margin": 1 / (s + 0.5),
-        "min_multiloop_disk_margin": 1 / (s + 0.5),
-    }
 
 
 @dataclass(frozen=True)
@@ -1862,8 +1873,15 @@ def design_from_dict(raw: Mapping[str, Any], source: str = "", sha256: str = "")
                 f"must be > 0 m (a distance from the rotor centre, upper sensor above and lower "
                 f"below); got {val:g}, which puts both sensors on the same side of the centre",
             )
+    ks = _number(t, "ks", "sensors", unit="V/m", positive=True)
+    if ks < MIN_KS:
+        raise DesignError(
+            "sensors.ks",
+            f"expects V/m; got {ks:g} (a sensitivity under {MIN_KS:g} V/m = "
+            f"{MIN_KS / 1e3:g} V/mm: V/mm given? {ks:g} V/mm is {ks * 1e3:g} V/m)",
+        )
     sensors = Sensors(
-        ks=_number(t, "ks", "sensors", unit="V/m", positive=True),
+        ks=ks,
         l_su=l_su,
         l_sd=l_sd,
         adc_gain=_number(t, "adc_gain", "sensors", unit="counts/V", positive=True),
@@ -1970,6 +1988,16 @@ def design_from_dict(raw: Mapping[str, Any], source: str = "", sha256: str = "")
             f"must be > speed.min_rpm = {smin:g} rpm (the speed range is empty); got {smax:g}",
         )
     snom = _number(t, "nominal_rpm", "speed", unit="rpm", default=smax)
+    per_rad_s = 1.0 / RPM  # rpm per rad/s
+    if snom > smax and "nominal_rpm" in t and snom <= smax * per_rad_s <= 3.0 * snom:
+        # read as rad/s, the top of the range holds the nominal speed and is at most 3 times
+        # it (a range top a little above the nominal): the slip is in max_rpm (3000 rpm
+        # nominal with max_rpm = 418.9, 4000 rpm in rad/s); otherwise nominal_rpm is blamed
+        raise DesignError(
+            "speed.max_rpm",
+            f"expects rpm; got {smax:g}, below speed.nominal_rpm = {snom:g} rpm "
+            f"({smax:g} rad/s is {smax * per_rad_s:.6g} rpm: rad/s given?)",
+        )
     if not smin <= snom <= smax:
         raise DesignError(
             "speed.nominal_rpm", f"must lie in [{smin:g}, {smax:g}] rpm; got {snom:g}"
