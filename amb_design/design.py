@@ -1714,12 +1714,17 @@ def _parse_ss(t: Mapping) -> tuple:
         if not n and any(len(r) for r in M) and k != "A":
             raise DesignError(f"{p}.{k}", f"expected no columns/rows with A empty; got {_show(M)}")
     if n:
-        lam = np.linalg.eigvals(np.array(A, float))
-        _refuse_unstable(lam, f"{p}.A")
+        Am = np.array(A, float)
+        lam = np.linalg.eigvals(Am)
+        _refuse_unstable(lam, f"{p}.A", Am)
     return (A, B if n else (), C if n else (), D)
 
 
-def _refuse_unstable(roots, fld: str) -> None:
+def _refuse_unstable(roots, fld: str, A=None) -> None:
+    """Refuse a controller that is unstable: a pole with Re > 0, or a repeated pole on the
+    imaginary axis that is a Jordan block (a double integrator grows like t). For a transfer
+    function (``A`` None) every repeated root is one; for a state space, a repeated axis
+    eigenvalue is fine where its eigenvectors span it (four channel integrators side by side)."""
     import numpy as np
 
     roots = np.asarray(roots, complex)
@@ -1730,6 +1735,21 @@ def _refuse_unstable(roots, fld: str) -> None:
             fld,
             f"an unstable controller (pole at {complex(bad[0]):.4g} rad/s); expected poles with "
             "real part <= 0 (an integrator at 0 is fine)",
+        )
+    axis = roots[np.abs(roots.real) <= 1e-9 * scale]
+    for r in axis:
+        m = int(np.sum(np.abs(axis - r) <= 1e-6 * scale))
+        if m < 2:
+            continue
+        if A is not None:
+            sv = np.linalg.svd(A - r * np.eye(A.shape[0]), compute_uv=False)
+            if int(np.sum(sv <= 1e-9 * max(sv[0], 1.0))) >= m:
+                continue  # as many eigenvectors as poles there: no growth
+        raise DesignError(
+            fld,
+            f"an unstable controller (pole at {complex(r):.4g} rad/s repeated {m} times on the "
+            "imaginary axis: a double integrator grows without bound); expected poles with "
+            "real part < 0, or simple poles on the axis (one integrator)",
         )
 
 

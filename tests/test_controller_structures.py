@@ -328,6 +328,13 @@ BAD_USER = [
         "at most 40",
     ),
     (lambda s: _ss(s, A="eye", B=[[1.0]], C=[[1.0]], D=[[1.0]]), "controller.A", "matrix"),
+    # a double integrator grows like t: a repeated pole on the axis (tf), a Jordan block (ss)
+    (lambda s: _tf(s, num=[15.0], den=[1.0, 0.0, 0.0]), "controller.den", "repeated"),
+    (
+        lambda s: _ss(s, A=[[0.0, 1.0], [0.0, 0.0]], B=[[0.0], [1.0]], C=[[1.0, 0.0]], D=[[1.0]]),
+        "controller.A",
+        "repeated",
+    ),
 ]
 
 
@@ -344,6 +351,15 @@ def test_structures_round_trip_and_update(seed, tmp_path):
     assert d.updated({"controller.schedule.kP": [10.0, 11.0, 12.0]}).controller.schedule.values(
         "kP"
     ) == (10.0, 11.0, 12.0)
+    # four channel integrators side by side: a repeated pole at 0 with four eigenvectors, fine
+    four = _ss(
+        seed,
+        A=np.zeros((4, 4)).tolist(),
+        B=np.eye(4).tolist(),
+        C=np.eye(4).tolist(),
+        D=np.eye(4).tolist(),
+    )
+    assert amb.design_from_dict(four).controller.type == "ss"
     for x in (d, _user(seed, "tf"), _user(seed, "ss4")):
         assert amb.load_design(amb.dump_design(x, tmp_path / "d.toml")) == x
 
@@ -389,3 +405,14 @@ def test_tuning_view_evaluates_every_structure_and_refuses_absent_gains(seed, wh
     else:  # a scheduled kP, or no kP at all: the slider has nothing to set
         with pytest.raises(InputError, match=r"values\.kP"):
             tuned_design(d, {"kP": 20.0})
+
+
+def test_a_huge_cross_gain_is_evaluated_not_refused_as_non_affine(seed):
+    """kD = 1e3 s^2/rad puts entries of ~1e16 in the loop; its affine parts then reproduce the
+    direct assembly to ~1e-9 of the largest entry (rounding, not a product of speed terms):
+    the family is built and the certificate proves it unstable."""
+    from amb_design.analysis import speed_stability
+
+    d = seed.updated({"controller.cross.kD": 1e3})
+    st = speed_stability(d)
+    assert not st.stable and st.proved

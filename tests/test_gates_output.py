@@ -214,3 +214,14 @@ def test_a_signal_while_writing_leaves_the_earlier_file_and_no_temporary(tmp_pat
     assert proc.returncode == code, err
     assert xml.read_bytes() == before
     assert _leftovers(out) == []
+
+
+def test_the_same_file_for_json_and_junit_is_refused_before_computing(tmp_path):
+    """--json and --junit naming one file (directly, through '..', or as a hard link) would
+    have the second write refuse the first's file after the whole computation: refused up
+    front, exit 2, nothing written."""
+    from amb_design.gates.__main__ import main
+
+    (tmp_path / "sub").mkdir()
+    assert main(["--json", str(tmp_path / "g.out"), "--junit", str(tmp_path / "sub/../g.out")]) == 2
+    assert not (tmp_path / "g.out").exists()

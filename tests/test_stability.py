@@ -178,6 +178,8 @@ def test_an_undecidable_interval_takes_its_neighbours_count_across_a_non_crossin
                 _propagate_counts(B0, B1, edges, np.array([-1, 2]), 2.0)
         else:
             assert _propagate_counts(B0, B1, edges, np.array([-1, 2]), 2.0).tolist() == expect
+
+
 def test_a_counterexample_that_overrides_the_certificate_fills_the_unstable_intervals(
     seed, monkeypatch
 ):
@@ -216,3 +218,21 @@ def test_a_counterexample_that_overrides_the_certificate_fills_the_unstable_inte
         g, _ = stab._growth_at(stab.closed_loop_family(d), [0.5 * (a + b)])
         assert g[0] > 0  # independent check: the eigenvalues grow inside each interval
     assert "UNSTABLE in" in r.statement and "growing" in r.statement
+
+
+def test_sampled_search_evaluates_the_schedule_breakpoints(seed):
+    """A sampled loop is searched over speed; a feature of the gain schedule narrower than the
+    grid (kD dropped to 0 on 2104-2106 rpm, 1 rpm wide against a 10 rpm grid) lies between its
+    breakpoints, which the search evaluates: found unstable there (the continuous twin of the
+    same design is PROVED unstable on the same stretch)."""
+    sched = {
+        "controller.schedule.speed_rpm": [0.0, 2104.0, 2105.0, 2106.0, 4000.0],
+        "controller.schedule.kD": [0.02, 0.02, 0.0, 0.02, 0.02],
+    }
+    d = seed.updated({**sched, "controller.Ts": 1e-4})
+    st = speed_stability(d)
+    assert not st.stable and st.bound == "lower bound"
+    assert 2104.0 * amb.RPM < st.first_unstable_speed < 2106.0 * amb.RPM
+    cont = speed_stability(seed.updated(sched))
+    assert not cont.stable and cont.proved
+    assert 2104.0 * amb.RPM < cont.first_unstable_speed < 2106.0 * amb.RPM

@@ -453,7 +453,13 @@ def _sampled(design, fam, lo, hi, n_grid, t0) -> SpeedStability:
             s = fam.to_s(np.asarray(z)[None])
             return rigid_body(fam, s)[0]
 
-    r = sampled_speed_search(lambda w: fam.balanced(w)[0], lo, hi, n_grid=n_grid, exclude=exclude)
+    brk = fam.break_speeds()
+    # the breakpoints and the midpoints between neighbouring ones (a band narrower than the
+    # grid holds no grid speed otherwise)
+    brk = np.r_[brk, 0.5 * (brk[:-1] + brk[1:])] if brk.size else brk
+    r = sampled_speed_search(
+        lambda w: fam.balanced(w)[0], lo, hi, n_grid=n_grid, exclude=exclude, extra_speeds=brk
+    )
     cs = r.crossing_speeds
     stable = not r.unstable_found
     ivals = [] if stable else _unstable_intervals(fam, lo, hi, cs)

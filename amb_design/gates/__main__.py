@@ -40,6 +40,19 @@ exit status: 0 all gates pass, 1 a gate fails, 2 cannot evaluate (one line on st
 _OPTIONS = {"design": "--design", "junit": "--junit", "json": "--json"}
 
 
+def _same_entry(a: Path, b: Path) -> bool:
+    """True when two output paths name one file: the same absolute path once ``..`` and links
+    of the folders are resolved, or (both existing) the same inode (a hard link)."""
+    import os
+
+    if os.path.realpath(a) == os.path.realpath(b):
+        return True
+    try:
+        return os.path.samefile(a, b)
+    except OSError:
+        return False
+
+
 def main(argv: list[str] | None = None) -> int:
     from .._cli import Parser
 
@@ -92,6 +105,15 @@ def main(argv: list[str] | None = None) -> int:
                 junit_ok = True
             if args.json:
                 vet_owned_file(args.json, "json", is_gates_json)
+            if args.junit and args.json and _same_entry(args.junit, args.json):
+                from ..errors import InputError
+
+                junit_ok = False
+                raise InputError(
+                    "json",
+                    f"{str(args.json)!r} is also the --junit file ({str(args.junit)!r}): "
+                    "give the two outputs different names",
+                )
             from ..design import load_design
             from .core import evaluate_gates
 

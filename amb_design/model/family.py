@@ -133,6 +133,16 @@ class ClosedLoopFamily:
         """True for a sampled design (discrete-time loop)."""
         return bool(self.dt)
 
+    def break_speeds(self) -> np.ndarray:
+        """The finite speeds (rad/s, sorted) where the loop's formula changes: the edges of the
+        notch's bands and the gain schedule's breakpoints (empty when there are none). A
+        search over speed must evaluate them: a feature can be as narrow as two breakpoints."""
+        gains = self.design.controller.schedule if self.controller is None else None
+        if self.notch is None and gains is None:
+            return np.zeros(0)
+        edges = {e for b in _merged_bands(self.notch, gains) for e in b[:2]}
+        return np.array(sorted(e for e in edges if np.isfinite(e)), float)
+
     def at(self, speed: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """(A, B, C, D) at ``speed`` (rad/s), in the coordinates of :func:`amb_design.closed_loop`.
 
@@ -477,10 +487,17 @@ def _check_affine(fam, design, controller, speed: float) -> None:
     speed terms multiply (quadratic in speed) would disagree: refused, not answered wrongly."""
     notch = fam.notch.band_at(speed) if fam.notch is not None else None
     A, B, C, D, *_ = assemble(design, speed, controller, notch)
-    for got, want in zip(fam.at(speed), (A, B, C, D), strict=True):
-        if np.abs(got - want).max() > 1e-9 * max(np.abs(want).max(), 1e-300):
+    # 1e-7 of the largest entry: the affine parts come from assemblies at two speeds, and a
+    # loop with entries ~1e16 (a cross gain of 1e3 s^2/rad) loses ~1e-9 of that to rounding;
+    # a product of speed terms would differ by a fraction of the entries it makes
+    for name, got, want in zip("ABCD", fam.at(speed), (A, B, C, D), strict=True):
+        err = np.abs(got - want).max()
+        scale = max(np.abs(want).max(), 1e-300)
+        if err > 1e-7 * scale:
             raise InputError(
                 "controller",
                 "the closed loop with this speed-dependent controller is not affine in speed "
-                "(a speed term multiplies another); the exact speed family cannot represent it",
+                f"({name} at {speed:.6g} rad/s differs from its affine parts by {err / scale:.2g} "
+                "of its largest entry: a speed term multiplies another, or gains so large "
+                "that rounding dominates); the exact speed family cannot represent it",
             )

@@ -493,6 +493,7 @@ def sampled_speed_search(
     n_grid: int = 401,
     xtol: float = 1e-9,
     exclude: Callable[[np.ndarray], np.ndarray] | None = None,
+    extra_speeds=(),
 ) -> SampledSpeedSearch:
     """Search a sampled loop for instability over [w_lo, w_hi] (not affine in speed).
 
@@ -520,6 +521,9 @@ def sampled_speed_search(
     exclude : callable, optional
         ``eigenvalues (z) -> bool mask`` of eigenvalues left out of the spectral radius
         (a free base's rigid-body modes at z = 1).
+    extra_speeds : array_like, optional
+        Speeds (rad/s) evaluated besides the grid, each with its neighbours at 1e-6 of the
+        range: where the loop's formula changes (gain-schedule breakpoints, notch bands).
 
     Returns
     -------
@@ -561,6 +565,12 @@ def sampled_speed_search(
         return float(np.max(np.abs(lam))) if lam.size else 0.0
 
     W = np.linspace(lo, hi, int(n_grid))
+    extra = np.asarray(extra_speeds, float).ravel()
+    if extra.size:
+        # each extra speed (a breakpoint of the loop's formula) and its neighbours at 1e-6 of
+        # the range either side: a feature between breakpoints is as narrow as they are
+        near = np.r_[extra, extra - 1e-6 * width, extra + 1e-6 * width]
+        W = np.unique(np.r_[W, near[(near >= lo) & (near <= hi)]])
     R = np.array([rho(w) for w in W])
     g = R - 1.0
     crossings = []
@@ -613,7 +623,9 @@ def sampled_speed_search(
         maxima_rho=np.asarray(mx_r, float),
         n_evaluations=n_eval[0],
         method=(
-            f"search: spectral radius on {int(n_grid)} speeds, every sign change of rho - 1 "
+            f"search: spectral radius on {W.size} speeds ({int(n_grid)} evenly spaced"
+            + (f", {W.size - int(n_grid)} at and beside breakpoints" if W.size > n_grid else "")
+            + "), every sign change of rho - 1 "
             "refined by Brent's method and every local maximum by bounded Brent; an "
             "instability found is certain, none found is not a proof of stability"
         ),
