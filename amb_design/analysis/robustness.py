@@ -495,7 +495,10 @@ class MarginsResult:
         axes[0].set_title(
             f"Loop-at-a-time margins vs rotor speed, loops broken at the {where}", fontsize=10
         )
-        legend_right(axes[0], title="channel (gain may)" if two_sided else "channel")
+        legend_right(
+            axes[0],
+            title="channel (gain margin:\nhow far it may drop, rise)" if two_sided else "channel",
+        )
         legend_right(axes[2])
         if own:
             fix_margins(fig, right=2.2 if two_sided else 1.9, hspace=0.15)

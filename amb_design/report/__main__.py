@@ -56,8 +56,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument(
         "--quick",
         action="store_true",
-        help="a fast look (about 3 s): coarser grids, fewer mismatch scenarios, no envelope or "
-        "paper reproduction, key figures only, PNG (the gates, box included, still run)",
+        help="a fast look (about a third of the full report's time): coarser grids, fewer "
+        "mismatch scenarios, no envelope or paper reproduction, key figures only, PNG (the "
+        "gates, box included, still run)",
     )
     ap.add_argument(
         "--jobs",

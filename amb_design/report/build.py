@@ -698,6 +698,13 @@ def summary_text(ctx: Context) -> str:
                 + ", ".join(g.name for g in rep.failed)
             )
         )
+        lo, hi = m["speeds_rpm"][0], m["speeds_rpm"][-1]
+        rlo, rhi = d.speed.min_rpm, d.speed.max_rpm
+        if lo < rlo - 1e-9 * max(1.0, abs(rlo)) or hi > rhi + 1e-9 * max(1.0, abs(rhi)):
+            lines.append(
+                f"               (the gates judge the design's range {rlo:.0f}-{rhi:.0f} rpm; "
+                f"the lines below cover {lo:.0f}-{hi:.0f} rpm, beyond what is gated)"
+            )
 
     def mark(*names):
         return "  [FAIL]" if failed.intersection(names) else ""

@@ -96,6 +96,10 @@ def _tradeoff(ctx: Context, speed: float):
     return rows, bound
 
 
+#: Relative size below which a current the notch nulls exactly is printed as 0 (rounding).
+_NULL_TOL = 1e-9
+
+
 def section_synchronous(ctx: Context) -> Section:
     from ..analysis.synchronous import maneuver_plus_synchronous, notch_study, synchronous
 
@@ -105,6 +109,16 @@ def section_synchronous(ctx: Context) -> Section:
     sp = np.union1d(sp, [d.speed.nominal])
     res = synchronous(d, sp)
     nom = res.summary()
+
+    def nulled(x, ref):
+        """A residual the notch nulls exactly: 0 when below 1e-9 of ``ref`` (what rounding
+        leaves, ~1e-11 of it, differs from machine to machine; the report must not)."""
+        return 0.0 if abs(x) <= _NULL_TOL * abs(ref) else x
+
+    nn = dict(nom["notch"])
+    nn["current_a"] = nulled(nn["current_a"], nom["current_a"])
+    nn["current_fraction"] = nulled(nn["current_fraction"], nom["current_fraction"])
+    nom = {**nom, "notch": nn}
     m = {
         "speed_rpm": nom["speed_rpm"],
         "current_a": nom["current_a"],
@@ -125,7 +139,10 @@ def section_synchronous(ctx: Context) -> Section:
     rows = []
     for w in speeds:
         s = res.summary(w)
-        for label, r in (("own controller", s), ("with notch", s["notch"])):
+        sn = dict(s["notch"])
+        sn["current_a"] = nulled(sn["current_a"], s["current_a"])
+        sn["current_fraction"] = nulled(sn["current_fraction"], s["current_fraction"])
+        for label, r in (("own controller", s), ("with notch", sn)):
             rows.append(
                 (
                     fmt(w / RPM, ".0f"),
@@ -209,12 +226,13 @@ def section_synchronous(ctx: Context) -> Section:
         probe = _runout_probe(d)
         pr = synchronous(probe, [d.speed.nominal]).summary()
         i_own = float(_channel(probe, "own"))
-        i_n = float(_channel(probe, "notch"))
+        i_n = nulled(float(_channel(probe, "notch")), i_own)
         body += (
             f"<p>Runout probe: 10 um of 1X runout on the xu sensor alone at "
             f"{d.speed.nominal_rpm:.0f} rpm costs i_xu = {i_own:.4f} A (worst channel "
             f"{pr['current_channel']} {pr['current_a']:.4f} A) with the own controller and "
-            f"{i_n:.2g} A with the notch (current nulling removes the runout's current too; "
+            + (f"{i_n:.2g} A" if i_n else "0 A (below 1e-9 of it: rounding)")
+            + " with the notch (current nulling removes the runout's current too; "
             "the rotor does not move).</p>"
         )
         m["runout_probe_xu_10um_a"] = {"own": i_own, "notch": i_n}
