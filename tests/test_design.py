@@ -96,6 +96,9 @@ BAD = [
     ("speed.max_rpm", 0.0, r"speed\.max_rpm: must be > speed\.min_rpm .*empty"),
     ("speed.min_rpm", -100.0, r"speed\.min_rpm: must be >= 0 rpm; got -100"),
     ("speed.nominal_rpm", 9000.0, r"speed\.nominal_rpm: must lie in \[0, 4000\] rpm"),
+    # unit slips a value gives away
+    ("speed.max_rpm", 418.879, r"speed\.max_rpm: expects rpm; got 418\.879, .*rad/s given\?"),
+    ("sensors.ks", 8.0, r"sensors\.ks: expects V/m; got 8 \(.*V/mm given\? 8 V/mm is 8000 V/m"),
     # per-channel tables and boxes
     ("bearings.Ki", {"xu": 125.0, "xd": 125.0, "yu": 125.0}, r"bearings\.Ki\.yd: missing"),
     ("uncertainty", {"Ki": [1.1, 0.9]}, r"uncertainty\.Ki: low must be <= high"),
@@ -113,6 +116,35 @@ def test_bad_input_names_field_value_and_expectation(raw, path, value, match):
     with pytest.raises(DesignError, match=match) as info:
         amb.design_from_dict(bad)
     assert info.value.field.startswith(path.split(".")[0])
+    if path in ("speed.max_rpm", "sensors.ks", "speed.nominal_rpm"):
+        assert info.value.field == path  # the field that holds the slip, not its neighbour
+
+
+@pytest.mark.parametrize(
+    ("max_rpm", "nominal_rpm", "field"),
+    [
+        (418.879, 3000.0, "speed.max_rpm"),  # 4000 rpm in rad/s: max_rpm slipped
+        (314.16, 3000.0, "speed.max_rpm"),  # 3000 rpm in rad/s, the nominal speed itself
+        (4000.0, 9000.0, "speed.nominal_rpm"),  # 4000 rad/s would be 38 000 rpm: nominal
+        (2000.0, 3000.0, "speed.nominal_rpm"),  # 2000 rad/s = 19 000 rpm: not a slip of max
+    ],
+)
+def test_a_speed_range_below_its_nominal_speed_blames_the_slipped_field(
+    raw, max_rpm, nominal_rpm, field
+):
+    bad = copy.deepcopy(raw)
+    bad["speed"].update(max_rpm=max_rpm, nominal_rpm=nominal_rpm)
+    with pytest.raises(DesignError) as info:
+        amb.design_from_dict(bad)
+    assert info.value.field == field, str(info.value)
+
+
+def test_sensor_sensitivity_bound_is_the_documented_one(seed):
+    from amb_design.design import MIN_KS
+
+    assert seed.updated({"sensors.ks": MIN_KS}).sensors.ks == MIN_KS  # the bound is accepted
+    with pytest.raises(DesignError, match=r"sensors\.ks: expects V/m"):
+        seed.updated({"sensors.ks": MIN_KS * (1 - 1e-9)})
 
 
 def test_bad_files(tmp_path):
@@ -225,3 +257,24 @@ def test_an_older_file_one_sided_gain_margin_sets_both_sides(seed):
 def test_gate_limits_are_validated(seed, changes, match):
     with pytest.raises(DesignError, match=match):
         seed.updated(changes)
+
+
+def test_gate_defaults_are_what_zone_a_guarantees_from_one_place():
+    """Gates() and BoxGates() defaults are zone_margins(3.0) (ISO 14839-3 zone A), checked
+    against the closed forms |1 + L| >= 1/3 gives."""
+    import math
+
+    from amb_design.design import BoxGates, Gates, zone_margins
+
+    closed = {
+        "min_gain_margin_down_db": 20 * math.log10(4 / 3),
+        "min_gain_margin_up_db": 20 * math.log10(3 / 2),
+        "min_phase_margin_deg": math.degrees(2 * math.asin(1 / 6)),
+        "min_disk_margin": 1 / 3.5,
+        "min_multiloop_disk_margin": 1 / 3.5,
+    }
+    assert set(zone_margins(3.0)) == set(closed)
+    for cls in (Gates, BoxGates):
+        g = cls()
+        for k, v in closed.items():
+            assert getattr(g, k) == pytest.approx(v, rel=1e-12), (cls.__name__, k)

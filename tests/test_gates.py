@@ -37,6 +37,10 @@ def test_seed_passes_its_gates(tmp_path, capsys):
     assert root.get("failures") == "0"
     assert out.count("PASS") == n
     assert "summary: all" in out
+    # the mark by which a later run may replace these files (tests/test_gates_output.py)
+    (prop,) = root.findall("properties/property")
+    assert prop.get("name") == "generator" and prop.get("value").startswith("amb_design ")
+    assert json.loads((tmp_path / "g.json").read_text())["generator"].startswith("amb_design ")
 
 
 # each case: design changes, the gate that must fail
@@ -50,9 +54,22 @@ CASES = [
 ]
 
 
+#: what a case about another gate does not need: the uncertainty box (its search) and the
+#: maneuver runs; each case keeps the gate it is about and the rest of the gates
+NO_BOX = {"uncertainty": {}}
+NO_MANEUVERS = {"gates.max_displacement_fraction": False, "gates.max_current_fraction": False}
+
+
+def _lean(changes: dict, gate: str) -> dict:
+    extra = {} if "box" in gate else dict(NO_BOX)
+    if not gate.startswith("maneuver_"):
+        extra |= NO_MANEUVERS
+    return extra | changes
+
+
 @pytest.mark.parametrize(("changes", "gate"), CASES)
 def test_design_made_to_fail_names_the_gate(tmp_path, capsys, seed, changes, gate):
-    path = _write(tmp_path, seed.updated(changes))
+    path = _write(tmp_path, seed.updated(_lean(changes, gate)))
     code, out, junit = _run(tmp_path, path, capsys)
     assert code == 1, out
     assert gate in _failed(tmp_path), out
@@ -79,7 +96,7 @@ def test_disabled_gate_is_not_run(tmp_path, capsys, seed):
 
 
 def test_command_line_exit_status(tmp_path, seed):
-    path = _write(tmp_path, seed.updated({"controller.kP": 0.3}))
+    path = _write(tmp_path, seed.updated(NO_BOX | {"controller.kP": 0.3}))
     r = subprocess.run(
         [sys.executable, "-m", "amb_design.gates", "--design", path],
         capture_output=True,
@@ -97,13 +114,22 @@ LIMIT_CASES = [
     pytest.param({"gates.min_multiloop_disk_margin": 0.2}, "min_multiloop_disk_margin", id="ml"),
     pytest.param({"gates.min_disk_margin": 0.5}, "min_disk_margin", id="disk-margin"),
     pytest.param({"uncertainty.Kh": [1.0, 40.0]}, "stable_over_uncertainty_box", id="box-unstable"),
-    pytest.param({"gates.max_ff_worst_tilt_deg": 1e-4}, "feedforward_worst_case_tilt", id="ff"),
+    pytest.param(
+        # few scenarios: a limit far below what any lambda reaches fails on any set
+        {
+            "gates.max_ff_worst_tilt_deg": 1e-4,
+            "feedforward.n_scenarios": 50,
+            "feedforward.n_certify": 200,
+        },
+        "feedforward_worst_case_tilt",
+        id="ff",
+    ),
 ]
 
 
 @pytest.mark.parametrize(("changes", "gate"), LIMIT_CASES)
 def test_each_remaining_gate_can_fail(tmp_path, capsys, seed, changes, gate):
-    code, out, _ = _run(tmp_path, _write(tmp_path, seed.updated(changes)), capsys)
+    code, out, _ = _run(tmp_path, _write(tmp_path, seed.updated(_lean(changes, gate))), capsys)
     assert code == 1, out
     assert gate in _failed(tmp_path), out
 
@@ -117,7 +143,9 @@ def test_solver_failure_exits_2(tmp_path, capsys, seed, monkeypatch):
 
     monkeypatch.setattr(rb, "robust_lambda", boom)
     monkeypatch.setattr("amb_design.feedforward.robust_lambda", boom)
-    path = _write(tmp_path, seed.updated({"gates.max_ff_worst_tilt_deg": 1.0}))
+    path = _write(
+        tmp_path, seed.updated(NO_BOX | NO_MANEUVERS | {"gates.max_ff_worst_tilt_deg": 1.0})
+    )
     assert main(["--design", path]) == 2
     assert "SolverFailure" in capsys.readouterr().err
 
@@ -137,3 +165,37 @@ def test_gates_evaluate_every_kind_of_design(tmp_path, capsys, seed, changes):
     assert "summary:" in out
     for gate in ("sensitivity_zone", "min_gain_margin_down_db", "min_phase_margin_deg"):
         assert gate in out, out
+
+
+def test_gates_at_a_stable_speed_report_their_value_when_the_top_speed_is_unstable(seed):
+    """A slow derivative filter with the range raised to 8000 rpm: unstable from about 4800 rpm
+    up, stable at the nominal 3000 rpm. The maneuver gates (nominal and top speed) report the
+    nominal speed's value and fail for the top speed; the feedforward gate (nominal speed)
+    is defined and reports its value; gates over the whole range stay not defined."""
+    from amb_design.analysis import max_growth
+    from amb_design.gates import checks
+    from amb_design.model import closed_loop_family
+
+    # no box: the worst case over it is not what this test is about (and costs seconds)
+    d = seed.updated({"controller.N": 300.0, "speed.max_rpm": 8000.0, "uncertainty": {}})
+    g = max_growth(closed_loop_family(d), [d.speed.nominal, d.speed.max])
+    assert g[0] < 0 < g[1]  # the premise, from the eigenvalues: stable at 3000, not at 8000
+    (stab,), _ = checks.stability_gates(d)
+    assert not stab.passed and stab.measured == "unstable"
+    (zone,), _ = checks.sensitivity_gates(d)
+    assert zone.measured == "unstable" and "not defined" in zone.detail
+    man, notes = checks.maneuver_gates(d)
+    assert {r.name for r in man} >= {"maneuver_A_displacement", "maneuver_A_current"}
+    for r in man:
+        assert isinstance(r.measured, float) and r.measured > 0, r
+        assert not r.passed and "unstable at 8000 rpm" in r.detail, r
+        assert "3000 rpm" in r.where
+    assert any("unstable at 8000 rpm" in n for n in notes)
+    # the same numbers as the stable design restricted to the nominal speed
+    ref, _ = checks.maneuver_gates(d.updated({"speed.max_rpm": 3000.0}))
+    for r, q in zip(man, ref, strict=True):
+        assert r.name == q.name and r.measured == pytest.approx(q.measured, rel=1e-9)
+    # few scenarios: only whether the gate is evaluated matters here
+    small = {"feedforward.n_scenarios": 50, "feedforward.n_certify": 50}
+    (ff,), _ = checks.feedforward_gates(d.updated({"gates.max_ff_worst_tilt_deg": 1.0, **small}))
+    assert isinstance(ff.measured, float) and ff.passed, ff

@@ -178,3 +178,61 @@ def test_an_undecidable_interval_takes_its_neighbours_count_across_a_non_crossin
                 _propagate_counts(B0, B1, edges, np.array([-1, 2]), 2.0)
         else:
             assert _propagate_counts(B0, B1, edges, np.array([-1, 2]), 2.0).tolist() == expect
+
+
+def test_a_counterexample_that_overrides_the_certificate_fills_the_unstable_intervals(
+    seed, monkeypatch
+):
+    """The override branch (a growing eigenvalue at a speed where the certificate counted
+    none): the certificate of a design unstable at every speed (kP too small to hold the
+    negative stiffness) is made to say 'stable' (counts 0, no crossing). The eigenvalues
+    then decide: unstable, and the intervals name the stretches, each holding the speeds
+    found growing, consistent with first_unstable_speed."""
+    import dataclasses
+
+    from amb_design.analysis import stability as stab
+
+    real = stab.banded_speed_certificate
+
+    def blind(bands, lo, hi):
+        c = real(bands, lo, hi)
+        return dataclasses.replace(
+            c,
+            stable=True,
+            first_unstable_speed=None,
+            crossing_speeds=np.zeros(0),
+            crossing_frequencies=np.zeros(0),
+            crossing_changes=np.zeros(0, int),
+            interval_unstable=np.zeros_like(c.interval_unstable),
+        )
+
+    monkeypatch.setattr(stab, "banded_speed_certificate", blind)
+    d = seed.updated({"controller.kP": 0.3})
+    r = stab.speed_stability(d)
+    assert not r.stable and "exact counterexample" in r.method
+    assert r.unstable_intervals, "an unstable result names where"
+    lo, hi, n = r.unstable_intervals[0]
+    assert lo <= r.first_unstable_speed <= hi and n >= 1
+    for a, b, k in r.unstable_intervals:
+        assert d.speed.min <= a < b <= d.speed.max and k >= 1
+        g, _ = stab._growth_at(stab.closed_loop_family(d), [0.5 * (a + b)])
+        assert g[0] > 0  # independent check: the eigenvalues grow inside each interval
+    assert "UNSTABLE in" in r.statement and "growing" in r.statement
+
+
+def test_sampled_search_evaluates_the_schedule_breakpoints(seed):
+    """A sampled loop is searched over speed; a feature of the gain schedule narrower than the
+    grid (kD dropped to 0 on 2104-2106 rpm, 1 rpm wide against a 10 rpm grid) lies between its
+    breakpoints, which the search evaluates: found unstable there (the continuous twin of the
+    same design is PROVED unstable on the same stretch)."""
+    sched = {
+        "controller.schedule.speed_rpm": [0.0, 2104.0, 2105.0, 2106.0, 4000.0],
+        "controller.schedule.kD": [0.02, 0.02, 0.0, 0.02, 0.02],
+    }
+    d = seed.updated({**sched, "controller.Ts": 1e-4})
+    st = speed_stability(d)
+    assert not st.stable and st.bound == "lower bound"
+    assert 2104.0 * amb.RPM < st.first_unstable_speed < 2106.0 * amb.RPM
+    cont = speed_stability(seed.updated(sched))
+    assert not cont.stable and cont.proved
+    assert 2104.0 * amb.RPM < cont.first_unstable_speed < 2106.0 * amb.RPM

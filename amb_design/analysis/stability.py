@@ -257,6 +257,21 @@ def _unstable_intervals(fam, lo: float, hi: float, cs) -> list:
     return out
 
 
+def _counterexample_intervals(fam, edges: np.ndarray, grow: np.ndarray) -> tuple:
+    """Where a growing eigenvalue overrides the certificate: the certificate's intervals
+    (between consecutive ``edges``) that hold a growing speed of ``grow``, each with the number
+    of growing eigenvalues at the first such speed, as ``(from, to, count)``. The certificate
+    cannot tell where in its interval the growth starts, so the interval is the stretch named."""
+    out = {}
+    for w in np.sort(np.asarray(grow, float)):
+        j = int(np.clip(np.searchsorted(edges, w, side="right") - 1, 0, edges.size - 2))
+        if j not in out:
+            s = fam.to_s(np.linalg.eigvals(fam.A_stack(np.array([w]))))
+            re = np.where(rigid_body(fam, s), -np.inf, s.real)
+            out[j] = (float(edges[j]), float(edges[j + 1]), max(1, int(np.sum(re > 0))))
+    return tuple(out[j] for j in sorted(out))
+
+
 def _growth_at(fam: ClosedLoopFamily, speeds) -> tuple[np.ndarray, np.ndarray]:
     """(largest real part, |Im| of that eigenvalue) at each speed (rigid-body modes out)."""
     speeds = np.atleast_1d(np.asarray(speeds, float))
@@ -353,10 +368,12 @@ def speed_stability(
     if first is None and cs.size:
         first = float(cs[0])  # on the axis at a crossing (marginal there)
     method = cert.method
+    intervals = tuple(cert.unstable_intervals)
     if stable and gmax > 0:
         # a counterexample outranks the certificate: a growing eigenvalue at a speed of the
         # range (a mode within the certificate's structural-zero tolerance of the axis)
         stable, first = False, float(pts[int(np.flatnonzero(g > 0)[0])])
+        intervals = _counterexample_intervals(fam, e, pts[g > 0])
         method += (
             f"; but an eigenvalue at {worst:.6g} rad/s grows ({gmax:.3g} 1/s): unstable "
             "(an exact counterexample)"
@@ -367,7 +384,7 @@ def speed_stability(
         stable=stable,
         proved=True,
         first_unstable_speed=None if stable else first,
-        unstable_intervals=tuple(cert.unstable_intervals),
+        unstable_intervals=intervals,
         crossing_speeds=cs,
         crossing_frequencies=cf,
         worst_speed=worst,
@@ -436,7 +453,13 @@ def _sampled(design, fam, lo, hi, n_grid, t0) -> SpeedStability:
             s = fam.to_s(np.asarray(z)[None])
             return rigid_body(fam, s)[0]
 
-    r = sampled_speed_search(lambda w: fam.balanced(w)[0], lo, hi, n_grid=n_grid, exclude=exclude)
+    brk = fam.break_speeds()
+    # the breakpoints and the midpoints between neighbouring ones (a band narrower than the
+    # grid holds no grid speed otherwise)
+    brk = np.r_[brk, 0.5 * (brk[:-1] + brk[1:])] if brk.size else brk
+    r = sampled_speed_search(
+        lambda w: fam.balanced(w)[0], lo, hi, n_grid=n_grid, exclude=exclude, extra_speeds=brk
+    )
     cs = r.crossing_speeds
     stable = not r.unstable_found
     ivals = [] if stable else _unstable_intervals(fam, lo, hi, cs)
