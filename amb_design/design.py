@@ -691,6 +691,12 @@ class Gates:
         differential pair within [0, max_current] (default 1.0).
     maneuvers : tuple of str
         Maneuvers the maneuver gates run.
+    maneuver_speeds : tuple of float or None
+        Speeds (rad/s; ``maneuver_speeds_rpm`` in the file) at which the maneuver gates fly
+        them; None (default): the nominal and the top speed, where the gyroscopic torque is
+        largest. A design whose top speed only spins (its maneuvers rate-limited there, see
+        :func:`amb_design.maneuver_envelope`) names the speeds it maneuvers at; the gate lines
+        say which.
     max_ff_worst_tilt_deg : float or None
         Robust feedforward worst-case peak tilt allowed (deg).
     max_ff_envelope_tilt_deg : float or None
@@ -724,6 +730,7 @@ class Gates:
     max_displacement_fraction: float | None = 0.3
     max_current_fraction: float | None = 1.0
     maneuvers: tuple[str, ...] = ("A", "B")
+    maneuver_speeds: tuple[float, ...] | None = None
     max_ff_worst_tilt_deg: float | None = None
     max_ff_envelope_tilt_deg: float | None = None
     max_sync_displacement_fraction: float | None = 0.3
@@ -2127,7 +2134,10 @@ def design_from_dict(raw: Mapping[str, Any], source: str = "", sha256: str = "")
     }
     margin_keys = tuple(zone_margins(3.0))
     _check_keys(
-        t, set(gate_num) | {"stable", "max_zone", "maneuvers", "min_gain_margin_db", "box"}, "gates"
+        t,
+        set(gate_num)
+        | {"stable", "max_zone", "maneuvers", "maneuver_speeds_rpm", "min_gain_margin_db", "box"},
+        "gates",
     )
     if "min_gain_margin_db" in t:
         both = [k for k in ("min_gain_margin_down_db", "min_gain_margin_up_db") if k in t]
@@ -2170,6 +2180,21 @@ def design_from_dict(raw: Mapping[str, Any], source: str = "", sha256: str = "")
                 f"expected names from {list(MANEUVER_NAMES)}; got {_show(bad[0])}",
             )
         gkw["maneuvers"] = tuple(dict.fromkeys(m))
+    if "maneuver_speeds_rpm" in t:
+        m = t["maneuver_speeds_rpm"]
+        lo_r, hi_r = speed.min / RPM, speed.max / RPM
+        ok = (
+            isinstance(m, list)
+            and 1 <= len(m) <= 16
+            and all(isinstance(x, int | float) and not isinstance(x, bool) for x in m)
+        )
+        if not ok or not all(math.isfinite(x) and lo_r - 1e-9 <= x <= hi_r + 1e-9 for x in m):
+            raise DesignError(
+                "gates.maneuver_speeds_rpm",
+                f"expected a list of 1 to 16 speeds (rpm) in the speed range {lo_r:g}-{hi_r:g} "
+                f"rpm; got {_show(m)}",
+            )
+        gkw["maneuver_speeds"] = tuple(sorted({float(x) * RPM for x in m}))
     # the box: each limit defaults to the nominal one; a looser box zone moves the margin
     # defaults the file does not set to what that zone's boundary guarantees
     tb = _table(t, "box", "gates", required=False)

@@ -199,3 +199,24 @@ def test_gates_at_a_stable_speed_report_their_value_when_the_top_speed_is_unstab
     small = {"feedforward.n_scenarios": 50, "feedforward.n_certify": 50}
     (ff,), _ = checks.feedforward_gates(d.updated({"gates.max_ff_worst_tilt_deg": 1.0, **small}))
     assert isinstance(ff.measured, float) and ff.passed, ff
+
+
+def test_maneuver_speeds_rpm_names_where_the_maneuvers_are_flown(seed):
+    """[gates] maneuver_speeds_rpm: the maneuver gates fly the maneuvers there (and say so)
+    instead of at the nominal and top speeds; values outside the speed range are refused.
+    At 2000 rpm the gyroscopic torque is 2/3 of the nominal 3000 rpm's, so the peak current
+    is lower than the default run's (which includes 4000 rpm)."""
+    from amb_design.errors import DesignError
+    from amb_design.gates.checks import maneuver_gates
+
+    d = seed.updated({"gates.maneuver_speeds_rpm": [2000.0], "gates.maneuvers": ["A"]})
+    assert d.gates.maneuver_speeds == (pytest.approx(2000.0 * amb.RPM),)
+    (_disp, cur), _ = maneuver_gates(d)
+    assert "2000 rpm (the design's maneuver_speeds_rpm)" in cur.basis
+    assert "2000 rpm" in cur.where
+    (_, cur0), _ = maneuver_gates(seed.updated({"gates.maneuvers": ["A"]}))
+    assert cur.measured < cur0.measured
+    for bad in ([9000.0], [], "3000", [float("nan")]):
+        with pytest.raises(DesignError) as e:
+            seed.updated({"gates.maneuver_speeds_rpm": bad})
+        assert e.value.field == "gates.maneuver_speeds_rpm"

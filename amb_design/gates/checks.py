@@ -506,8 +506,12 @@ def maneuver_gates(design: Design) -> tuple[list[GateResult], list[str]]:
 
     out = []
     notes = []
-    # gyroscopic torque grows with speed: the nominal and the top speed govern
-    all_speeds = sorted({design.speed.nominal, design.speed.max})
+    # gyroscopic torque grows with speed: the nominal and the top speed govern, unless the
+    # design names the speeds it maneuvers at ([gates] maneuver_speeds_rpm)
+    own = g.maneuver_speeds is not None
+    all_speeds = (
+        list(g.maneuver_speeds) if own else sorted({design.speed.nominal, design.speed.max})
+    )
     bad = _unstable_speeds(design, all_speeds)
     speeds = [w for w in all_speeds if w not in bad]
     if not speeds:
@@ -528,7 +532,11 @@ def maneuver_gates(design: Design) -> tuple[list[GateResult], list[str]]:
                     )
                 )
         return out, ["maneuvers not simulated: the closed loop is unstable"]
-    basis = "simulated at the nominal and the top speed"
+    basis = (
+        f"simulated at {', '.join(_rpm(w) for w in speeds)} (the design's maneuver_speeds_rpm)"
+        if own
+        else "simulated at the nominal and the top speed"
+    )
     if bad:
         basis = f"simulated at {', '.join(_rpm(w) for w in speeds)} (stable there)"
         notes.append(f"maneuvers: {_unstable_at_note(bad)}")

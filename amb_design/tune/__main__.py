@@ -69,6 +69,29 @@ def _physics_notes(d) -> list[str]:
     return out
 
 
+def tuned_range(d) -> str:
+    return f"{d.speed.min_rpm:.0f}-{d.speed.max_rpm:.0f} rpm"
+
+
+def maneuver_speeds(tuned):
+    """Where the maneuvers can be flown at all. At a top speed where the maneuver's gyroscopic
+    torque alone needs more steady current than the coils' linear range (torque balance, no
+    controller can change it), the maneuver gates fly the maneuvers at the nominal speed only
+    (``[gates] maneuver_speeds_rpm``), and the header says why; the maneuver envelope gives
+    the rates allowed at the top speed. Unchanged when the design names its own speeds or the
+    top speed is feasible. Returns (design, notes)."""
+    if tuned.gates.maneuver_speeds is not None or not _physics_notes(tuned):
+        return tuned, []
+    if _physics_notes(tuned.updated({"speed.max_rpm": tuned.speed.nominal_rpm})):
+        return tuned, []  # not even at the nominal speed: the gates say so
+    nom = float(tuned.to_dict()["speed"].get("nominal_rpm", tuned.speed.nominal_rpm))
+    return tuned.updated({"gates.maneuver_speeds_rpm": [nom]}), [
+        f"# maneuvers A/B are gated at {nom:.0f} rpm only (gates.maneuver_speeds_rpm): at "
+        f"{tuned.speed.max_rpm:.0f} rpm no controller keeps them in the linear range (above); "
+        "amb_design.maneuver_envelope gives the rates allowed there"
+    ]
+
+
 def restore_gates(tuned):
     """The tuned design with the start's loosened margin limits back at their defaults where
     the library's gates show the tuned loop meets them; where it does not, the start's limit
@@ -180,10 +203,16 @@ def main(argv: list[str] | None = None) -> int:
         # the box now stays in the nominal zone: a looser [gates.box] zone of the start is
         # no longer needed (the tuner never loosens a gate)
         ch["gates.box.max_zone"] = r.design.gates.max_zone
+    ch["description"] = (
+        f"{d.name} tuned by amb_design.tune ({args.structure.replace('+', ' + ')}), "
+        f"{tuned_range(r.design)}"
+    )
     tuned = r.design.updated(ch)
     notes = []
     if r.certificate.certified:
         tuned, notes = restore_gates(tuned)
+    tuned, fly = maneuver_speeds(tuned)
+    notes += fly
     r = dataclasses.replace(r, design=tuned)
     cmd = "python -m amb_design.tune " + " ".join(shlex.quote(a) for a in argv)
     from .._output import write_atomic

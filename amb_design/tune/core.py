@@ -358,7 +358,9 @@ def _design_with(design: Design, k: np.ndarray, names, speed_rpm) -> Design:
         ch["controller.cross.kD"] = float(k[4])
     ch["speed.min_rpm"] = float(speed_rpm[0])
     ch["speed.max_rpm"] = float(speed_rpm[1])
-    nom = min(max(design.speed.nominal_rpm, speed_rpm[0]), speed_rpm[1])
+    # the file's own nominal rpm (the rad/s round trip would write 3000.0000000000005)
+    nom_file = design.to_dict().get("speed", {}).get("nominal_rpm", design.speed.nominal_rpm)
+    nom = min(max(float(nom_file), speed_rpm[0]), speed_rpm[1])
     ch["speed.nominal_rpm"] = float(nom)
     return design.updated(ch)
 
