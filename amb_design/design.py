@@ -98,6 +98,7 @@ __all__ = [
     "SpeedRange",
     "Unbalance",
     "design_from_dict",
+    "design_text",
     "dump_design",
     "list_presets",
     "load_design",
@@ -2404,6 +2405,14 @@ def _dumps(raw: Mapping[str, Any]) -> str:
     return "\n".join(lines).lstrip("\n") + "\n"
 
 
+def design_text(design: Design) -> str:
+    """The TOML text :func:`dump_design` writes: a ``# written by amb_design`` header line,
+    then the design in file units."""
+    return f"# written by amb_design.dump_design from {design.source or design.name}\n" + _dumps(
+        design.to_dict()
+    )
+
+
 def dump_design(design: Design, path: str | os.PathLike) -> Path:
     """Write a design to a TOML file that :func:`load_design` reads back to an equal design.
 
@@ -2422,8 +2431,7 @@ def dump_design(design: Design, path: str | os.PathLike) -> Path:
         The path written.
     """
     path = Path(path)
-    text = f"# written by amb_design.dump_design from {design.source or design.name}\n"
-    text += _dumps(design.to_dict())
+    text = design_text(design)
     if not path.parent.is_dir():
         raise FileNotFoundError(f"no folder {str(path.parent)!r} to write {path.name!r} in")
     from ._output import write_atomic

@@ -241,3 +241,55 @@ def test_amb_tune_is_callable_after_the_package_import():
     assert callable(amb.tune) and (amb.tune is core.tune or amb.tune is pkg)
     with pytest.raises(amb.InputError, match="design"):
         amb.tune("seed_table1")  # a name, not a Design
+
+
+@pytest.mark.parametrize(
+    ("args", "field"),
+    [
+        (["--max-sensitivity", "5"], "max_sensitivity"),  # above the zone A/B boundary 3
+        (["--max-gain-ratio", "0.5"], "max_gain_ratio"),  # below the start's gains
+        (["--max-gain-ratio", "nan"], "max_gain_ratio"),
+        (["--name", "x\ny"], "name"),  # checked before tuning, not after
+        (["--maneuver-speed-rpm", "9000"], "maneuver-speed-rpm"),  # outside the range
+        (["--design", "COUPLED"], "base.model"),
+    ],
+)
+def test_cli_refuses_bad_goals_before_tuning(tmp_path, capsys, seed, args, field):
+    """Each refusal is one line, exit 2, before any tuning step (no progress line) and with
+    nothing written."""
+    from amb_design.tune.__main__ import main
+
+    if "COUPLED" in args:
+        amb.dump_design(seed.updated({"base.model": "coupled"}), tmp_path / "c.toml")
+        args = ["--design", str(tmp_path / "c.toml")]
+    out = tmp_path / "o.toml"
+    assert main([*args, "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and field in err and "tune step" not in err
+    assert not out.exists()
+
+
+def test_cli_out_with_a_newline_and_the_input_itself_are_refused(tmp_path, capsys, seed):
+    from amb_design.tune.__main__ import main
+
+    assert main(["--out", str(tmp_path / "a\n[x]\n#.toml")]) == 2
+    src = amb.dump_design(seed, tmp_path / "mine.toml")  # amb_design's header, but the input
+    before = src.read_bytes()
+    assert main(["--design", str(src), "--out", str(src)]) == 2
+    assert src.read_bytes() == before
+    assert "--design file itself" in capsys.readouterr().err
+
+
+def test_app_write_never_replaces_a_users_file(tmp_path, seed):
+    """The tuning app's button writes through the same rule as the CLIs: a new file, or one
+    amb_design wrote; a user's own file is refused and left as it was."""
+    from amb_design.errors import InputError
+    from amb_design.tuning.design_io import write_tuned_design
+
+    mine = tmp_path / "mine.toml"
+    mine.write_text("# my hand-commented design\nforeign = 1\n")
+    with pytest.raises(InputError):
+        write_tuned_design(seed, mine)
+    assert mine.read_text() == "# my hand-commented design\nforeign = 1\n"
+    ours = write_tuned_design(seed, tmp_path / "ours.toml")
+    assert write_tuned_design(seed.updated({"controller.kP": 16.0}), ours) == ours

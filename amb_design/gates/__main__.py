@@ -18,8 +18,9 @@ EPILOG = """\
 limits come from the design file's [gates] table (each optional; see amb_design.design.Gates):
   stable, max_zone, min_gain_margin_down_db, min_gain_margin_up_db (min_gain_margin_db sets
   both), min_phase_margin_deg, min_disk_margin, min_multiloop_disk_margin, min_damping_ratio,
-  max_displacement_fraction, max_current_fraction, maneuvers, max_ff_worst_tilt_deg,
-  max_ff_envelope_tilt_deg, and [gates.box] for the uncertainty box (stable, max_zone and
+  max_displacement_fraction, max_current_fraction, maneuvers, maneuver_speeds_rpm,
+  max_ff_worst_tilt_deg, max_ff_envelope_tilt_deg, max_sync_displacement_fraction,
+  max_sync_current_fraction, max_maneuver_sync_current_fraction, and [gates.box] for the uncertainty box (stable, max_zone and
   the margins)
   (set a numeric limit to false to disable that gate)
 

@@ -29,6 +29,8 @@ class _Parser(argparse.ArgumentParser):
 
 def _check_out(out: str) -> Path:
     p = Path(out)
+    if any(ord(ch) < 32 or ord(ch) == 127 or ch in "\u2028\u2029" for ch in out):
+        raise InputError("out", f"expected a file name without control characters; got {out!r}")
     if p.suffix != ".toml":
         raise InputError("out", f"expected a .toml file; got {out!r}")
     if os.path.lexists(p):
@@ -73,23 +75,25 @@ def tuned_range(d) -> str:
     return f"{d.speed.min_rpm:.0f}-{d.speed.max_rpm:.0f} rpm"
 
 
-def maneuver_speeds(tuned):
-    """Where the maneuvers can be flown at all. At a top speed where the maneuver's gyroscopic
-    torque alone needs more steady current than the coils' linear range (torque balance, no
-    controller can change it), the maneuver gates fly the maneuvers at the nominal speed only
-    (``[gates] maneuver_speeds_rpm``), and the header says why; the maneuver envelope gives
-    the rates allowed at the top speed. Unchanged when the design names its own speeds or the
-    top speed is feasible. Returns (design, notes)."""
-    if tuned.gates.maneuver_speeds is not None or not _physics_notes(tuned):
-        return tuned, []
-    if _physics_notes(tuned.updated({"speed.max_rpm": tuned.speed.nominal_rpm})):
-        return tuned, []  # not even at the nominal speed: the gates say so
-    nom = float(tuned.to_dict()["speed"].get("nominal_rpm", tuned.speed.nominal_rpm))
-    return tuned.updated({"gates.maneuver_speeds_rpm": [nom]}), [
-        f"# maneuvers A/B are gated at {nom:.0f} rpm only (gates.maneuver_speeds_rpm): at "
-        f"{tuned.speed.max_rpm:.0f} rpm no controller keeps them in the linear range (above); "
-        "amb_design.maneuver_envelope gives the rates allowed there"
-    ]
+def maneuver_speeds(tuned, speeds_rpm):
+    """The tuned design with ``[gates] maneuver_speeds_rpm`` set when asked
+    (``--maneuver-speed-rpm``); when the top speed is physically infeasible for the maneuvers
+    (torque balance, :func:`_physics_notes`) and nothing was asked, a note suggests it: the
+    tuner never changes a gate by itself. Returns (design, notes)."""
+    if speeds_rpm:
+        out = tuned.updated({"gates.maneuver_speeds_rpm": [float(v) for v in speeds_rpm]})
+        return out, [
+            "# maneuvers A/B gated at "
+            + ", ".join(f"{v:g}" for v in speeds_rpm)
+            + " rpm (--maneuver-speed-rpm: gates.maneuver_speeds_rpm); the maneuver envelope "
+            "(amb_design.maneuver_envelope) gives the rates allowed at the other speeds"
+        ]
+    if tuned.gates.maneuver_speeds is None and _physics_notes(tuned):
+        return tuned, [
+            "# the maneuver current gates at the top speed fail for any controller (above): "
+            "--maneuver-speed-rpm names the speeds the maneuvers are flown at"
+        ]
+    return tuned, []
 
 
 def restore_gates(tuned):
@@ -145,7 +149,7 @@ def render(result, command: str, notes=()) -> str:
         f"# command: {command}",
         f"# gains: {g} (start: {g0})",
         f"# certificate ({'holds' if c.certified else 'NOT met: the best reached'}): worst exact "
-        f"|S| {c.worst_peak_s:.4f} at {c.worst_where} (zone A/B {c.zone_limit:g}); nominal "
+        f"|S| {c.worst_peak_s:.4f} at {c.worst_where} (limit {c.zone_limit:g}); nominal "
         f"{c.nominal_peak_s:.4f}; {c.n_points} box points x speeds",
     ]
     if c.stable_to_rpm is not None:
@@ -160,44 +164,113 @@ def render(result, command: str, notes=()) -> str:
     lines += _physics_notes(result.design)
     lines += list(notes)
     lines.append(
-        f"# {len(result.history)} convex-concave steps, {result.rounds} certificate "
-        f"rounds, {result.cpu_s:.1f} s CPU"
+        f"# {len(result.history)} convex-concave steps, {result.rounds} certificate rounds"
     )
+    # one comment line each, whatever the arguments held (a newline would start TOML)
+    lines = [ln.encode("unicode_escape").decode("ascii") for ln in lines]
     return "\n".join(lines) + "\n" + _dumps(result.design.to_dict())
 
 
+EPILOG = """exit status: 0 written and certified, 1 written but not certified (the best reached;
+the certificate's failing point is in the file's header), 2 bad input (one line on stderr),
+130/143 interrupted (nothing written).
+
+--out replaces only a file whose first line is the '# written by amb_design' header, never the
+--design file itself; the file is written under a temporary name and renamed."""
+
+
 def main(argv: list[str] | None = None) -> int:
-    ap = _Parser(prog="python -m amb_design.tune", description=__doc__.splitlines()[0])
-    ap.add_argument("--design", default="seed_table1", help="preset name or TOML file")
-    ap.add_argument("--out", required=True, help="tuned design file (.toml)")
-    ap.add_argument("--structure", default="pid", choices=["pid", "pid+cross"])
-    ap.add_argument("--speed-rpm", nargs=2, type=float, metavar=("MIN", "MAX"))
-    ap.add_argument("--max-sensitivity", type=float)
-    ap.add_argument("--max-gain-ratio", type=float)
-    ap.add_argument("--max-rounds", type=int, default=6)
+    ap = _Parser(
+        prog="python -m amb_design.tune",
+        description="Tune a design's shared controller gains by convex-concave steps over the "
+        "speed range and the [uncertainty] box, certify the result with the library's exact "
+        "checks, and write the tuned design file (what the report and the gates read).",
+        epilog=EPILOG,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    ap.add_argument(
+        "--design", default="seed_table1", help="preset name or TOML file (default: seed_table1)"
+    )
+    ap.add_argument("--out", required=True, help="tuned design file to write (.toml)")
+    ap.add_argument(
+        "--structure",
+        default="pid",
+        choices=["pid", "pid+cross"],
+        help="gains to tune: kP, kI, kD, and with +cross the [controller.cross] kP, kD "
+        "(default: pid)",
+    )
+    ap.add_argument(
+        "--speed-rpm",
+        nargs=2,
+        type=float,
+        metavar=("MIN", "MAX"),
+        help="speed range of the tuned design (default: the design's)",
+    )
+    ap.add_argument(
+        "--max-sensitivity",
+        type=float,
+        help="|S| the result is certified to (> 1, at most the zone A/B boundary; default: "
+        "that boundary, aiming 3%% inside it)",
+    )
+    ap.add_argument(
+        "--max-gain-ratio", type=float, help="largest gain as a multiple of the start's (>= 1)"
+    )
+    ap.add_argument("--max-rounds", type=int, default=6, help="certificate rounds (default 6)")
+    ap.add_argument(
+        "--maneuver-speed-rpm",
+        nargs="+",
+        type=float,
+        metavar="RPM",
+        help="speeds the maneuver gates fly maneuvers A/B at in the tuned file "
+        "([gates] maneuver_speeds_rpm; default: the nominal and the top speed)",
+    )
     ap.add_argument("--name", help="name of the tuned design (default: <start>_tuned)")
-    ap.add_argument("--quiet", action="store_true")
+    ap.add_argument("--quiet", action="store_true", help="no progress lines")
     args = ap.parse_args(argv)
     argv = sys.argv[1:] if argv is None else argv
-    try:
-        out = _check_out(args.out)
-        d = load_design(args.design)
-        from . import TuneGoals, tune
+    from .._output import Interrupted, interrupts_raise, write_owned
 
-        goals = TuneGoals(
-            max_sensitivity=args.max_sensitivity,
-            speed_rpm=tuple(args.speed_rpm) if args.speed_rpm else None,
-            structure=args.structure,
-            max_gain_ratio=args.max_gain_ratio,
-            max_rounds=args.max_rounds,
-        )
-        r = tune(d, goals, progress=None if args.quiet else True)
+    try:
+        with interrupts_raise():
+            return _run(args, argv, write_owned)
     except (InputError, DesignError) as exc:
         print(f"amb_design.tune: error: {exc}", file=sys.stderr)
         return 2
+    except (Interrupted, KeyboardInterrupt) as exc:
+        print("amb_design.tune: interrupted; nothing written", file=sys.stderr)
+        return int(getattr(exc, "exit_code", 130))
+
+
+def _run(args, argv, write_owned) -> int:
     import dataclasses
 
+    out = _check_out(args.out)
+    d = load_design(args.design)
+    src = Path(args.design)
+    if src.suffix == ".toml" and src.exists() and out.exists() and os.path.samefile(src, out):
+        raise InputError("out", f"{args.out!r} is the --design file itself; not replaced")
     name = args.name or f"{d.name}_tuned"
+    from . import TuneGoals, tune
+
+    goals = TuneGoals(
+        max_sensitivity=args.max_sensitivity,
+        speed_rpm=tuple(args.speed_rpm) if args.speed_rpm else None,
+        structure=args.structure,
+        max_gain_ratio=args.max_gain_ratio,
+        max_rounds=args.max_rounds,
+    )
+    # what is written is checked before the tuning: the name, the maneuver speeds
+    probe = d.updated({"name": name})
+    if args.speed_rpm:
+        probe = probe.updated(
+            {"speed.min_rpm": args.speed_rpm[0], "speed.max_rpm": args.speed_rpm[1]}
+        )
+    if args.maneuver_speed_rpm:
+        try:
+            probe.updated({"gates.maneuver_speeds_rpm": list(args.maneuver_speed_rpm)})
+        except DesignError as exc:
+            raise InputError("maneuver-speed-rpm", str(exc).split(": ", 1)[-1]) from None
+    r = tune(d, goals, progress=None if args.quiet else True)
     ch = {"name": name}
     if r.certificate.certified and r.design.uncertainty:
         # the box now stays in the nominal zone: a looser [gates.box] zone of the start is
@@ -211,13 +284,15 @@ def main(argv: list[str] | None = None) -> int:
     notes = []
     if r.certificate.certified:
         tuned, notes = restore_gates(tuned)
-    tuned, fly = maneuver_speeds(tuned)
+    tuned, fly = maneuver_speeds(tuned, args.maneuver_speed_rpm)
     notes += fly
     r = dataclasses.replace(r, design=tuned)
     cmd = "python -m amb_design.tune " + " ".join(shlex.quote(a) for a in argv)
-    from .._output import write_atomic
 
-    write_atomic(out, render(r, cmd, notes))
+    def ours(content: bytes) -> bool:
+        return content.startswith(HEADER.encode())
+
+    write_owned(out, render(r, cmd, notes), "out", ours)
     back = load_design(out)
     if back.controller != tuned.controller:  # pragma: no cover - the dump round-trips
         print("amb_design.tune: error: the written file does not load back", file=sys.stderr)
@@ -225,6 +300,7 @@ def main(argv: list[str] | None = None) -> int:
     print(
         f"wrote {out}: {'certified' if r.certificate.certified else 'NOT certified'}; "
         + ", ".join(f"{k} {v:.6g}" for k, v in r.gains.items())
+        + f" ({r.cpu_s:.1f} s CPU)"
     )
     return 0 if r.certificate.certified else 1
 

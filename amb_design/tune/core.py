@@ -117,6 +117,13 @@ class TuneGoals:
         ms = self.max_sensitivity
         if ms is not None and not (isinstance(ms, int | float) and math.isfinite(ms) and ms > 1):
             raise InputError("goals.max_sensitivity", f"expected a number > 1; got {ms!r}")
+        gr = self.max_gain_ratio
+        if gr is not None and not (isinstance(gr, int | float) and math.isfinite(gr) and gr >= 1):
+            raise InputError(
+                "goals.max_gain_ratio",
+                f"expected a finite number >= 1 (the gains may not fall below the start's); "
+                f"got {gr!r}",
+            )
         if self.speed_rpm is not None:
             lo, hi = self.speed_rpm
             if not (0 <= lo <= hi and math.isfinite(hi)):
@@ -140,7 +147,7 @@ class Certificate:
     Attributes
     ----------
     certified : bool
-        Every checked point stable with |S| below the zone A/B boundary.
+        Every checked point stable with |S| below ``zone_limit``.
     worst_peak_s : float
         Largest exact |S| found over the nominal point, the box vertices and the box search
         at the certificate speeds.
@@ -150,7 +157,8 @@ class Certificate:
     n_points : int
         Box points x speeds checked.
     zone_limit : float
-        The zone A/B boundary |S|.
+        The |S| the certificate holds the result to: the goal's ``max_sensitivity`` when
+        given, else the zone A/B boundary.
     stable_to_rpm : float or None
         Speed (rpm) up to which the nominal loop was asked stable (proved by
         :func:`~amb_design.analysis.speed_stability` when certified).
@@ -438,6 +446,12 @@ def tune(design: Design, goals: TuneGoals | None = None, *, progress=None) -> Tu
         raise DesignError(
             "notch.enable", "the tuner tunes the loop without the notch; got enable = true"
         )
+    if design.base.model == "coupled":
+        raise DesignError(
+            "base.model",
+            "the tuner tunes the loop on a prescribed base (its maneuver objective reads the "
+            "base rates); got 'coupled'",
+        )
     names = structure_gains(goals.structure)
     k0 = gains_of(design)
     if progress is True:
@@ -449,8 +463,17 @@ def tune(design: Design, goals: TuneGoals | None = None, *, progress=None) -> Tu
     t0, c0 = time.perf_counter(), time.process_time()
     rng = goals.speed_rpm or (design.speed.min_rpm, design.speed.max_rpm)
     start = _design_with(design, k0, names if k0[3:].any() else ("kP",), rng)
-    limit = float(design.limits.sensitivity_zones[0])
-    Ms = goals.max_sensitivity or 0.97 * limit
+    zone = float(design.limits.sensitivity_zones[0])
+    if goals.max_sensitivity is not None and goals.max_sensitivity > zone:
+        raise InputError(
+            "goals.max_sensitivity",
+            f"must be <= the zone A/B boundary {zone:g} (limits.sensitivity_zones[0]): the "
+            f"tuned loop stays in zone A; got {goals.max_sensitivity!r}",
+        )
+    # the certificate holds the result to the goal asked (default: the zone boundary, with
+    # the optimizer aiming 3 % inside it)
+    limit = float(goals.max_sensitivity) if goals.max_sensitivity is not None else zone
+    Ms = goals.max_sensitivity or 0.97 * zone
     free = np.array([g in names for g in GAINS])
     plants = _Plants(design, k0)
     speeds = np.linspace(rng[0], rng[1], goals.n_speeds) * RPM
@@ -473,7 +496,8 @@ def tune(design: Design, goals: TuneGoals | None = None, *, progress=None) -> Tu
     w_start = ss0.first_unstable_speed  # the start's own first unstable speed (or None)
     if goals.stable_to_rpm == "start":
         if w_start is not None:
-            target = STABLE_MARGIN * w_start
+            # at least the top of the range (a start unstable inside it is no bound)
+            target = max(STABLE_MARGIN * w_start, rng[1] * RPM)
     elif goals.stable_to_rpm is not None:
         target = float(goals.stable_to_rpm) * RPM
     hi_speeds = []

@@ -7,7 +7,7 @@ import math
 from collections.abc import Mapping
 from pathlib import Path
 
-from ..design import Design, dump_design, load_design
+from ..design import Design, load_design
 from ..errors import InputError
 
 __all__ = ["TUNING_KEYS", "tuned_design", "tuning_values", "write_tuned_design"]
@@ -121,7 +121,14 @@ def write_tuned_design(design: Design, path) -> Path:
     -------
     pathlib.Path
     """
-    p = dump_design(design, path)
+    from .._output import write_owned
+    from ..design import design_text
+
+    # a button click must not replace the user's own file: only one amb_design wrote
+    # (its first line the '# written by amb_design' header) or a new one
+    p = write_owned(
+        path, design_text(design), "path", lambda b: b.startswith(b"# written by amb_design")
+    )
     back = load_design(p)
     if back != design:  # pragma: no cover - dump_design guarantees a round trip
         raise InputError("path", f"{p} does not load back to the same design")
