@@ -20,8 +20,8 @@ limits come from the design file's [gates] table (each optional; see amb_design.
   both), min_phase_margin_deg, min_disk_margin, min_multiloop_disk_margin, min_damping_ratio,
   max_displacement_fraction, max_current_fraction, maneuvers, maneuver_speeds_rpm,
   max_ff_worst_tilt_deg, max_ff_envelope_tilt_deg, max_sync_displacement_fraction,
-  max_sync_current_fraction, max_maneuver_sync_current_fraction, and [gates.box] for the uncertainty box (stable, max_zone and
-  the margins)
+  max_sync_current_fraction, max_maneuver_sync_current_fraction, and [gates.box] for the
+  uncertainty box (stable, max_zone and the margins)
   (set a numeric limit to false to disable that gate)
 
 each line says what it rests on: stability over the speed range is PROVED by the speed
