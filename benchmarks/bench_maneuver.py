@@ -77,6 +77,9 @@ def main() -> None:
     def ours_subset():
         return simulate_lti(A, B, C[rows], D[rows], t, U, method="foh")
 
+    def ours_one():  # the modal recurrence with the smallest output product: the floor
+        return simulate_lti(A, B, C[rows[:1]], D[rows[:1]], t, U, method="foh")
+
     def peer():
         return ct.forced_response(cl, T=t, U=U.T).outputs.T
 
@@ -84,6 +87,7 @@ def main() -> None:
     o_runs = [_timed(ours)[0] for _ in range(args.repeat)]
     o_warm = float(np.median(o_runs))
     s_warm = float(np.median([_timed(ours_subset)[0] for _ in range(args.repeat)]))
+    f_warm = float(np.median([_timed(ours_one)[0] for _ in range(args.repeat)]))
 
     p_cold, yr = _timed(peer)
     p_warm = float(np.median([_timed(peer)[0] for _ in range(max(1, args.repeat // 2))]))
@@ -112,6 +116,12 @@ def main() -> None:
     print(
         f"  {len(SUBSET)} outputs ({', '.join(SUBSET)}): warm {s_warm * 1e3:.1f} ms; "
         f"ratio vs forced_response (all outputs, warm): {p_warm / s_warm:.1f}x"
+    )
+    print(
+        f"  what bounds the ratio: 1 output (the modal recurrence alone) warm {f_warm * 1e3:.1f} "
+        f"ms; forming all {len(names)} outputs adds {(o_warm - f_warm) * 1e3:.1f} ms "
+        f"({(o_warm - f_warm) / o_warm:.0%} of the all-output time), forced_response's per-step "
+        "loop hardly depends on the number of outputs"
     )
     print(
         f"control.forced_response, all outputs: cold {p_cold * 1e3:.1f} ms, "
