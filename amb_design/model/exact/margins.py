@@ -28,6 +28,7 @@ from .pencils import (
     _affine_roots,
     _axis_check,
     _balance_T,
+    _fill_undecided,
     _real_candidates,
 )
 
@@ -254,14 +255,7 @@ def gain_margins(A, B, C, D, dt: float = 0.0) -> GainMargins:
                 A0, A1, kp, max(abs(kp), 1.0), newton_only=True
             )[0]
             passable.append(not crossing)
-        changed = True
-        while changed and np.any(counts < 0):
-            changed = False
-            for i in np.flatnonzero(counts < 0):
-                for j, e in ((i - 1, i - 1), (i + 1, i)):
-                    if 0 <= j < counts.size and counts[j] >= 0 and passable[e]:
-                        counts[i], changed = counts[j], True
-                        break
+        counts = _fill_undecided(counts, passable)
     cg, cf, cc = [], [], []
     for j, k in enumerate(ks):
         change = counts[j + 1] - counts[j]

@@ -274,6 +274,23 @@ def _axis_check(A0, A1, p: float, scale: float, newton_only: bool = False):
     return True, float(p_ref), float(abs(lam[i].imag))
 
 
+def _fill_undecided(counts: np.ndarray, passable) -> np.ndarray:
+    """Undecided interval counts (-1) from a decided neighbour: the unstable count changes
+    only where an eigenvalue crosses the axis, so across an edge ``passable[e]`` (edge ``e``
+    between intervals ``e`` and ``e + 1`` is no crossing) it stays the same. Returns a copy;
+    intervals no decided neighbour reaches keep -1."""
+    counts = np.array(counts, copy=True)
+    changed = True
+    while changed and np.any(counts < 0):
+        changed = False
+        for i in np.flatnonzero(counts < 0):
+            for j, e in ((i - 1, i - 1), (i + 1, i)):
+                if 0 <= j < counts.size and counts[j] >= 0 and passable[e]:
+                    counts[i], changed = counts[j], True
+                    break
+    return counts
+
+
 def _count_unstable(A: np.ndarray):
     """(number of eigenvalues with Re > 0, min |Re|, rounding level n eps ||A||)."""
     lam = np.linalg.eigvals(A)

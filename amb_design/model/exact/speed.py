@@ -23,6 +23,7 @@ from .pencils import (
     _balance,
     _count_unstable,
     _deflate_structural_zeros,
+    _fill_undecided,
     _low_rank,
     _real_candidates,
 )
@@ -379,16 +380,8 @@ def _propagate_counts(B0, B1, edges, counts, width):
     free-base nutation near standstill, whose growth rate vanishes like a power of the speed)
     is then counted as on the side its neighbour decides. Raises SolverFailure when an
     interval stays undecided."""
-    counts = counts.copy()
     passable = [not _axis_check(B0, B1, float(p), width, newton_only=True)[0] for p in edges[1:-1]]
-    changed = True
-    while changed and np.any(counts < 0):
-        changed = False
-        for i in np.flatnonzero(counts < 0):
-            for j, edge in ((i - 1, i - 1), (i + 1, i)):
-                if 0 <= j < counts.size and counts[j] >= 0 and passable[edge]:
-                    counts[i], changed = counts[j], True
-                    break
+    counts = _fill_undecided(counts, passable)
     if np.any(counts < 0):
         i = int(np.flatnonzero(counts < 0)[0])
         raise SolverFailure(
