@@ -246,20 +246,21 @@ def test_user_controller_with_the_pid_realization_is_the_pid(seed, kind, sampled
 
 
 # ---- (e) loader errors -------------------------------------------------------------------------
-def _tf(seed, **c):
+def _user_raw(seed, kind, **c):
+    """The seed's file dict with its PID replaced by a user controller of ``kind``."""
     raw = seed.to_dict()
     for k in ("kP", "kI", "kD", "N"):
         raw["controller"].pop(k)
-    raw["controller"].update(type="tf", **c)
+    raw["controller"].update(type=kind, **c)
     return raw
+
+
+def _tf(seed, **c):
+    return _user_raw(seed, "tf", **c)
 
 
 def _ss(seed, **c):
-    raw = seed.to_dict()
-    for k in ("kP", "kI", "kD", "N"):
-        raw["controller"].pop(k)
-    raw["controller"].update(type="ss", **c)
-    return raw
+    return _user_raw(seed, "ss", **c)
 
 
 S = "controller.schedule"

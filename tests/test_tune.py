@@ -42,6 +42,22 @@ def _reference_kP():
     return lo
 
 
+def _ccp_kp(blocks, k, **kw):
+    """CCP on the textbook loop: kP free (kD held), no bounds, unit trust scale, |S| <= MS,
+    maximize kP."""
+    return C.ccp(
+        blocks,
+        k,
+        np.array([True, False]),
+        np.zeros(2),
+        np.full(2, np.inf),
+        np.ones(2),
+        MS,
+        linear=np.array([-1.0, 0.0]),
+        **kw,
+    )
+
+
 def test_textbook_pd_reaches_the_ms_optimal_kP():
     """CCP from kP = 3 on a coarse grid, frequencies added where the exact peak exceeds Ms:
     kP within 1 % of the bisection on the exact H-infinity peak (14 for a = 1, kD = 2, Ms = 2)."""
@@ -51,17 +67,7 @@ def test_textbook_pd_reaches_the_ms_optimal_kP():
     k = np.array([3.0, KD])
     hist = []
     for _ in range(10):
-        k, hist = C.ccp(
-            blocks,
-            k,
-            np.array([True, False]),
-            np.zeros(2),
-            np.full(2, np.inf),
-            np.ones(2),
-            MS,
-            linear=np.array([-1.0, 0.0]),
-            history=hist,
-        )
+        k, hist = _ccp_kp(blocks, k, history=hist)
         pk = _exact_peak(k[0])[0]
         if pk <= MS * (1 + 1e-3):
             break
@@ -80,18 +86,7 @@ def test_siso_step_keeps_the_constraint_at_the_points():
     (|z| >= Re(conj z0 z)/|z0|): each accepted phase-2 step holds it on the grid."""
     blocks = [_block(np.logspace(-1, 2, 40))]
     hist = []
-    C.ccp(
-        blocks,
-        np.array([3.0, KD]),
-        np.array([True, False]),
-        np.zeros(2),
-        np.full(2, np.inf),
-        np.ones(2),
-        MS,
-        linear=np.array([-1.0, 0.0]),
-        history=hist,
-        slack=0.0,
-    )
+    _ccp_kp(blocks, np.array([3.0, KD]), history=hist, slack=0.0)
     for s in hist:
         if s.accepted and s.phase == 2:
             assert C.peak(blocks, np.array(s.gains)) <= MS * (1 + 1e-9)
