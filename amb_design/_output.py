@@ -66,6 +66,7 @@ __all__ = [
     "public_mode",
     "report_dir",
     "safe_name",
+    "same_entry",
     "vet_owned_file",
     "write_atomic",
     "write_owned",
@@ -256,6 +257,17 @@ def is_owned_json(content: bytes) -> bool:
     except (ValueError, RecursionError):
         return False
     return isinstance(data, dict) and is_generator_tag(data.get("generator"))
+
+
+def same_entry(a: str | os.PathLike, b: str | os.PathLike) -> bool:
+    """True when two paths name one file: the same absolute path once ``..`` and links of the
+    folders are resolved, or (both existing) the same inode (a hard link)."""
+    if os.path.realpath(a) == os.path.realpath(b):
+        return True
+    try:
+        return os.path.samefile(a, b)
+    except OSError:
+        return False
 
 
 def vet_owned_file(path: str | os.PathLike, option: str, owned) -> Path:

@@ -13,14 +13,19 @@ import numpy as np
 
 import amb_design as amb
 from amb_design.analysis import speed_stability
-from amb_design.analysis.synchronous import notch_design, notch_study, sync_response, synchronous
+from amb_design.analysis.synchronous import (
+    notch_design,
+    notch_study,
+    nulled,
+    sync_response,
+    synchronous,
+)
 from amb_design.design import RPM
 
 
-def nulled(x: float, ref: float) -> str:
-    """A current the notch nulls exactly, as the report prints it: 0 below 1e-9 of the own
-    controller's (what rounding leaves, ~1e-11 of it, differs from machine to machine)."""
-    return "0 A (rounding)" if abs(x) <= 1e-9 * abs(ref) else f"{x:.2e} A"
+def shown(x: float, ref: float) -> str:
+    """A current the notch nulls exactly, as the report prints it (0 below rounding)."""
+    return "0 A (rounding)" if nulled(x, ref) == 0.0 else f"{x:.2e} A"
 
 
 def main() -> None:
@@ -39,7 +44,7 @@ def main() -> None:
         print(
             f"{rpm} rpm, unbalance: own controller {d['current_a']:.4f} A, "
             f"{d['displacement_um']:.1f} um (zone {d['zone']}); with the notch "
-            f"{nulled(n['current_a'], d['current_a'])}, {n['displacement_um']:.1f} um "
+            f"{shown(n['current_a'], d['current_a'])}, {n['displacement_um']:.1f} um "
             f"(zone {n['zone']}) "
             f"against the {seed.bearings.clearance * 1e6:.0f} um clearance"
         )
@@ -49,9 +54,9 @@ def main() -> None:
     print(
         "10 um 1X runout on xu at 3000 rpm: current in xu "
         f"{own.current_peak[0, 0]:.4f} A own, "
-        f"{nulled(nt.current_peak[0, 0], own.current_peak[0, 0])} with the notch; "
+        f"{shown(nt.current_peak[0, 0], own.current_peak[0, 0])} with the notch; "
         f"worst channel {own.current_peak[0].max():.4f} A own, "
-        f"{nulled(nt.current_peak[0].max(), own.current_peak[0].max())} with the notch"
+        f"{shown(nt.current_peak[0].max(), own.current_peak[0].max())} with the notch"
     )
     nd = notch_design(seed)
     st = speed_stability(nd, speed_min=0.0, speed_max=6000 * RPM)

@@ -62,6 +62,7 @@ __all__ = [
     "maneuver_plus_synchronous",
     "notch_design",
     "notch_study",
+    "nulled",
     "sync_response",
     "synchronous",
 ]
@@ -84,6 +85,21 @@ _OUT = (
     *(f"F_{c}" for c in CHANNELS),
 )
 ZONE_COLORS = {"A": "#c8e6c9", "B": "#fff9c4", "C": "#ffe0b2", "D": "#ffcdd2"}
+
+
+#: Relative size below which a current the notch nulls exactly is rounding (~1e-11 of the
+#: own controller's current here, and different from machine to machine).
+NULL_RTOL = 1e-9
+
+
+def nulled(value: float, reference: float) -> float:
+    """``value`` (A), or 0.0 when it is at most ``NULL_RTOL`` of ``reference`` (A): a 1X
+    current the notch nulls exactly, printed as 0 so reports do not depend on rounding.
+
+    >>> nulled(4.4e-12, 0.64), nulled(0.01, 0.64)
+    (0.0, 0.01)
+    """
+    return 0.0 if abs(value) <= NULL_RTOL * abs(reference) else value
 
 
 def displacement_zone(displacement: float, design: Design) -> str:

@@ -41,19 +41,6 @@ exit status: 0 all gates pass, 1 a gate fails, 2 cannot evaluate (one line on st
 _OPTIONS = {"design": "--design", "junit": "--junit", "json": "--json"}
 
 
-def _same_entry(a: Path, b: Path) -> bool:
-    """True when two output paths name one file: the same absolute path once ``..`` and links
-    of the folders are resolved, or (both existing) the same inode (a hard link)."""
-    import os
-
-    if os.path.realpath(a) == os.path.realpath(b):
-        return True
-    try:
-        return os.path.samefile(a, b)
-    except OSError:
-        return False
-
-
 def main(argv: list[str] | None = None) -> int:
     from .._cli import Parser
 
@@ -76,7 +63,7 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
 
     from .._cli import report_error
-    from .._output import Interrupted, interrupts_raise, vet_owned_file, write_owned
+    from .._output import Interrupted, interrupts_raise, same_entry, vet_owned_file, write_owned
     from .core import is_gates_json, is_gates_junit, junit_error_xml
 
     t0 = time.perf_counter()
@@ -106,7 +93,7 @@ def main(argv: list[str] | None = None) -> int:
                 junit_ok = True
             if args.json:
                 vet_owned_file(args.json, "json", is_gates_json)
-            if args.junit and args.json and _same_entry(args.junit, args.json):
+            if args.junit and args.json and same_entry(args.junit, args.json):
                 from ..errors import InputError
 
                 junit_ok = False

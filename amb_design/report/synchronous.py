@@ -96,12 +96,13 @@ def _tradeoff(ctx: Context, speed: float):
     return rows, bound
 
 
-#: Relative size below which a current the notch nulls exactly is printed as 0 (rounding).
-_NULL_TOL = 1e-9
-
-
 def section_synchronous(ctx: Context) -> Section:
-    from ..analysis.synchronous import maneuver_plus_synchronous, notch_study, synchronous
+    from ..analysis.synchronous import (
+        maneuver_plus_synchronous,
+        notch_study,
+        nulled,
+        synchronous,
+    )
 
     d = ctx.design
     quick = ctx.options.quick
@@ -109,11 +110,6 @@ def section_synchronous(ctx: Context) -> Section:
     sp = np.union1d(sp, [d.speed.nominal])
     res = synchronous(d, sp)
     nom = res.summary()
-
-    def nulled(x, ref):
-        """A residual the notch nulls exactly: 0 when below 1e-9 of ``ref`` (what rounding
-        leaves, ~1e-11 of it, differs from machine to machine; the report must not)."""
-        return 0.0 if abs(x) <= _NULL_TOL * abs(ref) else x
 
     nn = dict(nom["notch"])
     nn["current_a"] = nulled(nn["current_a"], nom["current_a"])

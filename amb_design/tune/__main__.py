@@ -244,10 +244,12 @@ def main(argv: list[str] | None = None) -> int:
 def _run(args, argv, write_owned) -> int:
     import dataclasses
 
+    from .._output import same_entry
+
     out = _check_out(args.out)
     d = load_design(args.design)
     src = Path(args.design)
-    if src.suffix == ".toml" and src.exists() and out.exists() and os.path.samefile(src, out):
+    if src.suffix == ".toml" and src.exists() and same_entry(src, out):
         raise InputError("out", f"{args.out!r} is the --design file itself; not replaced")
     name = args.name or f"{d.name}_tuned"
     from . import TuneGoals, tune
