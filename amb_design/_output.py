@@ -54,6 +54,7 @@ from .errors import InputError
 __all__ = [
     "MARKER",
     "METRICS_DIGITS",
+    "SNAP_REL",
     "Interrupted",
     "canonical_json",
     "decimate_lines",
@@ -67,6 +68,7 @@ __all__ = [
     "report_dir",
     "safe_name",
     "same_entry",
+    "snap_data",
     "vet_owned_file",
     "write_atomic",
     "write_owned",
@@ -89,6 +91,96 @@ _META = {
     "png": {"Software": None},
     "svg": {"Date": None, "Creator": None},
 }
+
+
+#: Data of a report figure are snapped to this fraction of their axes' span before drawing.
+SNAP_REL = 1e-5
+
+
+def _snap(v, lim, log: bool, rel: float = SNAP_REL):
+    """``v`` on a grid whose step is a power of ten near ``rel`` of the span ``lim``
+    (of log10 on a log axis): values that differ in their last bits land on the same grid point,
+    and a step that is a power of ten is the same number on every machine."""
+    import numpy as np
+
+    v = np.array(v, dtype=float)  # a copy
+    lo, hi = (float(x) for x in lim)
+    if log:
+        if lo <= 0 or hi <= 0:
+            return v
+        lo, hi = np.log10(lo), np.log10(hi)
+    span = abs(hi - lo)
+    if not np.isfinite(span) or span == 0:
+        return v
+    # the power of ten at or below 1.37 * rel * span: the step changes where the span passes
+    # 0.73 x 10^k, never at a round span (1, 2, 5 x 10^k) a plot may well have
+    q = 10.0 ** np.floor(np.log10(span * rel) + 0.137)
+    if log:
+        ok = v > 0
+        v[ok] = 10.0 ** (np.round(np.log10(v[ok]) / q) * q)
+        return v
+    return np.round(v / q) * q
+
+
+def snap_data(fig) -> int:
+    """Snap the data of every line, scatter and filled area of ``fig`` drawn in data
+    coordinates to a grid of :data:`SNAP_REL` (1e-5) of its axes' span, in place; returns how
+    many artists were snapped.
+
+    Why: the figures of a report should be the same bytes on every machine. Last-bit
+    differences between CPUs and BLAS builds (1e-12 relative) would otherwise move a vertex
+    across matplotlib's path simplification threshold or an antialiasing boundary now and
+    then. After snapping, such differences change a vertex only when they straddle a grid
+    boundary (a chance of about 1e-7 per value); the grid, 0.005 pixel of an 880-pixel figure,
+    is invisible. Call it when the figure is complete (its limits set).
+    """
+    import numpy as np
+
+    n = 0
+    for ax in fig.axes:
+        if ax.get_xscale() not in ("linear", "log") or ax.get_yscale() not in ("linear", "log"):
+            continue
+        xlog, ylog = ax.get_xscale() == "log", ax.get_yscale() == "log"
+        # the view limits first (autoscaled from the data, they carry its last bits; the tick
+        # positions follow from them), on a grid ten times finer than the data's
+        xl, yl = ax.get_xlim(), ax.get_ylim()
+        xl = tuple(_snap(xl, xl, xlog, SNAP_REL / 10))
+        yl = tuple(_snap(yl, yl, ylog, SNAP_REL / 10))
+        ax.set_xlim(xl)
+        ax.set_ylim(yl)
+        for line in ax.get_lines():
+            if line.get_transform() != ax.transData:
+                continue
+            x, y = line.get_xdata(orig=True), line.get_ydata(orig=True)
+            try:
+                line.set_data(_snap(x, xl, xlog), _snap(y, yl, ylog))
+            except (TypeError, ValueError):  # not numbers (units, dates): left alone
+                continue
+            n += 1
+        for t in ax.texts:  # annotations and labels placed in data coordinates
+            if getattr(t, "xycoords", None) == "data":
+                t.xy = (
+                    float(_snap([t.xy[0]], xl, xlog)[0]),
+                    float(_snap([t.xy[1]], yl, ylog)[0]),
+                )
+            if t.get_transform() == ax.transData:
+                x, y = t.get_position()
+                t.set_position((float(_snap([x], xl, xlog)[0]), float(_snap([y], yl, ylog)[0])))
+        for coll in ax.collections:
+            if coll.get_offset_transform() == ax.transData and len(coll.get_offsets()):
+                off = coll.get_offsets()
+                coll.set_offsets(
+                    np.column_stack([_snap(off[:, 0], xl, xlog), _snap(off[:, 1], yl, ylog)])
+                )
+                n += 1
+            elif coll.get_transform() == ax.transData:
+                for path in coll.get_paths():
+                    vtx = path.vertices
+                    if vtx.flags.writeable:
+                        vtx[:, 0] = _snap(vtx[:, 0], xl, xlog)
+                        vtx[:, 1] = _snap(vtx[:, 1], yl, ylog)
+                n += 1
+    return n
 
 
 def decimate_lines(fig, max_points: int = 4000) -> int:

@@ -21,6 +21,7 @@ import numpy as np
 __all__ = [
     "COINCIDE_RTOL",
     "LINESTYLES",
+    "RASTER_DPI",
     "ZONE_COLORS",
     "coinciding",
     "fix_margins",
@@ -31,6 +32,8 @@ __all__ = [
     "shade_zones",
 ]
 
+#: Resolution (dpi) of the PNG figures the report writes (an 8 in figure is 880 px wide).
+RASTER_DPI = 110
 #: Curves agreeing within this fraction of the largest |value| drawn are drawn once.
 COINCIDE_RTOL = 1e-6
 #: Line styles cycled over channels that do not coincide (near-equal curves stay visible).
@@ -91,13 +94,21 @@ def fix_margins(
     hspace: float | None = None,
     wspace: float | None = None,
 ) -> None:
-    """Margins in inches (robust to the figure size), set once: no layout engine."""
+    """Margins in inches (robust to the figure size), set once: no layout engine.
+
+    Each edge is moved to a quarter pixel at :data:`RASTER_DPI` (by less than a pixel): an
+    axes edge on a whole or half pixel is a tie for the renderer's pixel snapping, which
+    last-bit differences between machines then break either way."""
     w, h = fig.get_size_inches()
+
+    def quarter(inches: float) -> float:
+        return (math.floor(inches * RASTER_DPI) + 0.25) / RASTER_DPI
+
     kw = {
-        "left": left / w,
-        "right": 1 - right / w,
-        "top": 1 - top / h,
-        "bottom": bottom / h,
+        "left": quarter(left) / w,
+        "right": 1 - quarter(right) / w,
+        "top": 1 - quarter(top) / h,
+        "bottom": quarter(bottom) / h,
     }
     if hspace is not None:
         kw["hspace"] = hspace

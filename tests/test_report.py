@@ -68,9 +68,26 @@ class _Collect(HTMLParser):
 
 @pytest.fixture(scope="module")
 def full_report(tmp_path_factory):
-    """The default report of the seed design (what the README's first command makes)."""
-    out = tmp_path_factory.mktemp("rep") / "seed"
-    assert main(["--out", str(out), "--no-progress"]) == 0
+    """The default report of the seed design (what the README's first command makes). Each
+    figure is checked against the figure rules as it is drawn (in whichever process draws it):
+    the findings go to ``figure-rules.jsonl`` beside the report."""
+    from _figure_rules import problems
+
+    import amb_design.report.build as build
+
+    base = tmp_path_factory.mktemp("rep")
+    out, log = base / "seed", base / "figure-rules.jsonl"
+    draw = build._render
+
+    def checked(f, quick):
+        found = problems(f.figure())
+        with open(log, "a") as fh:  # one line per figure: appends from two processes interleave
+            fh.write(json.dumps({"name": f.name, "problems": found}) + "\n")
+        draw(f, quick)
+
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(build, "_render", checked)
+        assert main(["--out", str(out), "--no-progress"]) == 0
     return out
 
 
@@ -98,6 +115,16 @@ def test_metrics_validate_against_the_shipped_schema(request, which):
     assert sy["current_a"] > 0.6 and sy["notch"]["current_a"] < 0.05  # the seed's 1X load
     wc = m["feedforward"]["worst_case_peak_tilt_deg"]
     assert wc["robust"] <= wc["1"] + 1e-12 and wc["1"] < wc["0.5"] < wc["none"]
+
+
+@FULL
+def test_every_figure_follows_the_figure_rules(full_report):
+    """A title; one quantity and its unit per axis, Hz on frequency axes; nothing drawn past
+    the figure's edge; legends outside the axes; zone labels inside (tests/_figure_rules.py)."""
+    log = full_report.parent / "figure-rules.jsonl"
+    found = {r["name"]: r["problems"] for r in map(json.loads, log.read_text().splitlines())}
+    assert sorted(found) == sorted(FIGURES)
+    assert {k: v for k, v in found.items() if v} == {}
 
 
 @FULL
@@ -143,6 +170,25 @@ def test_same_design_same_options_same_metrics_bytes(quick_report, tmp_path, mon
     out = tmp_path / "again"
     assert main(["--quick", "--out", str(out), "--no-progress"]) == 0
     assert (out / "metrics.json").read_bytes() == (quick_report / "metrics.json").read_bytes()
+
+
+@FULL
+def test_another_blas_kernel_writes_the_same_bytes(full_report, tmp_path):
+    """What a second machine would do, emulated: the same report in a process whose OpenBLAS
+    runs another kernel (no FMA, other blocking: last-bit differences throughout). Every file
+    is the same bytes, figures included (the tie rule, 6-digit metrics, figures snapped to a
+    1e-5 grid before drawing, axes edges on quarter pixels)."""
+    import os
+    import subprocess
+    import sys
+
+    out = tmp_path / "prescott"
+    env = {**os.environ, "OPENBLAS_CORETYPE": "Prescott"}
+    cmd = [sys.executable, "-m", "amb_design.report", "--out", str(out)]
+    subprocess.run([*cmd, "--no-progress"], env=env, check=True, capture_output=True)
+    names = sorted(p.name for p in full_report.iterdir())
+    assert sorted(p.name for p in out.iterdir()) == names
+    assert [n for n in names if (out / n).read_bytes() != (full_report / n).read_bytes()] == []
 
 
 def test_bad_design_exits_nonzero_and_writes_nothing(tmp_path, capsys, seed):

@@ -532,7 +532,7 @@ class CampbellResult:
         ax.grid(True, alpha=0.3)
         legend_right(ax)
         if own:
-            fix_margins(fig, right=2.2)
+            fix_margins(fig, right=2.5)
         return fig
 
     def plot_root_locus(self, ax=None, all_poles: bool = False):
@@ -588,6 +588,7 @@ class CampbellResult:
                 fontsize=7.5,
                 color="0.2",
             )
+        ax.margins(y=0.12)  # room above the top pole for its label, inside the frame
         ax.axvline(0.0, color="k", lw=0.8)
         ax.set_xlabel("Re(s)/2\u03c0 (Hz)")
         ax.set_ylabel("Im(s)/2\u03c0 (Hz)")

@@ -52,6 +52,7 @@ from ..design import CHANNELS, RPM, Design
 from ..errors import InputError
 from ..model import check_speeds, closed_loop_family, family_synchronous, sensor_transform
 from ..model.blas import blas1
+from ..model.ties import argworst
 
 __all__ = [
     "NotchStudy",
@@ -84,7 +85,6 @@ _OUT = (
     *(f"i_{c}" for c in CHANNELS),
     *(f"F_{c}" for c in CHANNELS),
 )
-ZONE_COLORS = {"A": "#c8e6c9", "B": "#fff9c4", "C": "#ffe0b2", "D": "#ffcdd2"}
 
 
 #: Relative size below which a current the notch nulls exactly is rounding (~1e-11 of the
@@ -206,7 +206,7 @@ class SyncResponse:
         channel), current_channel, displacement_um, force_n."""
         k = int(np.argmin(np.abs(self.speeds - float(speed))))
         ip = self.current_peak[k]
-        j = int(np.argmax(ip))
+        j = argworst(ip)  # tie rule: equal channels -> the first in CHANNELS order
         return {
             "speed_rpm": float(self.speeds[k] / RPM),
             "current_a": float(ip[j]),
@@ -367,24 +367,12 @@ class SynchronousResult:
 
     def plot(self, ax=None):
         """Peak synchronous displacement (um) vs speed (rpm) with and without the notch, the
-        ISO 14839-2 zones shaded. Returns the Figure."""
+        ISO 14839-2 zones shaded and labelled inside the frame. Returns the Figure."""
+        from .._plot import fix_margins, legend_right, shade_zones
         from .modes import _axes
 
-        fig, ax = _axes(ax)
+        fig, ax, own = _axes(ax, (8.0, 4.4))
         c = self.clearance * 1e6
-        edges = [0.0, *(z * c for z in self.zones), c]
-        for z, lo, hi in zip("ABCD", edges[:-1], edges[1:], strict=True):
-            ax.axhspan(lo, hi, color=ZONE_COLORS[z], zorder=0)
-            ax.text(
-                0.99,
-                (lo + hi) / 2,
-                f"zone {z}",
-                transform=ax.get_yaxis_transform(),
-                ha="right",
-                va="center",
-                fontsize="small",
-                color="0.4",
-            )
         for r, style in ((self.own, "-"), (self.notch, "--")):
             if r is None:
                 continue
@@ -393,21 +381,30 @@ class SynchronousResult:
                 r.displacement_peak * 1e6,
                 style,
                 color="k",
-                label=("with notch" if r.notch else "own controller") + " (rotor)",
+                label="with notch" if r.notch else "own controller",
             )
         ax.set_ylim(0, c * 1.05)
-        ax.set_xlabel("speed (rpm)")
-        ax.set_ylabel("synchronous displacement, peak (um)")
-        ax.set_title(f"{self.design_name}: 1X orbit radius vs speed (clearance {c:.0f} um)")
-        ax.legend(fontsize="small", loc="upper left")
+        shade_zones(ax, [z * c for z in self.zones], top=c * 1.05)
+        ax.axhline(c, color="0.3", lw=0.8, ls=":", label=f"backup clearance {c:.0f} \u00b5m")
+        ax.set_xlabel("rotor speed (rpm)")
+        ax.set_ylabel("1X orbit radius, peak (\u00b5m)")
+        ax.set_title(
+            f"{self.design_name}: synchronous (1X) orbit of the rotor vs speed, ISO 14839-2 zones",
+            fontsize=10,
+        )
+        ax.grid(True, alpha=0.3)
+        legend_right(ax)
+        if own:
+            fix_margins(fig, right=2.0)
         return fig
 
     def plot_current(self, ax=None):
-        """Peak synchronous control current (A) vs speed (rpm), with and without the notch,
-        against the linear range. Returns the Figure."""
+        """Peak synchronous control current (A) vs speed (rpm), the largest over the channels,
+        with and without the notch, against the linear range. Returns the Figure."""
+        from .._plot import fix_margins, legend_right
         from .modes import _axes
 
-        fig, ax = _axes(ax)
+        fig, ax, own = _axes(ax, (8.0, 4.4))
         for r, style in ((self.own, "-"), (self.notch, "--")):
             if r is None:
                 continue
@@ -417,11 +414,22 @@ class SynchronousResult:
                 style,
                 label="with notch" if r.notch else "own controller",
             )
-        ax.axhline(self.current_limit, color="r", ls=":", label="linear range")
-        ax.set_xlabel("speed (rpm)")
-        ax.set_ylabel("synchronous control current, peak (A)")
+        ax.axhline(
+            self.current_limit,
+            color="r",
+            ls=":",
+            label=f"linear range {self.current_limit:g} A",
+        )
+        ax.set_xlabel("rotor speed (rpm)")
+        ax.set_ylabel("1X control current, peak (A)")
+        ax.set_title(
+            f"{self.design_name}: synchronous (1X) control current vs speed, largest channel",
+            fontsize=10,
+        )
         ax.grid(True, alpha=0.3)
-        ax.legend(fontsize="small")
+        legend_right(ax)
+        if own:
+            fix_margins(fig, right=2.0)
         return fig
 
 
@@ -522,57 +530,74 @@ class NotchStudy:
     def plot_schedule(self, ax=None):
         """The phase schedule: eigen-phases of the exact rotation (dots) and of the table
         (lines) vs speed (rpm), breakpoints marked. Returns the Figure."""
+        from .._plot import fix_margins, legend_right
         from .modes import _axes
 
-        fig, ax = _axes(ax)
+        fig, ax, own = _axes(ax, (8.0, 4.4))
         rpm = self.phase_speeds / RPM
         ax.plot(rpm, self.phase_table, "-", color="C0", lw=1.0)
         ax.plot(rpm, self.phase_exact, ".", color="k", ms=2.5)
         for w in self.schedule.breakpoints:
             ax.axvline(w / RPM, color="0.6", lw=0.6, ls=":")
-        ax.plot([], [], "-", color="C0", label="table T(W), linear between breakpoints")
-        ax.plot([], [], ".", color="k", label="exact -M(jW)^-1")
-        ax.set_xlabel("speed (rpm)")
-        ax.set_ylabel("phase of the rotation's eigenvalues (deg)")
-        ax.set_title("notch phase schedule (the classic theta = -arg S(jW), in matrix form)")
+        ax.plot([], [], "-", color="C0", label="table T(W),\nlinear between breakpoints")
+        ax.plot([], [], ".", color="k", label="exact rotation -M(jW)^-1")
+        ax.plot([], [], ":", color="0.6", lw=0.6, label="breakpoint")
+        ax.set_xlabel("rotor speed (rpm)")
+        ax.set_ylabel("eigen-phase of the rotation (deg)")
+        ax.set_title(
+            "Notch phase schedule (the classic theta = -arg S(jW), in matrix form)", fontsize=10
+        )
         ax.grid(True, alpha=0.3)
-        ax.legend(fontsize="small")
+        legend_right(ax)
+        if own:
+            fix_margins(fig, right=2.2)
         return fig
 
     def plot(self, ax=None):
         """Campbell diagram without (solid) and with (dashed) the notch, the notch poles as
-        dots and the 1X line. Returns the Figure."""
+        dots and the 1X line; modes that coincide are drawn once. Returns the Figure."""
+        from .._plot import fix_margins, joined, legend_right
         from .modes import _axes
 
-        fig, ax = _axes(ax)
-        for cr, style in ((self.campbell_own, "-"), (self.campbell_notch, "--")):
-            rpm = cr.speeds_rpm
-            for j, lab in enumerate(cr.labels):
+        fig, ax, own = _axes(ax, (8.8, 4.4))
+        for cr, style, tag in (
+            (self.campbell_own, "-", ""),
+            (self.campbell_notch, "--", " (notch)"),
+        ):
+            for idx, names in cr._groups(cr.freq_hz):
+                j = idx[0]
                 ax.plot(
-                    rpm,
+                    cr.speeds_rpm,
                     cr.freq_hz[:, j],
                     style,
                     color=f"C{j}",
-                    label=f"{lab}" + (" (notch)" if style == "--" else ""),
+                    label=joined(names) + tag,
+                    zorder=3 if style == "--" else 2,
                 )
         rpm = self.campbell_notch.speeds_rpm
         p = self.notch_poles
-        if p.size:
+        on = self.campbell_notch.speeds >= self.schedule.on_speed  # off below: no poles
+        if p.size and on.any():
             ax.plot(
-                np.repeat(rpm, p.shape[1]),
-                np.abs(p.imag).ravel() / (2 * np.pi),
+                np.repeat(rpm[on], p.shape[1]),
+                np.sort(np.abs(p[on].imag), axis=1).ravel() / (2 * np.pi),  # eig's order: none
                 ".",
                 color="k",
                 ms=3,
                 label="notch poles",
             )
-        ax.plot(rpm, self.campbell_notch.speeds / (2 * np.pi), "k-", lw=0.6, label="1x")
-        ax.axvline(self.schedule.on_speed / RPM, color="0.5", ls=":", lw=0.8)
-        ax.set_xlabel("speed (rpm)")
+        ax.plot(
+            rpm, self.campbell_notch.speeds / (2 * np.pi), "k-", lw=0.6, label="1x (rotor speed)"
+        )
+        ax.axvline(self.schedule.on_speed / RPM, color="0.5", ls=":", lw=0.8, label="notch on")
+        ax.set_xlabel("rotor speed (rpm)")
         ax.set_ylabel("damped natural frequency (Hz)")
-        ax.set_title("whirl modes without (solid) and with (dashed) the notch")
+        ax.set_title("Whirl modes without (solid) and with (dashed) the notch", fontsize=10)
+        ax.set_ylim(bottom=0)
         ax.grid(True, alpha=0.3)
-        ax.legend(fontsize="x-small", ncol=2)
+        legend_right(ax)
+        if own:
+            fix_margins(fig, right=3.1)
         return fig
 
 
@@ -608,7 +633,7 @@ def notch_study(design: Design, speeds=None, w_hi: float | None = None) -> Notch
 
     def worst(d, fam):
         lm = loop_metrics(fam, sp, "sensor", margins=True, disk=True)
-        k, j = np.unravel_index(int(np.argmax(lm.peak)), lm.peak.shape)
+        k, j = np.unravel_index(argworst(lm.peak), lm.peak.shape)
         pk = float(lm.peak[k, j])
         mg = {
             "disk_margin": float(np.min(lm.disk_margin)),
@@ -707,20 +732,21 @@ def maneuver_plus_synchronous(
     )
     sync = sync_response(design, sp)
     axes = maneuver_axes(design) if axes is None else tuple(axes)
-    best = {"current_a": -1.0}
+    cands = []  # in order of speed, axis, channel: the tie rule picks the first of equals
     for k, w in enumerate(sp):
         for ax in axes:
             r = simulate(design, makers[name](ax), speed=float(w), dt=dt)
             for j, c in enumerate(CHANNELS):
                 man = abs(r.peaks[f"i_{c}"][0])
-                tot = float(sync.current_peak[k, j] + man)
-                if tot > best["current_a"]:
-                    best = {
-                        "current_a": tot,
+                cands.append(
+                    {
+                        "current_a": float(sync.current_peak[k, j] + man),
                         "channel": f"{c} ({name} about {ax})",
                         "speed_rpm": float(w / RPM),
                         "sync_a": float(sync.current_peak[k, j]),
                         "maneuver_a": float(man),
                     }
+                )
+    best = cands[argworst([x["current_a"] for x in cands])]
     best["fraction"] = best["current_a"] / current_limit(design)
     return best

@@ -347,7 +347,10 @@ class WorstCaseResult:
         ax.set_xlim(max(0.0, 0.9 * lo), None)
         shade_zones(ax, self.limits, orientation="vertical", top=self.limits[-1] * 1.08)
         ax.set_xlabel("peak |S| over channels, speeds and frequencies (-)")
-        ax.set_ylabel("number of points")
+        ax.set_ylabel("number of points (-)")
+        from matplotlib.ticker import MaxNLocator
+
+        ax.yaxis.set_major_locator(MaxNLocator(integer=True))  # counts
         ax.set_title(
             f"Sensitivity peaks over the uncertainty box ({self.n_check} random points)",
             fontsize=10,

@@ -50,7 +50,7 @@ from .identify import (
     synthetic_telemetry,
     update_lambda,
 )
-from .mismatch import DEFAULT_MISMATCH, MismatchSet, mismatch_set
+from .mismatch import DEFAULT_MISMATCH, MismatchSet, format_scenario, mismatch_set
 from .response import ResponseSet, TimeGrid, scenario_responses
 from .robust import (
     DYNAMIC_BASIS,
@@ -94,6 +94,7 @@ __all__ = [
     "envelope_sample",
     "feedforward_closed_loop",
     "feedforward_compensator",
+    "format_scenario",
     "identify_lambda",
     "mismatch_set",
     "robust_gains",

@@ -43,6 +43,7 @@ import numpy as np
 from .._repr import deprecated_alias
 from ..design import RPM, Design
 from ..errors import InputError
+from ..model.ties import argworst
 from .compensator import BASIS, SensorModel, _check_basis, sensor_model
 from .mismatch import MismatchSet, mismatch_set
 from .response import ResponseSet, TimeGrid, scenario_responses
@@ -552,7 +553,7 @@ def envelope_gains(
     y = rs.response(g)
     tilt = [rs.index("beta"), rs.index("alpha")]
     pk = np.abs(y[:, tilt]).max(axis=(1, 2))
-    wi = int(np.argmax(pk))
+    wi = argworst(pk)
     n_per = len(pts)
     peak_cur = None
     if currents:
@@ -662,8 +663,8 @@ def certify_envelope(
         peak_t.append(np.abs(y[:, tilt]).max(axis=(1, 2)))
         peak_i.append(np.abs(y[:, cur]).max(axis=(1, 2)))
     pt, pi = np.array(peak_t), np.array(peak_i)
-    kt, st = np.unravel_index(int(np.argmax(pt)), pt.shape)
-    ki, si = np.unravel_index(int(np.argmax(pi)), pi.shape)
+    kt, st = np.unravel_index(argworst(pt), pt.shape)  # tie rule: symmetric scenarios
+    ki, si = np.unravel_index(argworst(pi), pi.shape)
 
     def where(k, s):
         return {

@@ -19,7 +19,7 @@ from .._repr import short_repr
 from ..design import MISMATCH_PARAMETERS, Design
 from ..errors import InputError
 
-__all__ = ["DEFAULT_MISMATCH", "MismatchSet", "mismatch_set"]
+__all__ = ["DEFAULT_MISMATCH", "MismatchSet", "format_scenario", "mismatch_set"]
 
 #: The default mismatch set, used when the design has no ``[feedforward.mismatch]``: Jp +-5 %,
 #: Ki +-10 %, amplifier time constant +-30 %, gyro scale +-2 %, gyro delay 0-2 ms, speed
@@ -46,6 +46,20 @@ _NEUTRAL = {
 
 
 @short_repr
+def format_scenario(scenario: Mapping[str, float]) -> str:
+    """A mismatch scenario in words: factors as ``Ki x1.1``, the gyro delay in ms.
+
+    Examples
+    --------
+    >>> format_scenario({"Jp": 0.95, "Ki": 1.1, "gyro_delay": 0.002})
+    'Jp x0.95, Ki x1.1, gyro delay 2 ms'
+    """
+    return ", ".join(
+        f"gyro delay {v * 1e3:.4g} ms" if k == "gyro_delay" else f"{k} x{v:.4g}"
+        for k, v in scenario.items()
+    )
+
+
 @dataclass(frozen=True)
 class MismatchSet:
     """A finite set of mismatch scenarios.

@@ -84,7 +84,9 @@ def synchronous_gates(design: Design) -> tuple[list[GateResult], list[str]]:
     if g.max_sync_current_fraction is not None:
         i, w, r = _worst(design, "current")
         k = int(np.argmin(np.abs(r.speeds - w)))
-        ch = CHANNELS[int(np.argmax(r.current_peak[k]))] if np.isfinite(i) else "?"
+        from ..model.ties import argworst
+
+        ch = CHANNELS[argworst(r.current_peak[k])] if np.isfinite(i) else "?"
         out.append(
             gate(
                 "sync_current",

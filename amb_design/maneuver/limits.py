@@ -19,6 +19,7 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from ..design import CHANNELS, Design
+from ..model.ties import argworst
 
 __all__ = ["LimitCrossing", "current_limit", "find_crossings"]
 
@@ -95,7 +96,7 @@ def _crossing(t, v, threshold, signal, limit, unit, below=False) -> LimitCrossin
     if not np.any(over):
         return None
     k0 = int(np.argmax(over))
-    kp = int(np.argmin(v)) if below else int(np.argmax(v))
+    kp = argworst(v, largest=not below)
     h = float(t[1] - t[0]) if t.size > 1 else 0.0
     return LimitCrossing(
         signal,

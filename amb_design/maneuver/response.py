@@ -45,6 +45,7 @@ from ..model import (
     worst_key,
 )
 from ..model.speedcheck import speed_checked
+from ..model.ties import argworst
 from .limits import LimitCrossing, current_limit, find_crossings
 from .profiles import RateProfile, centripetal_acceleration
 
@@ -241,7 +242,7 @@ class ManeuverResult:
         if not np.any(m):
             return float("nan"), float("nan")
         idx = np.flatnonzero(m)
-        k = idx[int(np.argmax(np.abs(v[idx])))]
+        k = idx[argworst(np.abs(v[idx]))]  # a plateau: its first sample
         return float(v[k]), float(self.t[k])
 
     @property

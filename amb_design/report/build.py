@@ -20,7 +20,9 @@ from .._output import (
     png_data_uri,
     report_dir,
     safe_name,
+    snap_data,
 )
+from .._plot import RASTER_DPI
 from .._repr import short_repr
 from ..design import RPM, Design, list_presets, load_design
 from .page import QUICK_FIGURES, Context, ReportOptions, Section, esc, fmt, table
@@ -33,7 +35,7 @@ SCHEMA_VERSION = "1.0"
 
 _RC = {"legend.loc": "upper right", "path.simplify_threshold": 0.5}
 #: Resolution of the PNG figures (full and --quick alike: an 8 in figure is 880 px wide).
-FIGURE_DPI = 110
+FIGURE_DPI = RASTER_DPI
 
 
 def _jsonschema():
@@ -503,6 +505,7 @@ def _render(f, quick: bool) -> None:
     import matplotlib.pyplot as plt
 
     fig = f.figure()
+    snap_data(fig)  # same bytes on every machine (before thinning: near-ties become ties)
     decimate_lines(fig)
     f.png = figure_bytes(fig, "png", dpi=FIGURE_DPI)
     f.svg = None if quick else figure_bytes(fig, "svg")

@@ -385,6 +385,9 @@ def _worst_case_html(ctx: Context, wc) -> str:
         val = abs(it.value) if it.quantity == "phase_margin_deg" else it.value
         nom = abs(it.nominal) if it.quantity == "phase_margin_deg" else it.nominal
         sc = 1e6 if it.quantity == "delay_margin_s" else 1.0
+        if it.quantity == "multiloop_disk_margin" and not np.isfinite(nom):
+            # the box search leaves the nominal's own to the nominal analysis (same code)
+            nom = ctx.metrics.get("multiloop", {}).get("disk_margin_lower", np.nan)
         unit = "&micro;s" if it.quantity == "delay_margin_s" else esc(it.unit)
         rows.append(
             (
@@ -598,6 +601,7 @@ def section_feedforward(ctx: Context) -> Section:
     from ..feedforward import (
         coupled_response,
         design_envelope,
+        format_scenario,
         mismatch_set,
         robust_lambda,
         tradeoff_curve,
@@ -731,7 +735,8 @@ def section_feedforward(ctx: Context) -> Section:
         f"scenarios: worst {fmt(cert.get('worst_peak_tilt_deg'), '.4g')} deg against "
         f"{fmt(r['worst_peak_tilt_deg'], '.4g')} deg optimized.</p>"
         + table(["compensator", "nominal peak tilt (deg)", "worst-case peak tilt (deg)"], rows)
-        + f"<p class='note'>Worst scenario: {esc(r['worst_scenario'])}.</p>"
+        + "<p class='note'>Worst scenario (true over believed): "
+        + f"{esc(format_scenario(r['worst_scenario']))}.</p>"
         + f"<p>Over the whole envelope, {lo:.0f}-{hi:.0f} rpm x maneuvers "
         f"{esc(', '.join(e['maneuvers']))} x the mismatch box ({e['n_scenarios']} scenarios "
         f"at each of {len(e['design_speeds_rpm'])} design speeds), one lambda by the same "
@@ -742,7 +747,7 @@ def section_feedforward(ctx: Context) -> Section:
             ["compensator", "certified worst peak tilt (deg)", "worst peak current (A)"], env_rows
         )
         + f"<p class='note'>Envelope's worst point: {w['speed_rpm']:.0f} rpm, maneuver "
-        f"{esc(w['maneuver'])}, {esc(w['scenario'])}.</p>"
+        f"{esc(w['maneuver'])}, {esc(format_scenario(w['scenario']))}.</p>"
     )
     return Section(
         "feedforward",

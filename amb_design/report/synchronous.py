@@ -25,7 +25,8 @@ def _sources_text(d) -> str:
         legacy = any(k.startswith("unbalance_") for k in d.raw.get("rotor", {}))
         parts.append(
             f"a static unbalance {ub.mass * 1e3:.4g} g at {ub.radius * 1e3:.4g} mm "
-            f"({ub.static * 1e3:.4g} g m, eccentricity {ub.static / d.rotor.mass * 1e6:.0f} um "
+            f"({ub.static * 1e3:.4g} g m, eccentricity "
+            f"{ub.static / d.rotor.mass * 1e6:.0f} &micro;m "
             f"of the {d.rotor.mass:g} kg rotor) at {ub.position * 1e3:.4g} mm from the centre"
             + (
                 " (the file's <code>rotor.unbalance_*</code> keys; for the seed this reads "
@@ -39,7 +40,7 @@ def _sources_text(d) -> str:
         parts.append(f"a couple unbalance {ub.couple * 1e6:.4g} g mm^2 (kg m^2 x 1e6)")
     for r in d.runout:
         parts.append(
-            f"{r.amplitude * 1e6:.4g} um of {r.harmonic}X runout on the {r.channel} sensor"
+            f"{r.amplitude * 1e6:.4g} &micro;m of {r.harmonic}X runout on the {r.channel} sensor"
         )
     if not parts:
         return "The design states no unbalance and no runout: every response below is zero."
@@ -49,7 +50,7 @@ def _sources_text(d) -> str:
 def _tradeoff(ctx: Context, speed: float):
     """Rows (label, current, fraction, displacement, zone, stable at that speed) of the
     alternatives at one speed, and the rigid-rotor bound text."""
-    from ..analysis.synchronous import displacement_zone, notch_design, sync_response
+    from ..analysis.synchronous import displacement_zone, notch_design, nulled, sync_response
     from ..maneuver.limits import current_limit
     from ..model import closed_loop_family
 
@@ -73,6 +74,8 @@ def _tradeoff(ctx: Context, speed: float):
         s = fam.to_s(ev)
         x = float(r.displacement_peak[0])
         i = float(np.abs(r.current).sum(axis=0)[0].max())
+        if rows:  # a current the notch nulls exactly prints as 0 (rounding otherwise)
+            i = nulled(i, rows[0][1])
         rows.append((label, i, i / lim, x, displacement_zone(x, d), bool(s.real.max() < 0)))
     bound = ""
     b, ub = d.bearings, d.unbalance
@@ -86,11 +89,11 @@ def _tradeoff(ctx: Context, speed: float):
         bound = (
             f"<p>The force balance of the rigid rotor at 1X, 2 Ki I = -F - (m W^2 + 2 Kh) X, "
             f"ties current to displacement for any controller: with the orbit held in zone A "
-            f"(X = {xA * 1e6:.0f} um against the force) the least current at "
+            f"(X = {xA * 1e6:.0f} &micro;m against the force) the least current at "
             f"{speed / RPM:.0f} rpm is (F - (m W^2 + 2 Kh) X)/(2 Ki) = <b>{i_min:.3f} A</b> "
             f"({i_min / lim:.2f} of the range). Current nulling keeps zone A only for an "
-            f"eccentricity m_u r/m below {e_ok * 1e6:.0f} um at this speed; this rotor's is "
-            f"{ub.static / d.rotor.mass * 1e6:.0f} um: it must be balanced before the notch "
+            f"eccentricity m_u r/m below {e_ok * 1e6:.0f} &micro;m at this speed; this rotor's is "
+            f"{ub.static / d.rotor.mass * 1e6:.0f} &micro;m: it must be balanced before the notch "
             f"can be used.</p>"
         )
     return rows, bound
@@ -160,7 +163,8 @@ def section_synchronous(ctx: Context) -> Section:
         + ") evaluated at s = j n W for the same W (one linear solve per speed). Displacement: "
         "the larger of the rotor's orbit radii at the sensor and bearing planes; ISO 14839-2 "
         "judges the displacement at the machine's sensors against the backup clearance Cmin "
-        f"(here {d.bearings.clearance * 1e6:.0f} um, at the bearing planes), zones A/B/C/D at "
+        f"(here {d.bearings.clearance * 1e6:.0f} &micro;m, at the bearing planes), "
+        "zones A/B/C/D at "
         + "/".join(f"{z:g}" for z in d.limits.displacement_zones)
         + " of it. Current against the linear range min(bias, max - bias) = "
         f"{res.current_limit:.3f} A. The notch is the design's <code>[notch]</code> "
@@ -173,7 +177,7 @@ def section_synchronous(ctx: Context) -> Section:
                 "loop",
                 "current (A)",
                 "of range",
-                "displacement (um)",
+                "displacement (&micro;m)",
                 "zone",
                 "bearing force (N)",
             ],
@@ -181,30 +185,32 @@ def section_synchronous(ctx: Context) -> Section:
             left=2,
         )
     )
-    own_z, n_z = nom["zone"], nom["notch"]["zone"]
-    if n_z > own_z:
-        body += (
-            f"<p class='fail'>With the notch the 1X control current is gone "
-            f"({nom['notch']['current_a']:.2g} A at {nom['speed_rpm']:.0f} rpm, from "
-            f"{nom['current_a']:.3f} A) and the rotor whirls about its inertia axis, pushed out "
-            f"by the negative stiffness: {nom['notch']['displacement_um']:.1f} um (zone {n_z}) "
-            f"against {nom['displacement_um']:.1f} um (zone {own_z}) without it. The notch trades "
-            "current for displacement; the alternatives at the nominal speed:</p>"
-        )
     if res.notch is not None:
         over = res.notch.displacement_peak > d.bearings.clearance
         if np.any(over):
             w0 = float(res.notch.speeds[int(np.flatnonzero(over)[0])])
             body += (
                 f"<p class='fail'>With the notch the 1X orbit exceeds the "
-                f"{d.bearings.clearance * 1e6:.0f} um backup clearance from {w0 / RPM:.0f} rpm "
-                f"(largest {res.notch.displacement_peak.max() * 1e6:.1f} um on the speeds "
+                f"{d.bearings.clearance * 1e6:.0f} &micro;m backup clearance from "
+                f"{w0 / RPM:.0f} rpm "
+                f"(largest {res.notch.displacement_peak.max() * 1e6:.1f} &micro;m on the speeds "
                 "evaluated): the rotor would touch down. A linear model says nothing beyond "
                 "that point.</p>"
             )
+    own_z, n_z = nom["zone"], nom["notch"]["zone"]
+    if n_z > own_z:
+        body += (
+            f"<p class='fail'>With the notch the 1X control current is gone "
+            f"({nom['notch']['current_a']:.2g} A at {nom['speed_rpm']:.0f} rpm, from "
+            f"{nom['current_a']:.3f} A) and the rotor whirls about its inertia axis, pushed out "
+            "by the negative stiffness: "
+            f"{nom['notch']['displacement_um']:.1f} &micro;m (zone {n_z}) against "
+            f"{nom['displacement_um']:.1f} &micro;m (zone {own_z}) without it. The notch trades "
+            "current for displacement; the alternatives at the nominal speed:</p>"
+        )
     trows, bound = _tradeoff(ctx, d.speed.nominal)
     body += table(
-        ["loop", "current (A)", "of range", "displacement (um)", "zone", "stable here"],
+        ["loop", "current (A)", "of range", "displacement (&micro;m)", "zone", "stable here"],
         [
             (
                 esc(lab),
@@ -224,7 +230,7 @@ def section_synchronous(ctx: Context) -> Section:
         i_own = float(_channel(probe, "own"))
         i_n = nulled(float(_channel(probe, "notch")), i_own)
         body += (
-            f"<p>Runout probe: 10 um of 1X runout on the xu sensor alone at "
+            f"<p>Runout probe: 10 &micro;m of 1X runout on the xu sensor alone at "
             f"{d.speed.nominal_rpm:.0f} rpm costs i_xu = {i_own:.4f} A (worst channel "
             f"{pr['current_channel']} {pr['current_a']:.4f} A) with the own controller and "
             + (f"{i_n:.2g} A" if i_n else "0 A (below 1e-9 of it: rounding)")

@@ -108,7 +108,11 @@ def section_verdict(ctx: Context) -> Section:
         "certificate (continuous designs); peaks and margins are exact over all frequencies "
         "and searched over speed and over the uncertainty box: a FAIL there is a "
         "counterexample, a PASS is not proved between the points evaluated.</p>"
-        + table(["gate", "verdict", "measured", "limit", "where", "detail", "basis"], rows)
+        + table(
+            ["gate", "verdict", "measured", "limit", "where", "detail", "basis"],
+            rows,
+            text=(4, 5, 6),
+        )
         + (f"<ul class='note'>{notes}</ul>" if notes else "")
     )
     return Section("verdict", "Verdict: the gates", body)
