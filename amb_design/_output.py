@@ -864,11 +864,19 @@ class report_dir:  # lower case: a context manager used like a function
     out | is a file, not a folder; a report never replaces a file
     """
 
-    def __init__(self, target: str | os.PathLike, design: str = "", version: str = "", guard=None):
+    def __init__(
+        self,
+        target: str | os.PathLike,
+        design: str = "",
+        version: str = "",
+        guard=None,
+        extra: dict | None = None,
+    ):
         self.requested = Path(target)
         self.guard = guard
         self.design = str(design)
         self.version = str(version)
+        self.extra = dict(extra or {})  # more keys for the marker (JSON values)
         self.tmp: Path | None = None
         self.created: list[Path] = []
         self.replaced = False
@@ -956,6 +964,7 @@ class report_dir:  # lower case: a context manager used like a function
             "version": self.version,
             "design": self.design,
             "files": files,
+            **self.extra,
         }
         (tmp / MARKER).write_text(json.dumps(marker, indent=2, sort_keys=True) + "\n")
         with deferred_signals():

@@ -93,6 +93,103 @@ def test_discrete_segments_against_the_recurrence():
     assert np.abs(Y - Yd).max() / np.abs(Yd).max() < 1e-12  # rounding over 183 steps
 
 
+def _near_defective(n, rng, continuous):
+    """A stable (n, n) matrix with a near-defective pair: eigenvalues d +- sqrt(1e-14), their
+    eigenvectors 1e-7 apart, kappa_1 far beyond the engine's 1e5."""
+    A = 0.1 * rng.standard_normal((n, n))
+    d = -2.0 if continuous else 0.9
+    A[:, :2] = 0.0
+    A[:2, :2] = [[d, 1.0], [1e-14, d]]
+    if continuous:
+        A[2:, 2:] -= 3 * np.eye(n - 2)
+    else:
+        A[2:, 2:] *= 0.5
+    return A
+
+
+_SEGS = [(0.5, 0.0, 2.0), (0.3, 1.0, -1.0), (0.02, 0.7, 0.0), (1.0, 0.7, 0.5)]
+_PIECES = [
+    [(0.0, 0.01, 10), (0.1, 0.05, 8)],
+    [(0.0, 0.02, 15)],
+    [(0.0, 0.01, 2)],
+    [(0.0, 0.1, 10)],
+]
+
+
+def _grid_times():
+    t, ts = 0.0, []
+    for (L, _, _), pcs in zip(_SEGS, _PIECES, strict=True):
+        ts += [t + a + h * j for a, h, c in pcs for j in range(c)]
+        t += L
+    return np.array([*ts, t])
+
+
+def test_near_defective_discrete_systems_against_the_recurrence():
+    """A batch with one near-defective system: it takes the transition-matrix route, the others
+    the closed form; all against the plain recurrence."""
+    from amb_design.model.engine import eigen
+
+    rng = np.random.default_rng(1)
+    n, dt = 4, 0.01
+    A = np.stack([0.2 * rng.standard_normal((n, n)), _near_defective(n, rng, False)])
+    assert list(eigen(A).ok) == [True, False]
+    B = rng.standard_normal((2, n, 2))
+    C = rng.standard_normal((3, n))
+    Y, _ = propagate_segments(A, B, C, _SEGS, _PIECES, dt=dt)
+    u = np.vstack(
+        [
+            np.column_stack([r + a * dt * np.arange(round(L / dt)), np.full(round(L / dt), a)])
+            for L, r, a in _SEGS
+        ]
+    )
+    x, X = np.zeros((2, n)), [np.zeros((2, n))]
+    for k in range(u.shape[0]):
+        x = np.einsum("sij,sj->si", A, x) + np.einsum("sij,j->si", B, u[k])
+        X.append(x)
+    idx = np.round(_grid_times() / dt).astype(int)
+    Yd = np.einsum("pn,ksn->spk", C, np.array(X)[idx])
+    assert np.abs(Y - Yd).max() / np.abs(Yd).max() < 1e-12  # rounding over 183 steps
+
+
+def test_near_defective_continuous_system_against_lsim():
+    """Continuous, near-defective: against scipy.signal.lsim, exact for an input linear between
+    its samples (the rate; the acceleration column is zero here, its jumps are not linear)."""
+    import scipy.signal as sig
+
+    rng = np.random.default_rng(2)
+    n = 4
+    A = _near_defective(n, rng, True)
+    B = np.zeros((n, 2))
+    B[:, 0] = rng.standard_normal(n)
+    C = rng.standard_normal((3, n))
+    Y, _ = propagate_segments(A[None], B[None], C, _SEGS, _PIECES)
+    t = _grid_times()
+    knots = np.cumsum([0.0, *(L for L, _, _ in _SEGS)])
+    fine = 0.01 * np.arange(round(knots[-1] / 0.01) + 1)  # the grid's times and every knot
+    seg = np.clip(np.searchsorted(knots, fine, side="right") - 1, 0, len(_SEGS) - 1)
+    r_fine = np.array(
+        [_SEGS[k][1] + _SEGS[k][2] * (x - knots[k]) for k, x in zip(seg, fine, strict=True)]
+    )
+    _, yl, _ = sig.lsim((A, B[:, :1], C, np.zeros((3, 1))), r_fine, fine, interp=True)
+    Yl = yl[np.round(t / 0.01).astype(int)].T
+    assert np.abs(Y[0] - Yl).max() / np.abs(Yl).max() < 1e-9  # lsim's expm per step, 182 steps
+
+
+def test_transition_route_agrees_with_the_closed_form():
+    """Two methods on well-conditioned systems, both inputs: modes (closed form) and transition
+    matrices of the augmented state (what near-defective systems take)."""
+    from amb_design.model.propagate import _propagate_transition
+
+    rng = np.random.default_rng(3)
+    n, S = 5, 3
+    A = rng.standard_normal((S, n, n)) - 3 * np.eye(n)
+    B = rng.standard_normal((S, n, 2))
+    C = np.broadcast_to(rng.standard_normal((2, n)), (S, 2, n))
+    Y, _ = propagate_segments(A, B, C, _SEGS, _PIECES)
+    Yt = _propagate_transition(A, B, C, _SEGS, _PIECES, 0.0)
+    assert np.abs(Y - Yt).max() / np.abs(Y).max() < 1e-11  # rounding of two exact forms
+
+
 def test_batched_and_modal_discretization_agree_with_one_at_a_time():
     rng = np.random.default_rng(1)
     A = rng.standard_normal((5, 6, 6)) - 2 * np.eye(6)

@@ -470,7 +470,7 @@ class ManeuverResult:
             fontsize=10,
         )
         if own:
-            fix_margins(fig, right=1.9, hspace=0.12)
+            fix_margins(fig, left=1.05, right=1.9, hspace=0.12)  # room for -0.0050
         return fig
 
     def _repr_html_(self) -> str:

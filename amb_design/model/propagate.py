@@ -464,10 +464,14 @@ def propagate_segments(A, B, C, segments, pieces, dt: float = 0.0):
     Raises
     ------
     SolverFailure
-        If an eigenvector matrix fails the conditioning rule of :mod:`amb_design.model.engine`
-        (near-defective modes; there is no other closed form to fall back on).
+        If the eigenvalues of a real system are not in exact conjugate pairs.
     InputError
         A discrete segment or piece that is not a whole number of samples.
+
+    A system whose eigenvector matrix fails the conditioning rule of
+    :mod:`amb_design.model.engine` (near-defective modes) is evaluated by transition matrices
+    of the state augmented with the inputs instead (``_propagate_transition``: same grid
+    points, no eigenvectors); ``cond`` is then that of the others (1 when none is modal).
 
     Notes
     -----
@@ -486,13 +490,27 @@ def propagate_segments(A, B, C, segments, pieces, dt: float = 0.0):
     B = np.asarray(B) / sc[None, :, None]
     C = np.asarray(C) * sc[..., None, :]
     e = eigen(A)
-    cond = float(np.max(e.cond))
     if not np.all(e.ok):
-        raise SolverFailure(
-            f"modal evaluation ill-conditioned (eigenvector condition kappa_1 {cond:.1e}); "
-            "near-defective modes: change a filter bandwidth slightly",
-            status="ill-conditioned",
-        )
+        # the systems that fail the conditioning rule (near-defective modes) take the
+        # transition-matrix route; the others keep the closed form
+        bad = ~np.asarray(e.ok)
+        S = A.shape[0]
+        Cb = np.broadcast_to(C, (S, *C.shape[-2:]))
+        Yd = _propagate_transition(A[bad], B[bad], Cb[bad], segments, pieces, dt)
+        Y = np.empty((S, *Yd.shape[1:]))
+        Y[bad] = Yd
+        cond = 1.0
+        if np.any(~bad):
+            Y[~bad], cond = propagate_segments(
+                A[~bad] / sc[None, None, :] * sc[None, :, None],
+                B[~bad] * sc[None, :, None],
+                Cb[~bad] / sc[None, None, :],
+                segments,
+                pieces,
+                dt,
+            )
+        return Y, cond
+    cond = float(np.max(e.cond))
     lam, beta = e.lam, e.Vi @ B  # (S, n), (S, n, 2)
     gam = np.einsum("pi,sij->spj", C, e.V) if C.ndim == 2 else C @ e.V  # (S, p, n)
     order, w = modal_pairs(lam)
@@ -546,6 +564,51 @@ def propagate_segments(A, B, C, segments, pieces, dt: float = 0.0):
         z = power(L, "segments") * (z + c1) - c1 - c2 * L
     ys.append(np.einsum("spn,sn->sp", gam, z).real[..., None])
     return np.concatenate(ys, axis=-1), cond
+
+
+def _propagate_transition(A, B, C, segments, pieces, dt: float):
+    """:func:`propagate_segments` for systems whose modes are near-defective: the state
+    augmented with the inputs, ``xi = [x, r, a]``, moves by transition matrices, ``expm(M tau)``
+    of ``M = [[A, B], [0, 0, 1], [0, 0, 0]]`` (continuous: ``r' = a``, ``a' = 0``) or
+    ``M^j`` of ``M = [[A, B], [0, 1, dt], [0, 0, 1]]`` (discrete: ``r[j+1] = r[j] + a dt``).
+    Exact at the grid points like the closed form, and backward stable: no eigenvectors. One
+    matrix product per grid point (the closed form's cost is one per point too, over modes).
+    ``A (F, n, n)``, ``B (F, n, 2)``, ``C (F, p, n)``; returns ``Y (F, p, T)``."""
+    F, n = A.shape[0], A.shape[1]
+    discrete = bool(dt) and dt > 0
+    M = np.zeros((F, n + 2, n + 2))
+    M[:, :n, :n] = A
+    M[:, :n, n:] = B
+    if discrete:
+        M[:, n, n] = M[:, n + 1, n + 1] = 1.0
+        M[:, n, n + 1] = dt
+    else:
+        M[:, n, n + 1] = 1.0
+
+    def phi(tau):
+        if not discrete:
+            return sla.expm(M * tau)
+        k = round(tau / dt)
+        if abs(k * dt - tau) > 1e-9 * max(abs(tau), dt):
+            raise InputError("pieces", f"{tau!r} s is not a whole number of samples of {dt!r} s")
+        return np.linalg.matrix_power(M, int(k))
+
+    x = np.zeros((F, n))
+    ys = []
+    for (L, rm, am), pcs in zip(segments, pieces, strict=True):
+        xi0 = np.concatenate([x, np.full((F, 1), float(rm)), np.full((F, 1), float(am))], axis=1)
+        for tau0, h, cnt in pcs:
+            step = phi(h)
+            xi = np.einsum("fij,fj->fi", phi(tau0), xi0)
+            out = np.empty((F, C.shape[1], cnt))
+            for k in range(cnt):
+                if k:
+                    xi = np.einsum("fij,fj->fi", step, xi)
+                out[:, :, k] = np.einsum("fpn,fn->fp", C, xi[:, :n])
+            ys.append(out)
+        x = np.einsum("fij,fj->fi", phi(L), xi0)[:, :n]
+    ys.append(np.einsum("fpn,fn->fp", C, x)[..., None])
+    return np.concatenate(ys, axis=-1)
 
 
 def accel_step_response(A, B, C, h: float, n: int, chunk: int = _CHUNK) -> np.ndarray:

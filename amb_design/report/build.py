@@ -412,7 +412,11 @@ def make_report(
     stream = stream or sys.stderr
     out = Path(out) if out is not None else default_out(d)
     writer = report_dir(
-        out, design=d.name, version=__version__, guard=lambda m: _refuse_preset_folder(m, out, d)
+        out,
+        design=d.name,
+        version=__version__,
+        guard=lambda m: _refuse_preset_folder(m, out, d),
+        extra={"preset": preset_of(d) == d.name},
     )
     writer.vet()  # refuse a target that must not be replaced before computing anything
     return _compute_and_write(ctx, d, quick, progress, stream, writer, t0, workers)
@@ -446,8 +450,11 @@ def _refuse_preset_folder(marker: dict, target, design: Design) -> None:
     when the target is vetted and again just before the swap)."""
     from ..errors import InputError
 
-    old = (marker or {}).get("design")
-    if old in list_presets() and preset_of(design) != old:
+    marker = marker or {}
+    old = marker.get("design")
+    # the marker says whether that report was of the preset itself ("preset"); a marker
+    # without the key (an older version's) is taken to be the preset's
+    if old in list_presets() and marker.get("preset", True) and preset_of(design) != old:
         raise InputError(
             "out",
             f"{str(target)!r} holds the report of the preset {old!r}; this design is "

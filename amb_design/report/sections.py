@@ -389,11 +389,15 @@ def _worst_case_html(ctx: Context, wc) -> str:
             # the box search leaves the nominal's own to the nominal analysis (same code)
             nom = ctx.metrics.get("multiloop", {}).get("disk_margin_lower", np.nan)
         unit = "&micro;s" if it.quantity == "delay_margin_s" else esc(it.unit)
+        # at a point where the closed loop is unstable a peak is infinite and a margin 0:
+        # say "unstable" there rather than print the number
+        gone = wc.unstable_params is not None and dict(it.params) == dict(wc.unstable_params)
+        gone = gone and (not np.isfinite(val) or val == 0)
         rows.append(
             (
                 esc(it.label) + (f" ({unit})" if unit else ""),
                 fmt(nom * sc, ".4g") if np.isfinite(nom) else "&ndash;",
-                fmt(val * sc, ".4g"),
+                ("unstable", "zoneD") if gone else fmt(val * sc, ".4g"),
                 esc(it.where),
             )
         )
