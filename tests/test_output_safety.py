@@ -342,7 +342,7 @@ def test_a_preset_report_written_meanwhile_is_not_replaced(tiny, tmp_path, seed,
         m = out / ".amb_design-report"
         mk = json.loads(m.read_text())
         if mk["design"] != "seed_table1":
-            m.write_text(json.dumps({**mk, "design": "seed_table1"}))
+            m.write_text(json.dumps({**mk, "design": "seed_table1", "preset": True}))
         return real(fig, fmt, dpi=dpi)
 
     monkeypatch.setattr(build, "figure_bytes", meanwhile)

@@ -335,6 +335,12 @@ def test_a_copy_named_like_the_seed_is_not_the_seed(tmp_path, seed):
     text = (rep.out_dir / "index.html").read_text()
     assert 'Not the preset "seed_table1"' in text
     assert "Only for the seed design itself" in text
+    # the copy's own report says so in its marker, so the copy may replace it (a marker with
+    # "preset": true, or an older one without the key, is the preset's: refused above)
+    marker = json.loads((rep.out_dir / ".amb_design-report").read_text())
+    assert marker["design"] == "seed_table1" and marker["preset"] is False
+    again = make_report(copy, out=tmp_path / "copy", quick=True)
+    assert again.out_dir == rep.out_dir
 
 
 @pytest.mark.parametrize(
