@@ -194,18 +194,25 @@ class ManeuverEnvelope:
                     break
             else:
                 groups.append([a])
+        first = np.asarray(self.allowed[groups[0][0]], float)
         for n, g in enumerate(groups):
             a = g[0]
             col = f"C{n}"
             v = np.asarray(self.allowed[a], float)
             fin = np.isfinite(v)
+            label = " = ".join(f"about {b}" for b in g)
+            both = fin & np.isfinite(first)
+            if n and both.any():  # near but not equal: say how near (the curves overlap)
+                rel = float(np.max(np.abs(v[both] - first[both]) / np.abs(first[both])))
+                if rel < 0.01:
+                    label += f"\n(within {100 * rel:.2g} % of about {groups[0][0]})"
             ax.plot(
                 rpm[fin],
                 k * v[fin],
                 color=col,
                 lw=1.2,
                 ls=LINESTYLES[n % 4],
-                label=" = ".join(f"about {b}" for b in g),
+                label=label,
             )
             lim = np.array(self.limiting[a], dtype=object)
             for why, mk in (("current", "o"), ("displacement", "s")):
