@@ -59,40 +59,6 @@ BRISK_GRID = TimeGrid(tail=0.3)  # s of rest after the maneuver
 # --------------------------------------------------------------------------------------------
 # engine pieces
 # --------------------------------------------------------------------------------------------
-def test_discrete_segments_against_the_recurrence():
-    rng = np.random.default_rng(0)
-    n, S, dt = 4, 2, 0.01
-    Ac = rng.standard_normal((S, n, n)) - 3 * np.eye(n)
-    Bc = rng.standard_normal((S, n, 2))
-    C = rng.standard_normal((3, n))
-    Phi, G, _ = discretize(Ac, Bc, dt, "zoh")
-    segs = [(0.5, 0.0, 2.0), (0.3, 1.0, -1.0), (0.02, 0.7, 0.0), (1.0, 0.7, 0.5)]
-    pieces = [
-        [(0.0, 0.01, 10), (0.1, 0.05, 8)],
-        [(0.0, 0.02, 15)],
-        [(0.0, 0.01, 2)],
-        [(0.0, 0.1, 10)],
-    ]
-    Y, _ = propagate_segments(Phi, G, C, segs, pieces, dt=dt)
-    u = np.vstack(
-        [
-            np.column_stack([r + a * dt * np.arange(round(L / dt)), np.full(round(L / dt), a)])
-            for L, r, a in segs
-        ]
-    )
-    x, X = np.zeros((S, n)), [np.zeros((S, n))]
-    for k in range(u.shape[0]):
-        x = np.einsum("sij,sj->si", Phi, x) + np.einsum("sij,j->si", G, u[k])
-        X.append(x)
-    t, ts = 0.0, []
-    for (L, _, _), pcs in zip(segs, pieces, strict=True):
-        ts += [t + a + h * j for a, h, c in pcs for j in range(c)]
-        t += L
-    idx = np.round(np.array([*ts, t]) / dt).astype(int)
-    Yd = np.einsum("pn,ksn->spk", C, np.array(X)[idx])
-    assert np.abs(Y - Yd).max() / np.abs(Yd).max() < 1e-12  # rounding over 183 steps
-
-
 def _near_defective(n, rng, continuous):
     """A stable (n, n) matrix with a near-defective pair: eigenvalues d +- sqrt(1e-14), their
     eigenvectors 1e-7 apart, kappa_1 far beyond the engine's 1e5."""
@@ -124,6 +90,36 @@ def _grid_times():
     return np.array([*ts, t])
 
 
+def _recurrence(A, B, C, dt):
+    """Outputs at the grid of ``_SEGS``/``_PIECES`` by the plain recurrence
+    ``x[k+1] = A x[k] + B [r[k], a[k]]`` (a second method: no modes, no powers)."""
+    S, n = A.shape[0], A.shape[1]
+    u = np.vstack(
+        [
+            np.column_stack([r + a * dt * np.arange(round(L / dt)), np.full(round(L / dt), a)])
+            for L, r, a in _SEGS
+        ]
+    )
+    x, X = np.zeros((S, n)), [np.zeros((S, n))]
+    for k in range(u.shape[0]):
+        x = np.einsum("sij,sj->si", A, x) + np.einsum("sij,j->si", B, u[k])
+        X.append(x)
+    idx = np.round(_grid_times() / dt).astype(int)
+    return np.einsum("pn,ksn->spk", C, np.array(X)[idx])
+
+
+def test_discrete_segments_against_the_recurrence():
+    rng = np.random.default_rng(0)
+    n, S, dt = 4, 2, 0.01
+    Ac = rng.standard_normal((S, n, n)) - 3 * np.eye(n)
+    Bc = rng.standard_normal((S, n, 2))
+    C = rng.standard_normal((3, n))
+    Phi, G, _ = discretize(Ac, Bc, dt, "zoh")
+    Y, _ = propagate_segments(Phi, G, C, _SEGS, _PIECES, dt=dt)
+    Yd = _recurrence(Phi, G, C, dt)
+    assert np.abs(Y - Yd).max() / np.abs(Yd).max() < 1e-12  # rounding over 183 steps
+
+
 def test_near_defective_discrete_systems_against_the_recurrence():
     """A batch with one near-defective system: it takes the transition-matrix route, the others
     the closed form; all against the plain recurrence."""
@@ -136,18 +132,7 @@ def test_near_defective_discrete_systems_against_the_recurrence():
     B = rng.standard_normal((2, n, 2))
     C = rng.standard_normal((3, n))
     Y, _ = propagate_segments(A, B, C, _SEGS, _PIECES, dt=dt)
-    u = np.vstack(
-        [
-            np.column_stack([r + a * dt * np.arange(round(L / dt)), np.full(round(L / dt), a)])
-            for L, r, a in _SEGS
-        ]
-    )
-    x, X = np.zeros((2, n)), [np.zeros((2, n))]
-    for k in range(u.shape[0]):
-        x = np.einsum("sij,sj->si", A, x) + np.einsum("sij,j->si", B, u[k])
-        X.append(x)
-    idx = np.round(_grid_times() / dt).astype(int)
-    Yd = np.einsum("pn,ksn->spk", C, np.array(X)[idx])
+    Yd = _recurrence(A, B, C, dt)
     assert np.abs(Y - Yd).max() / np.abs(Yd).max() < 1e-12  # rounding over 183 steps
 
 

@@ -368,7 +368,7 @@ class SynchronousResult:
     def plot(self, ax=None):
         """Peak synchronous displacement (um) vs speed (rpm) with and without the notch, the
         ISO 14839-2 zones shaded and labelled inside the frame. Returns the Figure."""
-        from .._plot import fix_margins, legend_right, shade_zones
+        from .._plot import shade_zones
         from .modes import _axes
 
         fig, ax, own = _axes(ax, (8.0, 4.4))
@@ -386,12 +386,17 @@ class SynchronousResult:
         ax.set_ylim(0, c * 1.05)
         shade_zones(ax, [z * c for z in self.zones], top=c * 1.05)
         ax.axhline(c, color="0.3", lw=0.8, ls=":", label=f"backup clearance {c:.0f} \u00b5m")
+        return self._finish(
+            fig, ax, own, "1X orbit radius, peak (\u00b5m)",
+            "synchronous (1X) orbit of the rotor vs speed, ISO 14839-2 zones",
+        )  # fmt: skip
+
+    def _finish(self, fig, ax, own: bool, ylabel: str, title: str):
+        from .._plot import fix_margins, legend_right
+
         ax.set_xlabel("rotor speed (rpm)")
-        ax.set_ylabel("1X orbit radius, peak (\u00b5m)")
-        ax.set_title(
-            f"{self.design_name}: synchronous (1X) orbit of the rotor vs speed, ISO 14839-2 zones",
-            fontsize=10,
-        )
+        ax.set_ylabel(ylabel)
+        ax.set_title(f"{self.design_name}: {title}", fontsize=10)
         ax.grid(True, alpha=0.3)
         legend_right(ax)
         if own:
@@ -401,7 +406,6 @@ class SynchronousResult:
     def plot_current(self, ax=None):
         """Peak synchronous control current (A) vs speed (rpm), the largest over the channels,
         with and without the notch, against the linear range. Returns the Figure."""
-        from .._plot import fix_margins, legend_right
         from .modes import _axes
 
         fig, ax, own = _axes(ax, (8.0, 4.4))
@@ -420,17 +424,10 @@ class SynchronousResult:
             ls=":",
             label=f"linear range {self.current_limit:g} A",
         )
-        ax.set_xlabel("rotor speed (rpm)")
-        ax.set_ylabel("1X control current, peak (A)")
-        ax.set_title(
-            f"{self.design_name}: synchronous (1X) control current vs speed, largest channel",
-            fontsize=10,
-        )
-        ax.grid(True, alpha=0.3)
-        legend_right(ax)
-        if own:
-            fix_margins(fig, right=2.0)
-        return fig
+        return self._finish(
+            fig, ax, own, "1X control current, peak (A)",
+            "synchronous (1X) control current vs speed, largest channel",
+        )  # fmt: skip
 
 
 def _speeds(design: Design, speeds, n: int) -> np.ndarray:
