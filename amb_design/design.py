@@ -892,6 +892,16 @@ class Design:
     notch: Notch = field(default_factory=Notch)
     notch_basis: Design | None = field(default=None, repr=False, compare=False)
 
+    def __repr__(self) -> str:
+        """One line: what the design is and where it came from (the sections are fields)."""
+        sp, c = self.speed, self.controller
+        ctrl = c.type + (f", Ts {c.Ts * 1e6:.4g} us" if c.sampled else "")
+        return (
+            f"Design(name={self.name!r}, source={self.source!r}, sha256={self.sha256[:12]!r}..., "
+            f"speed {sp.min_rpm:.6g}-{sp.max_rpm:.6g} rpm, controller {ctrl}, "
+            f"base {self.base.model}{', notch' if self.notch.enable else ''})"
+        )
+
     # ---- derived quantities ---------------------------------------------------------------
     @property
     def loop_gain_per_m(self) -> tuple[float, ...]:

@@ -242,10 +242,19 @@ class Reproduction:
         ax.set_ylim(len(rows) - 0.5, -0.5)
         plain_log(ax.xaxis)
         ax.set_xlabel("ratio ours / paper (-)")
-        ax.set_title("The seed paper's numbers against this toolkit (1 = agreement)", fontsize=10)
+        zero = [r for r in self.rows if r.number.value == 0]
+        ax.set_title(
+            "The seed paper's numbers against this toolkit (1 = agreement)"
+            + (
+                f"\nnot drawn: {len(zero)} row(s) where the paper gives 0 (no ratio; see the table)"
+                if zero
+                else ""
+            ),
+            fontsize=10,
+        )
         ax.grid(True, axis="x", which="both", alpha=0.3)
         if own:
-            fix_margins(fig, left=4.3, right=0.3, top=0.4, bottom=0.95)
+            fix_margins(fig, left=4.3, right=0.3, top=0.6 if zero else 0.4, bottom=0.95)
         legend_below(ax, ncol=2)
         return fig
 

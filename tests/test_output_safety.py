@@ -164,9 +164,9 @@ def test_default_folder_is_a_sanitized_name_inside_reports(
 ):
     monkeypatch.chdir(tmp_path)
     rep = build.make_report(seed.updated({"name": name}), quick=True)
-    assert rep.out_dir == tmp_path / "reports" / folder
+    assert rep.out_dir == tmp_path / "reports" / (folder + "-quick")  # --quick: its own folder
     assert sorted(p.name for p in tmp_path.iterdir()) == ["reports"]
-    assert sorted(p.name for p in (tmp_path / "reports").iterdir()) == [folder]
+    assert sorted(p.name for p in (tmp_path / "reports").iterdir()) == [folder + "-quick"]
 
 
 @pytest.mark.parametrize(

@@ -32,7 +32,6 @@ FIGURES = [
     "root_locus",
     "bode_loops",
     "nyquist_loops",
-    "nyquist_input_loops",
     "sensitivity",
     "sensitivity_vs_speed",
     "margins",
@@ -125,6 +124,38 @@ def test_every_figure_follows_the_figure_rules(full_report):
     found = {r["name"]: r["problems"] for r in map(json.loads, log.read_text().splitlines())}
     assert sorted(found) == sorted(FIGURES)
     assert {k: v for k, v in found.items() if v} == {}
+
+
+@FULL
+def test_the_committed_report_is_what_the_code_writes(full_report):
+    """reports/seed_table1/ is what the README's first command writes now: the same files, the
+    same metrics.json and page text byte for byte, the same marker; the figures' bytes too
+    when the committed ones were drawn by this matplotlib version (another version rasterizes
+    differently: README, "Committed outputs")."""
+    import re
+    from pathlib import Path
+
+    import matplotlib
+
+    committed = Path(__file__).resolve().parents[1] / "reports" / "seed_table1"
+    names = sorted(p.name for p in committed.iterdir())
+    assert sorted(p.name for p in full_report.iterdir()) == names
+    assert (full_report / "metrics.json").read_bytes() == (committed / "metrics.json").read_bytes()
+
+    def page(folder):  # the page without its embedded figures
+        return re.sub(r"data:image/png;base64,[^\"]*", "PNG", (folder / "index.html").read_text())
+
+    assert page(full_report) == page(committed)
+    mk_new = json.loads((full_report / ".amb_design-report").read_text())
+    mk_old = json.loads((committed / ".amb_design-report").read_text())
+    drawn_by = mk_old.pop("matplotlib", None)
+    mk_new.pop("matplotlib")
+    assert mk_new == mk_old
+    if drawn_by == matplotlib.__version__:
+        figures = [n for n in names if n.endswith((".png", ".svg", ".html"))]
+        assert [
+            n for n in figures if (full_report / n).read_bytes() != (committed / n).read_bytes()
+        ] == []
 
 
 @FULL
@@ -322,6 +353,7 @@ def test_a_copy_named_like_the_seed_is_not_the_seed(tmp_path, seed):
     assert copy.name == "seed_table1" and preset_of(copy) is None
     assert preset_of(seed) == "seed_table1"
     assert default_out(seed).as_posix() == "reports/seed_table1"
+    assert default_out(seed, quick=True).as_posix() == "reports/seed_table1-quick"
     assert default_out(copy).as_posix() == f"reports/seed_table1-{copy.sha256[:8]}"
     # a folder holding the preset's report is not replaced by the copy's (refused up front)
     folder = tmp_path / "seed_report"

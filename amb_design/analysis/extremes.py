@@ -26,6 +26,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .._repr import short_repr
 from ..design import RPM
 from ..model import ClosedLoopFamily, argworst
 from .loopmetrics import LoopMetrics, loop_metrics
@@ -107,6 +108,7 @@ class SpeedWorst:
         return s
 
 
+@short_repr
 @dataclass(frozen=True)
 class OverSpeed:
     """The worst of every per-speed number over the speed range (see :func:`worst_over_speed`).

@@ -349,7 +349,7 @@ class LoopResponse:
             )
         ax.plot(Lc.real, Lc.imag, "C0-", label="\u03c9 > 0")
         ax.plot(Lc.real, -Lc.imag, "C0--", lw=0.8, label="\u03c9 < 0")
-        ax.plot([-1], [0], "r+", ms=10)
+        ax.plot([-1], [0], "r+", ms=10, ls="none", label="critical point -1")
         smax = np.abs(self.S[k, :, j]).max()
         ax.plot(
             -1 + np.cos(t) / smax,

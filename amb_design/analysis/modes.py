@@ -565,26 +565,29 @@ class CampbellResult:
         from .._plot import joined
 
         both = np.concatenate([ev.real, ev.imag], axis=0)
-        marks: list[tuple[complex, list[str]]] = []
+        marks: list[tuple[complex, list[str], bool]] = []
         span = max(float(np.ptp(ev.real)), float(np.ptp(ev.imag)), 1e-12)
         for idx, names in self._groups(both):
             z = ev[-1, idx[0]]
             z = complex(z.real, abs(z.imag))
+            # the branch arrives from above (|Im| falling with speed): its label goes below
+            up = bool(abs(ev[-1, idx[0]].imag) >= abs(ev[0, idx[0]].imag))
             for m in marks:  # labels of poles that nearly coincide at the top speed: one text
                 if abs(m[0] - z) <= 0.01 * span:
                     m[1].extend(names)
                     break
             else:
-                marks.append((z, list(names)))
+                marks.append((z, list(names), up))
         x_mid = 0.5 * (float(np.min(ev.real)) + max(float(np.max(ev.real)), 0.0))
-        for z, names in marks:
+        for z, names, up in marks:
             left = z.real < x_mid  # text towards the middle: never past the frame
             ax.annotate(
                 joined(names) if len(names) < 3 else " / ".join(names),
                 (z.real, z.imag),
-                xytext=(4 if left else -4, 6),
+                xytext=(4 if left else -4, 6 if up else -8),
                 textcoords="offset points",
                 ha="left" if left else "right",
+                va="bottom" if up else "top",
                 fontsize=7.5,
                 color="0.2",
             )

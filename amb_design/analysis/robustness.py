@@ -277,6 +277,7 @@ def multiloop_at(
     )
 
 
+@short_repr
 @dataclass(frozen=True)
 class MarginsResult:
     """Margins over speed (see :func:`margins`).

@@ -33,6 +33,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .._lazy import lazy_module
+from .._repr import short_repr
 from ..design import RPM, Design
 from ..errors import InputError, SolverFailure
 from ..model import ClosedLoopFamily, closed_loop_family, participation
@@ -49,6 +50,7 @@ __all__ = ["NutationMode", "SpeedStability", "nutation_mode", "speed_stability"]
 SAMPLED_GRID = 401
 
 
+@short_repr
 @dataclass(frozen=True)
 class NutationMode:
     """The slow whole-spacecraft nutation of a coupled base (see :func:`nutation_mode`).
@@ -155,6 +157,7 @@ def nutation_mode(
     )
 
 
+@short_repr
 @dataclass(frozen=True)
 class SpeedStability:
     """Stability over the continuous speed range (see :func:`speed_stability`).

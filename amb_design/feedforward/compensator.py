@@ -42,6 +42,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .._lazy import lazy_module
+from .._repr import short_repr
 from ..design import CHANNELS, Design
 from ..errors import InputError
 from ..model.blocks import Block, connect
@@ -981,6 +982,7 @@ def feedforward_closed_loop(
     )
 
 
+@short_repr
 @dataclass(frozen=True)
 class CoupledResponse:
     """The coupled base's maneuver with the feedforward, from the exact closed loop.

@@ -40,7 +40,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .._repr import deprecated_alias
+from .._repr import deprecated_alias, short_repr
 from ..design import RPM, Design
 from ..errors import InputError
 from ..model.ties import argworst
@@ -130,6 +130,7 @@ def _names(basis, gains: str) -> tuple[str, ...]:
 
 
 # --------------------------------------------------------------------------------------------
+@short_repr
 @dataclass(frozen=True)
 class EnvelopeSample:
     """Points of an envelope: a speed (rad/s) and a mismatch scenario each, per maneuver.
@@ -198,6 +199,7 @@ def envelope_sample(
     return EnvelopeSample(W, sc, (lo, hi), seed)
 
 
+@short_repr
 @dataclass(frozen=True)
 class EnvelopeCertification:
     """Gains evaluated on an envelope sample (a lower bound of the envelope's worst case).
@@ -277,6 +279,7 @@ class EnvelopeCertification:
         return fig
 
 
+@short_repr
 @dataclass(frozen=True)
 class EnvelopeFeedforward:
     """One robust feedforward over an envelope (see the module docstring).
@@ -694,6 +697,7 @@ def certify_envelope(
 DESIGN_ENVELOPE_SIZES = {False: (4, 50, 500), True: (2, 10, 50)}
 
 
+@short_repr
 @dataclass(frozen=True)
 class DesignEnvelope:
     """The envelope check of a design: the envelope design and, on the same certification

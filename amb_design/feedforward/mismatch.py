@@ -60,6 +60,7 @@ def format_scenario(scenario: Mapping[str, float]) -> str:
     )
 
 
+@short_repr
 @dataclass(frozen=True)
 class MismatchSet:
     """A finite set of mismatch scenarios.

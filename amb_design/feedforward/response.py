@@ -54,6 +54,7 @@ __all__ = ["ResponseSet", "TimeGrid", "scenario_responses"]
 _AXES = ("x", "y")
 
 
+@short_repr
 @dataclass(frozen=True)
 class TimeGrid:
     """Spacing of the evaluation grid after each breakpoint (s)."""

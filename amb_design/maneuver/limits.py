@@ -18,12 +18,14 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
+from .._repr import short_repr
 from ..design import CHANNELS, Design
 from ..model.ties import argworst
 
 __all__ = ["LimitCrossing", "current_limit", "find_crossings"]
 
 
+@short_repr
 @dataclass(frozen=True)
 class LimitCrossing:
     """One limit crossed during a run.

@@ -43,7 +43,8 @@ def main(argv: list[str] | None = None) -> int:
         type=Path,
         default=None,
         metavar="DIR",
-        help="output folder (default: reports/<design name made safe as a folder name>)",
+        help="output folder (default: reports/<design name made safe as a folder name>, "
+        "with -quick appended for --quick)",
     )
     ap.add_argument(
         "--speeds",

@@ -25,7 +25,7 @@ from .._output import (
 from .._plot import RASTER_DPI
 from .._repr import short_repr
 from ..design import RPM, Design, list_presets, load_design
-from .page import QUICK_FIGURES, Context, ReportOptions, Section, esc, fmt, table
+from .page import QUICK_FIGURES, Context, ReportOptions, Section, esc, fmt, micro, table
 from .sections import SECTIONS as ANALYSIS_SECTIONS
 from .verdict import preset_of, section_verdict
 
@@ -410,28 +410,38 @@ def make_report(
     opts = ReportOptions(speeds_rpm=speeds_rpm, quick=quick)
     ctx = Context(d, opts, opts.speed_grid(d))
     stream = stream or sys.stderr
-    out = Path(out) if out is not None else default_out(d)
+    out = Path(out) if out is not None else default_out(d, quick)
     writer = report_dir(
         out,
         design=d.name,
         version=__version__,
         guard=lambda m: _refuse_preset_folder(m, out, d),
-        extra={"preset": preset_of(d) == d.name},
+        extra={"preset": preset_of(d) == d.name, "matplotlib": _matplotlib_version()},
     )
     writer.vet()  # refuse a target that must not be replaced before computing anything
     return _compute_and_write(ctx, d, quick, progress, stream, writer, t0, workers)
 
 
-def default_out(design: Design) -> Path:
+def _matplotlib_version() -> str:
+    """The version that draws the figures (their bytes depend on it; the marker records it)."""
+    import matplotlib
+
+    return matplotlib.__version__
+
+
+def default_out(design: Design, quick: bool = False) -> Path:
     """``reports/<name>``, the name made safe; a design that takes a preset's name without
     being that preset (its content hash differs) gets ``reports/<name>-<first 8 hex of its
-    SHA-256>``: a user's design never writes over a preset's report.
+    SHA-256>``: a user's design never writes over a preset's report. A ``quick`` report goes
+    to ``<that>-quick``: it never replaces the full report (the committed seed report).
 
     Examples
     --------
     >>> import amb_design as amb
     >>> str(default_out(amb.load_design("seed_table1")))
     'reports/seed_table1'
+    >>> str(default_out(amb.load_design("seed_table1"), quick=True))
+    'reports/seed_table1-quick'
     >>> d = amb.load_design().updated({"controller.kD": 0.03})
     >>> str(default_out(d)) == f"reports/seed_table1-{d.sha256[:8]}"
     True
@@ -442,7 +452,7 @@ def default_out(design: Design) -> Path:
     twin = {safe_name(p): p for p in list_presets()}.get(name)
     if twin is not None and preset_of(design) != twin:
         name = f"{name}-{design.sha256[:8]}"
-    return Path("reports") / name
+    return Path("reports") / (f"{name}-quick" if quick else name)
 
 
 def _refuse_preset_folder(marker: dict, target, design: Design) -> None:
@@ -625,17 +635,20 @@ def _compute_and_write(ctx, d, quick, progress, stream, writer, t0, workers=1) -
                 f.png, f.svg, f.fig = png, svg, None
         else:
             _rendered(figs, quick)
-        if progress:
-            kinds = "PNG" if quick else "PNG and SVG"
-            print(
-                f"report: {len(figs)} figures ({kinds}) {time.perf_counter() - tf:.1f} s",
-                file=stream,
-                flush=True,
-            )
+        t_draw = time.perf_counter() - tf
         if lane is not None:
             secs, delta = lane.result()
             done.update(secs)
             ctx.metrics.update(delta)
+        if progress:
+            kinds = "PNG" if quick else "PNG and SVG"
+            total = sum(len(s.figures) for s in done.values())
+            beside = f", {total - len(figs)} drawn beside" if total > len(figs) else ""
+            print(
+                f"report: {total} figures ({kinds}): {len(figs)} drawn in {t_draw:.1f} s{beside}",
+                file=stream,
+                flush=True,
+            )
     sections = [done[k] for k in sorted(done)]
     _defaults_for_missing(ctx.metrics)
 
@@ -662,13 +675,15 @@ def _compute_and_write(ctx, d, quick, progress, stream, writer, t0, workers=1) -
             resources.files("amb_design.report").joinpath("template.html.j2").read_text()
         )
         preset = preset_of(d)
+        for sec in sections:  # the page writes "19.7 µm" where the terminal lines say "um"
+            sec.html = micro(sec.html)
         page = tpl.render(
             design=d,
             preset=preset,
             preset_name_taken=d.name in list_presets() and preset is None,
             version=__version__,
             options_text=json.dumps(ctx.metrics["options"], sort_keys=True),
-            summary=summary,
+            summary=micro(summary),
             sections=sections,
             schema_version=SCHEMA_VERSION,
             svg=not quick,

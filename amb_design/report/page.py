@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import html
 import math
+import re
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
@@ -22,6 +23,7 @@ __all__ = [
     "Section",
     "esc",
     "fmt",
+    "micro",
     "table",
 ]
 
@@ -119,6 +121,7 @@ def table(
         return i < left or i in text
 
     h = "".join(f'<th class="{"l" if is_text(i) else ""}">{c}</th>' for i, c in enumerate(header))
+    # the header in <thead>: a printed table repeats it on every page it runs onto
     body = []
     for r in rows:
         cells = []
@@ -129,4 +132,14 @@ def table(
                 cls = f"{cls} {extra}".strip()
             cells.append(f'<td class="{cls}">{c}</td>')
         body.append("<tr>" + "".join(cells) + "</tr>")
-    return f"<table><tr>{h}</tr>{''.join(body)}</table>"
+    return f"<table><thead><tr>{h}</tr></thead><tbody>{''.join(body)}</tbody></table>"
+
+
+def micro(text: str) -> str:
+    """Plain-text units of the terminal lines (``19.7 um``, ``delay 50 us``) as the page
+    writes them (``19.7 µm``, ``delay 50 µs``); only after a number.
+
+    >>> micro("bearing 19.7 um, delay 50 us; 26.3 um of 250 um; sum")
+    'bearing 19.7 µm, delay 50 µs; 26.3 µm of 250 µm; sum'
+    """
+    return re.sub(r"(\d) u([ms])\b", "\\1 \u00b5\\2", text)

@@ -103,6 +103,7 @@ def section_modes(ctx: Context) -> Section:
                     fmt(c.speeds[k] / RPM, ".0f"),
                     esc(lab),
                     fmt(c.freq_hz[k, j], ".2f"),
+                    fmt(abs(c.eigenvalues[k, j]) / (2 * np.pi), ".2f"),
                     fmt(c.damping_ratio[k, j], ".3f"),
                     esc(c.whirl[k, j]),
                 )
@@ -133,7 +134,20 @@ def section_modes(ctx: Context) -> Section:
             else "a search (a dense speed grid with refinement; not a proof)"
         )
         + f"; first unstable speed: {'none' if fu is None else fmt(fu / RPM, '.6g') + ' rpm'}.</p>"
-        + table(["speed (rpm)", "mode", "frequency (Hz)", "damping ratio", "whirl"], rows, left=2)
+        + "<p>Damped natural frequency Im(s)/2&pi; (the Campbell diagram's), undamped "
+        "|s|/2&pi;, damping ratio -Re(s)/|s|:</p>"
+        + table(
+            [
+                "speed (rpm)",
+                "mode",
+                "damped Im(s)/2&pi; (Hz)",
+                "undamped |s|/2&pi; (Hz)",
+                "damping ratio",
+                "whirl",
+            ],
+            rows,
+            left=2,
+        )
     )
     figs = [
         Figure(
@@ -174,16 +188,39 @@ def section_loops(ctx: Context) -> Section:
             f"Nyquist plots of the four loops broken at the sensor, {rpm:.0f} rpm",
             nyquist("sensor"),
         ),
-        Figure(
-            "nyquist_input_loops",
-            f"Nyquist plots of the four loops broken at the amplifier input, {rpm:.0f} rpm",
-            nyquist("input"),
-        ),
     ]
+    # one loop broken at a time, a decentralized controller's loop is the same cycle at either
+    # break point (the same return ratio): the input-side figure is drawn only when it differs
+    from .._plot import COINCIDE_RTOL
+
+    Ls, Li = lp.L[k], lp.Li[k]
+    fin = np.isfinite(Ls) & np.isfinite(Li)
+    same = bool(
+        np.array_equal(np.isfinite(Ls), np.isfinite(Li))
+        and np.max(np.abs(Ls[fin] - Li[fin]), initial=0.0)
+        <= COINCIDE_RTOL * np.max(np.abs(Ls[fin]), initial=0.0)
+    )
+    if not same:
+        figs.append(
+            Figure(
+                "nyquist_input_loops",
+                f"Nyquist plots of the four loops broken at the amplifier input, {rpm:.0f} rpm",
+                nyquist("input"),
+            )
+        )
     body = (
         "<p>Each bearing channel's loop is broken at its sensor signal with the other three "
         "loops closed (the ISO 14839-3 arrangement) and at its amplifier input; each loop's "
-        "margins are in the margins section and in metrics.json.</p>"
+        "margins are in the margins section and in metrics.json. "
+        + (
+            "Broken at the amplifier input, every loop's response equals the one broken at the "
+            f"sensor (within {COINCIDE_RTOL:g}: one loop broken at a time, a decentralized "
+            "loop is the same cycle at either point), so its Nyquist plot is not drawn again."
+            if same
+            else "The controller couples the channels, so the loops broken at the amplifier "
+            "inputs differ from those broken at the sensors: both are drawn."
+        )
+        + "</p>"
     )
     return Section("loops", "Loops: Bode and Nyquist", body, figs)
 
@@ -360,7 +397,13 @@ def section_margins(ctx: Context) -> Section:
         )
         + extra
     )
-    figs = [Figure("margins", "Gain and phase margins vs speed", lambda: a.margins.plot())]
+    figs = [
+        Figure(
+            "margins",
+            "Gain, phase and disk margins vs speed (loop at a time) and the multiloop disk margin",
+            lambda: a.margins.plot(),
+        )
+    ]
     rep = ctx.cache.get("gates")
     wc = rep.analysis.worst_case if rep is not None and rep.analysis is not None else None
     if wc is not None:

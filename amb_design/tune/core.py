@@ -30,6 +30,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .._repr import short_repr
 from ..design import CHANNELS, MAX_SPEED_RPM, RPM, Design
 from ..errors import DesignError, InputError
 from ..model.blas import blas1
@@ -140,6 +141,7 @@ class TuneGoals:
             )
 
 
+@short_repr
 @dataclass(frozen=True)
 class Certificate:
     """The exact checks of the tuned design (recomputed by the library, not the optimizer).
@@ -179,6 +181,7 @@ class Certificate:
         return dataclasses.asdict(self)
 
 
+@short_repr
 @dataclass(frozen=True)
 class TuneResult:
     """The result of :func:`tune`.
