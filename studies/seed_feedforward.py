@@ -28,6 +28,7 @@ import amb_design as amb
 from amb_design.feedforward import (
     DEFAULT_MISMATCH,
     feedforward_compensator,
+    format_scenario,
     mismatch_set,
     robust_gains,
     robust_lambda,
@@ -275,11 +276,13 @@ def main(argv=None) -> int:
         )
     out()
     out(
-        f"Robust lambda = {rl.lam:.4f}; worst scenario {rl.worst_scenario}; Clarabel "
-        f"{rl.status}, {rl.iterations} cutting-plane iteration(s), {rl.n_rows} rows, solver "
-        f"{rl.solve_time * 1e3:.1f} ms. Whole job (responses of {len(sc)} scenarios, LP, "
-        f"certification on {rl.certification.n}): {t_job:.2f} s."
+        f"Robust lambda = {rl.lam:.4f}; worst scenario (true over believed) "
+        f"{format_scenario(rl.worst_scenario)}; Clarabel {rl.status}, {rl.iterations} "
+        f"cutting-plane iteration(s), {rl.n_rows} rows. Responses of {len(sc)} scenarios, the "
+        f"LP and the certification on {rl.certification.n} scenarios (the times vary from run "
+        "to run, so they are printed, not written here: `benchmarks/bench_feedforward.py`)."
     )
+    print(f"(not in the file) solver {rl.solve_time * 1e3:.1f} ms, whole job {t_job:.2f} s")
     gain = 1 - rd.worst_peak_tilt_rad / rl.worst_peak_tilt_rad
     out(
         f"Dynamic feedforward lowers the worst case by {100 * gain:.1f} % against the best "
