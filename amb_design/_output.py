@@ -123,9 +123,9 @@ def _snap(v, lim, log: bool, rel: float = SNAP_REL):
 
 
 def snap_data(fig) -> int:
-    """Snap the data of every line, scatter and filled area of ``fig`` drawn in data
-    coordinates to a grid of :data:`SNAP_REL` (1e-5) of its axes' span, in place; returns how
-    many artists were snapped.
+    """Snap the data of every line, scatter, filled area, bar, span and text of ``fig`` placed
+    in data coordinates to a grid of :data:`SNAP_REL` (1e-5) of its axes' span, in place;
+    returns how many artists were snapped.
 
     Why: the figures of a report should be the same bytes on every machine. Last-bit
     differences between CPUs and BLAS builds (1e-12 relative) would otherwise move a vertex
@@ -134,52 +134,83 @@ def snap_data(fig) -> int:
     boundary (a chance of about 1e-7 per value); the grid, 0.005 pixel of an 880-pixel figure,
     is invisible. Call it when the figure is complete (its limits set).
     """
+    return sum(_snap_axes(ax) for ax in fig.axes)
+
+
+def _snap_axes(ax) -> int:
     import numpy as np
 
+    if ax.get_xscale() not in ("linear", "log") or ax.get_yscale() not in ("linear", "log"):
+        return 0
     n = 0
-    for ax in fig.axes:
-        if ax.get_xscale() not in ("linear", "log") or ax.get_yscale() not in ("linear", "log"):
+    xlog, ylog = ax.get_xscale() == "log", ax.get_yscale() == "log"
+    # the view limits first (autoscaled from the data, they carry its last bits; the tick
+    # positions follow from them), on a grid ten times finer than the data's
+    xl, yl = ax.get_xlim(), ax.get_ylim()
+    xl = tuple(_snap(xl, xl, xlog, SNAP_REL / 10))
+    yl = tuple(_snap(yl, yl, ylog, SNAP_REL / 10))
+    ax.set_xlim(xl)
+    ax.set_ylim(yl)
+
+    def sx(v):
+        return _snap(v, xl, xlog)
+
+    def sy(v):
+        return _snap(v, yl, ylog)
+
+    def data_xy(tr):
+        """Which coordinates of an artist are data: both (transData), x only (the x axis
+        transform: x data, y axes) or y only (the y axis transform)."""
+        # the blended ones first: a blended transform can compare equal to transData
+        if tr == ax.get_xaxis_transform():
+            return True, False
+        if tr == ax.get_yaxis_transform():
+            return False, True
+        if tr == ax.transData:
+            return True, True
+        return False, False
+
+    for line in ax.get_lines():  # also axvline / axhline (x or y in data coordinates)
+        dx, dy = data_xy(line.get_transform())
+        if not (dx or dy):
             continue
-        xlog, ylog = ax.get_xscale() == "log", ax.get_yscale() == "log"
-        # the view limits first (autoscaled from the data, they carry its last bits; the tick
-        # positions follow from them), on a grid ten times finer than the data's
-        xl, yl = ax.get_xlim(), ax.get_ylim()
-        xl = tuple(_snap(xl, xl, xlog, SNAP_REL / 10))
-        yl = tuple(_snap(yl, yl, ylog, SNAP_REL / 10))
-        ax.set_xlim(xl)
-        ax.set_ylim(yl)
-        for line in ax.get_lines():
-            if line.get_transform() != ax.transData:
-                continue
-            x, y = line.get_xdata(orig=True), line.get_ydata(orig=True)
-            try:
-                line.set_data(_snap(x, xl, xlog), _snap(y, yl, ylog))
-            except (TypeError, ValueError):  # not numbers (units, dates): left alone
-                continue
+        x, y = line.get_xdata(orig=True), line.get_ydata(orig=True)
+        try:
+            line.set_data(sx(x) if dx else x, sy(y) if dy else y)
+        except (TypeError, ValueError):  # not numbers (units, dates): left alone
+            continue
+        n += 1
+    for t in ax.texts:  # annotations and labels placed in data coordinates
+        if getattr(t, "xycoords", None) == "data":
+            t.xy = (float(sx([t.xy[0]])[0]), float(sy([t.xy[1]])[0]))
+        dx, dy = data_xy(t.get_transform())
+        if dx or dy:
+            x, y = t.get_position()
+            t.set_position((float(sx([x])[0]) if dx else x, float(sy([y])[0]) if dy else y))
+    for p in ax.patches:  # histogram bars and spans: rectangles in (partly) data coordinates
+        dx, dy = data_xy(p.get_data_transform())  # (get_transform adds the patch own)
+        if not (dx or dy) or not hasattr(p, "set_bounds"):
+            continue
+        x0, y0 = p.get_x(), p.get_y()
+        x1, y1 = x0 + p.get_width(), y0 + p.get_height()
+        if dx:
+            x0, x1 = (float(v) for v in sx([x0, x1]))
+        if dy:
+            y0, y1 = (float(v) for v in sy([y0, y1]))
+        p.set_bounds(x0, y0, x1 - x0, y1 - y0)
+        n += 1
+    for coll in ax.collections:
+        if coll.get_offset_transform() == ax.transData and len(coll.get_offsets()):
+            off = coll.get_offsets()
+            coll.set_offsets(np.column_stack([sx(off[:, 0]), sy(off[:, 1])]))
             n += 1
-        for t in ax.texts:  # annotations and labels placed in data coordinates
-            if getattr(t, "xycoords", None) == "data":
-                t.xy = (
-                    float(_snap([t.xy[0]], xl, xlog)[0]),
-                    float(_snap([t.xy[1]], yl, ylog)[0]),
-                )
-            if t.get_transform() == ax.transData:
-                x, y = t.get_position()
-                t.set_position((float(_snap([x], xl, xlog)[0]), float(_snap([y], yl, ylog)[0])))
-        for coll in ax.collections:
-            if coll.get_offset_transform() == ax.transData and len(coll.get_offsets()):
-                off = coll.get_offsets()
-                coll.set_offsets(
-                    np.column_stack([_snap(off[:, 0], xl, xlog), _snap(off[:, 1], yl, ylog)])
-                )
-                n += 1
-            elif coll.get_transform() == ax.transData:
-                for path in coll.get_paths():
-                    vtx = path.vertices
-                    if vtx.flags.writeable:
-                        vtx[:, 0] = _snap(vtx[:, 0], xl, xlog)
-                        vtx[:, 1] = _snap(vtx[:, 1], yl, ylog)
-                n += 1
+        elif coll.get_transform() == ax.transData:
+            for path in coll.get_paths():
+                vtx = path.vertices
+                if vtx.flags.writeable:
+                    vtx[:, 0] = sx(vtx[:, 0])
+                    vtx[:, 1] = sy(vtx[:, 1])
+            n += 1
     return n
 
 

@@ -28,6 +28,8 @@ __all__ = [
     "joined",
     "legend_below",
     "legend_right",
+    "mark_lone_points",
+    "note_empty_axes",
     "plain_log",
     "shade_zones",
 ]
@@ -255,3 +257,58 @@ def legend_below(ax, ncol: int = 4, title: str | None = None, gap: float = 0.5, 
         frameon=False,
         **kw,
     )
+
+
+def mark_lone_points(fig) -> int:
+    """Give a marker to every line of ``fig`` with a single finite point and none (a curve
+    over one speed draws nothing otherwise); returns how many."""
+    n = 0
+    for ax in fig.axes:
+        for line in ax.get_lines():
+            if line.get_marker() not in (None, "", "None", " ", "none"):
+                continue
+            try:
+                x = np.asarray(line.get_xdata(orig=True), float)
+                y = np.asarray(line.get_ydata(orig=True), float)
+            except (TypeError, ValueError):
+                continue
+            if x.size == y.size and x.size and int(np.sum(np.isfinite(x) & np.isfinite(y))) == 1:
+                line.set_marker("o")
+                line.set_markersize(4)
+                n += 1
+    return n
+
+
+def note_empty_axes(fig) -> int:
+    """Write "nothing to draw" inside every axes of ``fig`` whose lines hold no finite point
+    (the package draws undefined values, those of an unstable loop, as nan); returns how many
+    axes it labelled."""
+    n = 0
+    for ax in fig.axes:
+        lines = [ln for ln in ax.get_lines() if ln.get_transform() == ax.transData]  # data
+        if not lines or ax.collections or ax.images:
+            continue
+        fin = 0
+        for line in lines:
+            try:
+                x = np.asarray(line.get_xdata(orig=True), float)
+                y = np.asarray(line.get_ydata(orig=True), float)
+            except (TypeError, ValueError):
+                fin += 1
+                continue
+            if x.size == y.size:
+                fin += int(np.sum(np.isfinite(x) & np.isfinite(y)))
+        if fin == 0:
+            ax.text(
+                0.5,
+                0.5,
+                "nothing to draw: not defined at any point shown\n"
+                "(the closed loop is unstable there)",
+                transform=ax.transAxes,
+                ha="center",
+                va="center",
+                fontsize=9,
+                color="0.3",
+            )
+            n += 1
+    return n

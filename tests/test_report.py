@@ -4,6 +4,7 @@ import json
 from html.parser import HTMLParser
 
 import jsonschema
+import numpy as np
 import pytest
 
 import amb_design as amb
@@ -203,6 +204,35 @@ def test_same_design_same_options_same_metrics_bytes(quick_report, tmp_path, mon
     assert (out / "metrics.json").read_bytes() == (quick_report / "metrics.json").read_bytes()
 
 
+def test_snapping_moves_data_coordinates_only():
+    """snap_data puts data coordinates on the grid (lines, axvline x, bars, spans' data sides,
+    texts in data coordinates) and leaves axes coordinates alone (a span's full width, a
+    label placed in axes fractions), whatever the axis' span."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from matplotlib.figure import Figure
+
+    from amb_design._output import SNAP_REL, snap_data
+
+    fig = Figure()
+    ax = fig.add_subplot()
+    x = np.linspace(0.0, 1e6, 7) * (1 + 1e-13)  # a wide axis: a grid step of 10
+    ax.plot(x, x**0.5)
+    ax.axvline(123456.789)
+    span = ax.axhspan(100.3, 400.7)  # x in axes fractions 0..1
+    ax.text(0.5, 0.5, "note", transform=ax.transAxes)
+    ax.text(250000.123, 200.0, "at data")
+    snap_data(fig)
+    q = 10.0  # the power of ten at or below 1.37 * 1e-5 * the x span
+    assert SNAP_REL == 1e-5
+    assert np.all(np.asarray(ax.get_lines()[0].get_xdata()) % q == 0)
+    assert ax.get_lines()[1].get_xdata()[0] == 123460.0
+    assert (span.get_x(), span.get_width()) == (0.0, 1.0)
+    assert ax.texts[0].get_position() == (0.5, 0.5)
+    assert ax.texts[1].get_position()[0] == 250000.0
+
+
 @FULL
 def test_another_blas_kernel_writes_the_same_bytes(full_report, tmp_path):
     """What a second machine would do, emulated: the same report in a process whose OpenBLAS
@@ -259,8 +289,23 @@ def test_bad_speeds_are_rejected(tmp_path, capsys):
         {"base.model": "eq21"},
         # a speed-dependent controller: its C, D change with speed (amp_in rows)
         {"controller.cross.kD": 2e-4},
+        # once refused with exit 2: a free base (rigid-body modes at zero in the gain counts
+        # and at s = 0 of the synchronous solve), a parallel notch (the trade-off table asked
+        # it for a series fraction), no computation delay at 10 kHz (a near-defective mode in
+        # one certification scenario)
+        {"base.model": "coupled"},
+        {"notch.enable": True, "notch.placement": "parallel", "notch.gain": 2.0},
+        {"controller.Ts": 1e-4},
     ],
-    ids=["sampled_100us", "coupled", "eq21", "cross_feedback"],
+    ids=[
+        "sampled_100us",
+        "coupled",
+        "eq21",
+        "cross_feedback",
+        "free_base",
+        "parallel_notch",
+        "sampled_no_delay",
+    ],
 )
 def test_quick_report_on_every_kind_of_design(tmp_path, seed, changes, quick_report):
     # without the uncertainty box: the gates' search over it on each kind of design is run by
@@ -275,6 +320,13 @@ def test_quick_report_on_every_kind_of_design(tmp_path, seed, changes, quick_rep
     # the feedforward section has the continuous design's metrics keys, sampled or not
     ref = json.loads((quick_report / "metrics.json").read_text())["feedforward"]
     ff = m["feedforward"]
+    if changes.get("notch.enable"):  # the feedforward does not model the notch: said, skipped
+        assert ff["lambda"] is None
+        return
+    if changes.get("base.model") == "coupled" and "base.attitude_bandwidth_hz" not in changes:
+        assert m["stability"]["stable"] is False  # the free base: its nutation grows
+        assert ff["lambda"] is None
+        return
     if changes.get("base.model") == "coupled":  # no robust design: the nominal tilts only
         assert ff["lambda"] is None and ff["envelope"] is None
         assert ff["nominal_peak_tilt_deg"]["1"] < 1e-2 * ff["nominal_peak_tilt_deg"]["none"]

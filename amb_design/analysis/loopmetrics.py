@@ -46,6 +46,7 @@ from ..model import ClosedLoopFamily, eigen, factorize, search_grid
 from ..model.exact.loops import SisoStack
 from ..model.search import peak_search
 from .modes import growth_rates
+from .rigid import RIGID_TOL
 
 __all__ = ["LOOP_SIGNALS", "LoopMetrics", "disk_gain_phase", "loop_metrics"]
 
@@ -269,7 +270,8 @@ def _search(
         Cq, Dq = C[kk, jj, :], D[kk, jj, jj]
     else:
         Cq, Dq = C[jj, :], D[jj, jj]
-    stk = SisoStack(A[kk], B[kk, :, jj], Cq, Dq, res.dt, evaluate)
+    free = design.base.model == "coupled" and design.base.attitude_bandwidth == 0.0
+    stk = SisoStack(A[kk], B[kk, :, jj], Cq, Dq, res.dt, evaluate, rigid=RIGID_TOL if free else 0.0)
     with np.errstate(divide="ignore", invalid="ignore"):
         Sg = res.diagonal(ks, W)[:, :, reps].transpose(0, 2, 1).reshape(K * J, F)  # (Q, F)
         pk, wpk = peak_search(lambda w: np.abs(Sq(w)), Wp, np.abs(Sg))

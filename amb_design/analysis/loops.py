@@ -322,11 +322,13 @@ class LoopResponse:
         loop: str = "sensor",
         radius: float = 5.0,
         label: str | None = None,
+        ncol: int | None = None,
     ):
         """Nyquist plot of one channel's loop (positive and mirrored negative frequencies).
 
         Points farther than ``radius`` from the origin are drawn on the circle ``|L| =
-        radius`` (clipped; the figure says so and draws the circle).
+        radius`` (clipped; the figure says so and draws the circle). ``ncol``: columns of the
+        legend below (default 2 on a figure of its own, 1 on a given axes).
         """
         from .._plot import fix_margins, legend_below
 
@@ -371,7 +373,7 @@ class LoopResponse:
         ax.grid(True, alpha=0.3)
         if own:
             fix_margins(fig, bottom=1.35, top=0.6)
-        legend_below(ax, ncol=2)
+        legend_below(ax, ncol=ncol or (2 if own else 1))  # a panel of several: one column
         return fig
 
     def plot_nyquist_channels(
@@ -392,9 +394,11 @@ class LoopResponse:
         rows = -(-n // cols)
         fig = Figure(figsize=(6.0 if cols == 1 else 10.0, 6.4 if rows == 1 else 5.4 * rows))
         axes = np.atleast_1d(fig.subplots(rows, cols)).ravel()
-        fix_margins(fig, bottom=1.35, top=0.6, hspace=0.55, wspace=0.3)
+        fix_margins(fig, bottom=1.9 if n > 1 else 1.35, top=0.6, hspace=0.75, wspace=0.3)
         for ax, (names, _) in zip(axes, groups, strict=False):
-            self.plot_nyquist(ax, names[0], speed, loop, radius, label=joined(names))
+            self.plot_nyquist(
+                ax, names[0], speed, loop, radius, label=joined(names), ncol=2 if n == 1 else 1
+            )
         for ax in axes[n:]:
             ax.set_visible(False)
         return fig

@@ -191,6 +191,8 @@ def eigen_sweep(fam: ClosedLoopFamily, speeds: np.ndarray) -> EigenSweep:
     # a branch with negative frequency is the mirror of its conjugate: report the Im > 0 sense
     r = np.where(s.imag < 0, -r, r)
     r = np.where(np.abs(s.imag) <= 1e-12 * np.maximum(np.abs(s), 1.0), 0.0, r)
+    if fam.dt:  # a real z < 0 (at the Nyquist frequency) alternates in sign: no whirl either
+        r = np.where(np.abs(lam.imag) <= 1e-12 * np.maximum(np.abs(lam), 1e-300), 0.0, r)
     sgn = np.where(speeds >= 0, 1.0, -1.0)[:, None]
     mech = P[:, fam.state_idx(MECH_STATES), :].sum(axis=1)
     return EigenSweep(speeds, s, sgn * r, tilt, mech, rigid_body(fam, s))
@@ -473,6 +475,8 @@ class CampbellResult:
             bad = (self.eigenvalues[:, idx].real > 0).any(axis=1)
             if bad.any():
                 ax.plot(rpm[bad], f[bad, j], "o", color="red", ms=4, zorder=4)
+        if (self.eigenvalues.real > 0).any():
+            ax.plot([], [], "o", color="red", ms=4, label="unstable (Re s > 0)")
         ax.plot(rpm, np.abs(self.speeds) / (2 * np.pi), "k-", lw=0.8, label="1x (rotor speed)")
         cx = self.crossings_1x()
         if cx:
@@ -571,7 +575,8 @@ class CampbellResult:
             z = ev[-1, idx[0]]
             z = complex(z.real, abs(z.imag))
             # the branch arrives from above (|Im| falling with speed): its label goes below
-            up = bool(abs(ev[-1, idx[0]].imag) >= abs(ev[0, idx[0]].imag))
+            # (a branch flat within 1e-6, a translation mode, counts as rising: no coin flip)
+            up = bool(abs(ev[-1, idx[0]].imag) >= (1 - 1e-6) * abs(ev[0, idx[0]].imag))
             for m in marks:  # labels of poles that nearly coincide at the top speed: one text
                 if abs(m[0] - z) <= 0.01 * span:
                     m[1].extend(names)

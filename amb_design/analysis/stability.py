@@ -36,7 +36,7 @@ from .._lazy import lazy_module
 from .._repr import short_repr
 from ..design import RPM, Design
 from ..errors import InputError, SolverFailure
-from ..model import ClosedLoopFamily, closed_loop_family, participation
+from ..model import ClosedLoopFamily, argworst, closed_loop_family, participation
 from ..model.blas import blas1
 from ..model.exact import banded_speed_certificate, sampled_speed_search
 from ..model.family import BASE_STATES
@@ -355,7 +355,7 @@ def speed_stability(
     mids = 0.5 * (e[:-1] + e[1:])
     pts = np.unique(np.r_[lo, hi, mids])
     g, f = _growth_at(fam, pts)
-    k = int(np.argmax(g))
+    k = argworst(g)  # tie rule: a growth flat in speed gives the lowest speed
     if not stable and np.any(counts > 0):
         j = np.flatnonzero(counts > 0)
         # inside each unstable interval: its midpoint and quarter points, and the range ends
@@ -363,7 +363,7 @@ def speed_stability(
         cand = np.r_[mids[j], 0.5 * (e[j] + mids[j]), 0.5 * (mids[j] + e[j + 1])]
         cand = np.r_[cand, [lo] * bool(counts[0] > 0), [hi] * bool(counts[-1] > 0)]
         gm, fm = _growth_at(fam, cand)
-        i = int(np.argmax(gm))
+        i = argworst(gm)
         worst, gmax, fmax = float(cand[i]), float(gm[i]), float(fm[i])
     else:
         worst, gmax, fmax = float(pts[k]), float(g[k]), float(f[k])
@@ -420,7 +420,7 @@ def _continuous_search(design, fam, lo, hi, n_grid, t0, why: str) -> SpeedStabil
     bad = g > 0
     stable = not np.any(bad)
     ivals = [] if stable else _unstable_intervals(fam, lo, hi, cs)
-    k = int(np.argmax(g))
+    k = argworst(g)
     first = None if stable else float(W[int(np.flatnonzero(bad)[0])])
     if not stable and cs.size and cs[0] <= first:
         first = float(cs[0])

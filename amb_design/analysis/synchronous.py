@@ -261,7 +261,16 @@ def sync_response(design: Design, speeds, label: str = "") -> SyncResponse:
 
     stable = max_growth(fam, sp) < 0
     hs = _harmonics_of(design)
-    Y = np.stack([family_synchronous(fam, sp, _IN, _OUT, _sources(design, sp, h), h) for h in hs])
+    # a free base at rest: s = 0 is its rigid-body mode, the solve is singular there. An
+    # unbalance force (m e W^2) is then zero, and so is its response; a runout's DC response
+    # is not defined (nan)
+    at = (sp != 0) if fam.free_base else np.ones(sp.size, bool)
+    Y = np.zeros((len(hs), sp.size, len(_OUT)), complex)
+    if not at.all() and design.runout:
+        Y[:, ~at] = np.nan
+    for i, h in enumerate(hs):
+        if at.any():
+            Y[i, at] = family_synchronous(fam, sp[at], _IN, _OUT, _sources(design, sp[at], h), h)
     bearing = Y[..., 0:4]
     q = Y[..., 4:8]
     sensor_plane = q @ sensor_transform(design).T
@@ -305,7 +314,8 @@ class SynchronousResult:
     ----------
     design_name : str
     own : SyncResponse
-        The design as it is.
+        The design's controller without the notch (the design as it is unless it enables
+        one).
     notch : SyncResponse or None
         With the speed-tracking notch (the design's ``[notch]`` settings, enabled).
     clearance : float
@@ -373,18 +383,23 @@ class SynchronousResult:
 
         fig, ax, own = _axes(ax, (8.0, 4.4))
         c = self.clearance * 1e6
+        top = c * 1.05
         for r, style in ((self.own, "-"), (self.notch, "--")):
             if r is None:
                 continue
+            x = r.displacement_peak * 1e6
+            fin = np.isfinite(x)
+            if fin.any():
+                top = max(top, 1.05 * float(x[fin].max()))
             ax.plot(
                 r.speeds / RPM,
-                r.displacement_peak * 1e6,
+                x,
                 style,
                 color="k",
-                label="with notch" if r.notch else "own controller",
+                label=("with notch" if r.notch else "own controller") + _unstable_note(r),
             )
-        ax.set_ylim(0, c * 1.05)
-        shade_zones(ax, [z * c for z in self.zones], top=c * 1.05)
+        ax.set_ylim(0, top)
+        shade_zones(ax, [z * c for z in self.zones], top=top)
         ax.axhline(c, color="0.3", lw=0.8, ls=":", label=f"backup clearance {c:.0f} \u00b5m")
         return self._finish(
             fig, ax, own, "1X orbit radius, peak (\u00b5m)",
@@ -416,7 +431,7 @@ class SynchronousResult:
                 r.speeds / RPM,
                 r.current_peak.max(axis=1),
                 style,
-                label="with notch" if r.notch else "own controller",
+                label=("with notch" if r.notch else "own controller") + _unstable_note(r),
             )
         ax.axhline(
             self.current_limit,
@@ -428,6 +443,27 @@ class SynchronousResult:
             fig, ax, own, "1X control current, peak (A)",
             "synchronous (1X) control current vs speed, largest channel",
         )  # fmt: skip
+
+
+def _unstable_note(r) -> str:
+    """A legend's note of the speeds where the loop is unstable (not drawn there): "" when
+    none; else ``"\n(unstable, not drawn: 609-1400 rpm)"`` (runs of consecutive speeds)."""
+    bad = ~np.asarray(r.stable, bool)
+    if not bad.any():
+        return ""
+    rpm = r.speeds / RPM
+    runs, k = [], 0
+    while k < bad.size:
+        if bad[k]:
+            j = k
+            while j + 1 < bad.size and bad[j + 1]:
+                j += 1
+            runs.append(f"{rpm[k]:.0f}" if j == k else f"{rpm[k]:.0f}-{rpm[j]:.0f}")
+            k = j + 1
+        else:
+            k += 1
+    shown = ", ".join(runs[:3]) + (", ..." if len(runs) > 3 else "")
+    return f"\n(unstable, not drawn: {shown} rpm)"
 
 
 def _speeds(design: Design, speeds, n: int) -> np.ndarray:
@@ -466,11 +502,13 @@ def synchronous(design: Design, speeds=None, *, notch: bool = True, n_speeds: in
     if not isinstance(design, Design):
         raise InputError("design", f"expected an amb_design.Design; got {type(design).__name__}")
     sp = _speeds(design, speeds, n_speeds)
-    own = sync_response(design, sp, "own controller")
+    # "own": the controller without the notch, also when the design enables one (the notch
+    # row is then the design as it is)
+    base = design.updated({"notch.enable": False}) if design.notch.enable else design
+    own = sync_response(base, sp, "own controller")
     nt = None
     if notch:
-        nd = notch_design(design)
-        nt = own if nd is design else sync_response(nd, sp, "with notch")
+        nt = sync_response(notch_design(design), sp, "with notch")
     return SynchronousResult(
         design.name,
         own,

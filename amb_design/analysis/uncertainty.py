@@ -41,7 +41,7 @@ from scipy.optimize import minimize
 from .._repr import short_repr
 from ..design import RPM, UNCERTAIN_PARAMETERS, Design
 from ..errors import DesignError, InputError
-from ..model import argworst, check_speeds, closed_loop_family, speed_grid
+from ..model import argworst, check_speeds, closed_loop_family, ranked, speed_grid
 from ..model.blas import blas1
 from ..model.speedcheck import speed_checked
 from .extremes import QUANTITIES, worst_over_speed
@@ -538,20 +538,22 @@ def worst_case(
     summ = [r[4] for r in recs]
     # the certificate: nominal, worst |S|, and the points closest to instability
     best = recs[argworst([score(r[4]) for r in recs])]  # the tie rule: first in order
-    for r in [cache[key(nominal_p)], best, *sorted(recs, key=lambda r: -r[4]["growth"])]:
+    closest = [recs[i] for i in ranked([r[4]["growth"] for r in recs])]  # tie rule
+    for r in [cache[key(nominal_p)], best, *closest]:
         if len(certs) >= n_certify + 2:
             break
         certify_at(r[0])
     # stability: the certificate where it ran, the search speeds elsewhere
     unstable = None
     growth = max(s["growth"] for s in summ)
-    for k, c in certs.items():
-        if not c.stable and (unstable is None or c.max_growth > unstable[2]):
-            unstable = (cache[k][0], c.worst_speed, c.max_growth, c.proved)
+    bad_c = [(k, c) for k, c in certs.items() if not c.stable]
+    if bad_c:  # the fastest growth, under the tie rule (first certified of equals)
+        k, c = bad_c[argworst([c.max_growth for _, c in bad_c])]
+        unstable = (cache[k][0], c.worst_speed, c.max_growth, c.proved)
     if unstable is None:
         bad = [(r[0], s) for r, s in zip(recs, summ, strict=True) if not s["stable"]]
         if bad:
-            p, s = max(bad, key=lambda ps: ps[1]["growth"])
+            p, s = bad[argworst([s["growth"] for _, s in bad])]
             unstable = (p, s["speed"], s["growth"], False)
     stable_pts = [
         (certs[k].stable if k in certs else s["stable"]) for k, s in zip(order, summ, strict=True)

@@ -361,7 +361,9 @@ def box_gates(design: Design) -> tuple[list[GateResult], list[str]]:
     )
     if gb.stable:
         if wc.unstable_params is not None:
-            p = ", ".join(f"{k}={v:.4g}" for k, v in wc.unstable_params.items())
+            from ..analysis.uncertainty import format_params  # as every other box line
+
+            p = format_params(wc.unstable_params)
             out.append(
                 gate(
                     "stable_over_uncertainty_box",
@@ -443,7 +445,9 @@ def box_gates(design: Design) -> tuple[list[GateResult], list[str]]:
     lim = gb.min_multiloop_disk_margin
     if lim is not None and "multiloop_disk_margin" in items:
         w = items["multiloop_disk_margin"]
-        p = ", ".join(f"{k}={v:.4g}" for k, v in w.params.items())
+        from ..analysis.uncertainty import format_params
+
+        p = format_params(w.params)
         res = _multiloop_gate(
             "min_multiloop_disk_margin_box",
             w.value,

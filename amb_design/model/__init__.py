@@ -57,7 +57,7 @@ from .search import (
     speed_grid,
 )
 from .speedcheck import SPEED_WARN_FACTOR, speed_checked, warn_speed
-from .ties import TIE_RTOL, argworst, worst_key
+from .ties import TIE_RTOL, argworst, ranked, worst_key
 
 __all__ = [
     "EIG_COND_LIMIT",
@@ -91,6 +91,7 @@ __all__ = [
     "pencil_solve",
     "plant_at",
     "propagate_segments",
+    "ranked",
     "refine_peaks",
     "search_grid",
     "sensor_transform",

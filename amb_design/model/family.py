@@ -341,6 +341,10 @@ class ClosedLoopFamily:
             return eig
         z = np.asarray(eig).astype(complex)
         z = np.where(np.abs(z) < 1e-300, 1e-300, z)  # deadbeat (delay) states: z = 0
+        # a real z < 0 (a mode at the Nyquist frequency, real to rounding: LAPACK may return
+        # it as a pair z.real +- 1e-17j): +0j, so log gives +i pi whichever sign it carried
+        real = (z.real < 0) & (np.abs(z.imag) <= 1e-12 * np.abs(z))
+        z = np.where(real, z.real + 0j, z)
         return np.log(z) / self.dt
 
 

@@ -15,7 +15,7 @@ from collections.abc import Callable, Iterable, Mapping
 
 import numpy as np
 
-__all__ = ["TIE_RTOL", "argworst", "worst_key"]
+__all__ = ["TIE_RTOL", "argworst", "ranked", "worst_key"]
 
 #: Values within this relative distance of the extreme count as tied.
 TIE_RTOL = 1e-9
@@ -63,3 +63,22 @@ def worst_key(items: Mapping | Iterable, key: Callable | None = None, largest: b
         vals = [k if key is None else key(k) for k in keys]
     vals = [np.nan if v is None else float(v) for v in vals]
     return keys[argworst(vals, largest)]
+
+
+def ranked(values, largest: bool = True, rtol: float = TIE_RTOL) -> list[int]:
+    """Indices of ``values`` from the worst down, each next one picked by :func:`argworst`
+    among those left: values tied within ``rtol`` keep their order. NaN last.
+
+    Examples
+    --------
+    >>> ranked([1.0, 3.0, 3.0 * (1 + 1e-12), 2.0])   # the tie keeps its order
+    [1, 2, 3, 0]
+    """
+    v = np.asarray(values, dtype=float).ravel()
+    left = list(range(v.size))
+    out = []
+    while left:
+        i = left[argworst(v[left], largest, rtol)]
+        out.append(i)
+        left.remove(i)
+    return out

@@ -419,7 +419,15 @@ def make_report(
         extra={"preset": preset_of(d) == d.name, "matplotlib": _matplotlib_version()},
     )
     writer.vet()  # refuse a target that must not be replaced before computing anything
-    return _compute_and_write(ctx, d, quick, progress, stream, writer, t0, workers)
+    import warnings
+
+    from ..errors import SpeedWarning
+
+    with warnings.catch_warnings():
+        # speeds here come from rpm (--speeds), never a unit slip; a speed beyond the range is
+        # said on the page and in the summary
+        warnings.simplefilter("ignore", SpeedWarning)
+        return _compute_and_write(ctx, d, quick, progress, stream, writer, t0, workers)
 
 
 def _matplotlib_version() -> str:
@@ -521,7 +529,11 @@ def _render(f, quick: bool) -> None:
     """Draw a report figure to PNG (and SVG unless ``quick``) bytes, in place."""
     import matplotlib.pyplot as plt
 
+    from .._plot import mark_lone_points, note_empty_axes
+
     fig = f.figure()
+    mark_lone_points(fig)  # a curve over one speed
+    note_empty_axes(fig)  # an unstable loop: nothing defined to draw
     snap_data(fig)  # same bytes on every machine (before thinning: near-ties become ties)
     decimate_lines(fig)
     f.png = figure_bytes(fig, "png", dpi=FIGURE_DPI)
@@ -738,9 +750,14 @@ def summary_text(ctx: Context) -> str:
     if st:
         fu = st.get("first_unstable_speed_rpm")
         dz = st.get("min_damping_ratio")
+        how = "proved" if st.get("proved") else "searched"
+        verdict = (
+            f"STABLE over the design's range ({how}), UNSTABLE at analysed speeds beyond it"
+            if st.get("stable_over_range") and not st.get("stable")
+            else f"{'STABLE' if st.get('stable') else 'UNSTABLE'} over the range ({how})"
+        )
         lines.append(
-            f"stability      {'STABLE' if st.get('stable') else 'UNSTABLE'} over the range "
-            f"({'proved' if st.get('proved') else 'searched'}); min damping ratio "
+            f"stability      {verdict}; min damping ratio "
             + (f"{dz:.3f}" if dz is not None else und)
             + (f"; first unstable at {fu:.6g} rpm" if fu is not None else "")
             + mark("stable_over_speed_range")
@@ -817,12 +834,14 @@ def summary_text(ctx: Context) -> str:
     elif d.uncertainty:
         lines.append("box (search)   not searched" + (" (--quick)" if ctx.options.quick else ""))
     for name, man in m.get("maneuvers", {}).items():
+        fail = mark(f"maneuver_{name}_displacement", f"maneuver_{name}_current")
+        status = man.get("limit_status")
+        if status == "ok" and fail:  # this run is within limits, the gate's other speed is not
+            status = f"ok at {man['speed_rpm']:.0f} rpm; its gate fails at another speed"
         lines.append(
             f"maneuver {name:<5} peak tilt {man['peak_tilt_deg']:.4f} deg at "
             f"{man['time_of_peak_s']:.2f} s, bearing {man['peak_bearing_displacement_um']:.1f} um, "
-            f"current {man['peak_current_a']:.3f} A"
-            + (f"  [{man['limit_status']}]" if "limit_status" in man else "")
-            + mark(f"maneuver_{name}_displacement", f"maneuver_{name}_current")
+            f"current {man['peak_current_a']:.3f} A" + (f"  [{status}]" if status else "") + fail
         )
     ff = m.get("feedforward", {})
     if ff.get("lambda") is not None:

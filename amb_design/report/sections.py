@@ -84,6 +84,7 @@ def section_modes(ctx: Context) -> Section:
         "max_real_part": _f(np.max(c.max_real)),
         "proved": bool(st.proved),
         "statement": st.statement,
+        "stable_over_range": bool(st.stable),  # the certificate, the design's range only
     }
     if st.nutation is not None:
         ctx.metrics["nutation"] = {
@@ -95,8 +96,8 @@ def section_modes(ctx: Context) -> Section:
         }
     rows = []
     want = sorted({ctx.speeds[0], ctx.design.speed.nominal, ctx.speeds[-1]})
-    for sp in want:
-        k = int(np.argmin(np.abs(c.speeds - sp)))
+    # the analysed speeds nearest to those, each once (one --speeds value: one row set)
+    for k in sorted({int(np.argmin(np.abs(c.speeds - sp))) for sp in want}):
         for j, lab in enumerate(c.labels):
             rows.append(
                 (

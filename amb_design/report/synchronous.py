@@ -59,8 +59,8 @@ def _tradeoff(ctx: Context, speed: float):
     base = d.updated({"notch.enable": False}) if d.notch.enable else d
     variants = [
         ("own controller", base),
-        ("notch, series (current nulling)", notch_design(base)),
-        ("notch, series, fraction 0.5", notch_design(base, fraction=0.5)),
+        ("notch, series (current nulling)", notch_design(base, placement="series", fraction=1.0)),
+        ("notch, series, fraction 0.5", notch_design(base, placement="series", fraction=0.5)),
         (
             f"notch, parallel (displacement nulling), gain {min(d.notch.gain, 2.0):g} 1/s",
             notch_design(base, placement="parallel", fraction=1.0, gain=min(d.notch.gain, 2.0)),
@@ -74,8 +74,8 @@ def _tradeoff(ctx: Context, speed: float):
         s = fam.to_s(ev)
         x = float(r.displacement_peak[0])
         i = float(np.abs(r.current).sum(axis=0)[0].max())
-        if rows:  # a current the notch nulls exactly prints as 0 (rounding otherwise)
-            i = nulled(i, rows[0][1])
+        if rows:  # a current (or orbit) the notch nulls exactly prints as 0, not rounding
+            i, x = nulled(i, rows[0][1]), nulled(x, rows[0][3])
         rows.append((label, i, i / lim, x, displacement_zone(x, d), bool(s.real.max() < 0)))
     bound = ""
     b, ub = d.bearings, d.unbalance
@@ -117,6 +117,7 @@ def section_synchronous(ctx: Context) -> Section:
     nn = dict(nom["notch"])
     nn["current_a"] = nulled(nn["current_a"], nom["current_a"])
     nn["current_fraction"] = nulled(nn["current_fraction"], nom["current_fraction"])
+    nn["displacement_um"] = nulled(nn["displacement_um"], nom["displacement_um"])  # parallel
     nom = {**nom, "notch": nn}
     m = {
         "speed_rpm": nom["speed_rpm"],
@@ -141,6 +142,7 @@ def section_synchronous(ctx: Context) -> Section:
         sn = dict(s["notch"])
         sn["current_a"] = nulled(sn["current_a"], s["current_a"])
         sn["current_fraction"] = nulled(sn["current_fraction"], s["current_fraction"])
+        sn["displacement_um"] = nulled(sn["displacement_um"], s["displacement_um"])
         for label, r in (("own controller", s), ("with notch", sn)):
             rows.append(
                 (
@@ -193,8 +195,8 @@ def section_synchronous(ctx: Context) -> Section:
                 f"<p class='fail'>With the notch the 1X orbit exceeds the "
                 f"{d.bearings.clearance * 1e6:.0f} &micro;m backup clearance from "
                 f"{w0 / RPM:.0f} rpm "
-                f"(largest {res.notch.displacement_peak.max() * 1e6:.1f} &micro;m on the speeds "
-                "evaluated): the rotor would touch down. A linear model says nothing beyond "
+                + _largest_text(res.notch.displacement_peak)
+                + ": the rotor would touch down. A linear model says nothing beyond "
                 "that point.</p>"
             )
     own_z, n_z = nom["zone"], nom["notch"]["zone"]
@@ -234,8 +236,12 @@ def section_synchronous(ctx: Context) -> Section:
             f"{d.speed.nominal_rpm:.0f} rpm costs i_xu = {i_own:.4f} A (worst channel "
             f"{pr['current_channel']} {pr['current_a']:.4f} A) with the own controller and "
             + (f"{i_n:.2g} A" if i_n else "0 A (below 1e-9 of it: rounding)")
-            + " with the notch (current nulling removes the runout's current too; "
-            "the rotor does not move).</p>"
+            + (
+                " with the notch (current nulling removes the runout's current too; "
+                "the rotor does not move).</p>"
+                if d.notch.placement == "series"
+                else f" with the notch ({esc(d.notch.placement)} placement).</p>"
+            )
         )
         m["runout_probe_xu_10um_a"] = {"own": i_own, "notch": i_n}
     figs = [
@@ -281,16 +287,11 @@ def section_synchronous(ctx: Context) -> Section:
                 else f"<span class='fail'>UNSTABLE</span> from {_rpm_text(c.first_unstable_speed)}"
                 f" rpm ({c.bound})"
             )
-            + f". Worst ISO 14839-3 sensitivity over the range: {so['peak']:.3f} (zone "
-            f"{so['zone']}, {so['channel']}, {so['freq_hz']:.1f} Hz, {so['speed_rpm']:.0f} rpm) "
-            f"without, {sn['peak']:.3f} (zone {sn['zone']}, {sn['channel']}, "
-            f"{sn['freq_hz']:.1f} Hz, {sn['speed_rpm']:.0f} rpm) with the notch. Smallest "
-            "loop-at-a-time margins (loops broken at the sensors) without / with: disk "
-            f"{st.margins_own['disk_margin']:.3f} / {st.margins_notch['disk_margin']:.3f}, gain "
-            f"{st.margins_own['gain_margin_db']:.1f} / {st.margins_notch['gain_margin_db']:.1f} "
-            f"dB, phase {st.margins_own['phase_margin_deg']:.1f} / "
-            f"{st.margins_notch['phase_margin_deg']:.1f} deg. The notch's own poles sit near the "
-            "1X line and move the whirl modes (figure).</p>"
+            + f". Worst ISO 14839-3 sensitivity over the range: {_peak_text(so)} without, "
+            f"{_peak_text(sn)} with the notch. Smallest loop-at-a-time margins (loops broken at "
+            "the sensors) without / with: "
+            + _margins_text(st.margins_own, st.margins_notch)
+            + ". The notch's own poles sit near the 1X line and move the whirl modes (figure).</p>"
         )
         m["notch"]["margins"] = dict(st.margins_notch)
         m["margins_own"] = dict(st.margins_own)
@@ -310,8 +311,14 @@ def section_synchronous(ctx: Context) -> Section:
         )
         mrows = []
         mm = {}
-        for name in d.gates.maneuvers:
-            r = maneuver_plus_synchronous(d, name)
+        from ..analysis.modes import max_growth
+        from ..model import closed_loop_family
+
+        base = d.updated({"notch.enable": False}) if d.notch.enable else d
+        at = np.unique([d.speed.nominal, d.speed.max])
+        flown = bool(np.all(max_growth(closed_loop_family(base), at) < 0))
+        for name in d.gates.maneuvers if flown else ():  # an unstable loop: no peak defined
+            r = maneuver_plus_synchronous(base, name)  # own controller, as the table says
             mm[name] = {k: r[k] for k in ("current_a", "sync_a", "maneuver_a", "fraction")}
             mrows.append(
                 (
@@ -325,16 +332,32 @@ def section_synchronous(ctx: Context) -> Section:
                 )
             )
         m["maneuver_plus_sync"] = mm
-        body += (
-            "<p>Maneuvers on top of the synchronous load (own controller): |i_sync| + "
-            "max |i_maneuver| per channel, the exact peak of the sum when the 1X phase relative "
-            "to the maneuver is free.</p>"
-            + table(
-                ["maneuver", "channel", "rpm", "sync (A)", "maneuver (A)", "sum (A)", "of range"],
-                mrows,
-                left=2,
+        if not flown:
+            body += (
+                "<p class='fail'>Maneuvers on top of the synchronous load: not defined, the "
+                "closed loop (own controller) is unstable at "
+                + " or ".join(f"{w / RPM:.0f}" for w in at)
+                + " rpm.</p>"
             )
-        )
+        else:
+            body += (
+                "<p>Maneuvers on top of the synchronous load (own controller): |i_sync| + "
+                "max |i_maneuver| per channel, the exact peak of the sum when the 1X phase "
+                "relative to the maneuver is free.</p>"
+                + table(
+                    [
+                        "maneuver",
+                        "channel",
+                        "rpm",
+                        "sync (A)",
+                        "maneuver (A)",
+                        "sum (A)",
+                        "of range",
+                    ],
+                    mrows,
+                    left=2,
+                )
+            )
     ctx.metrics["synchronous"] = _finite(m)
     return Section(
         "synchronous",
@@ -354,7 +377,10 @@ def _on_rpm(d) -> float:
 def _channel(design, which: str) -> float:
     from ..analysis.synchronous import notch_design, sync_response
 
-    v = design if which == "own" else notch_design(design)
+    if which == "own":  # the controller without the notch, as in the tables above
+        v = design.updated({"notch.enable": False}) if design.notch.enable else design
+    else:
+        v = notch_design(design)
     return float(sync_response(v, [design.speed.nominal]).current_peak[0, CHANNELS.index("xu")])
 
 
@@ -368,6 +394,52 @@ def _runout_probe(d):
     raw.pop("unbalance", None)
     raw["runout"] = {"xu": {"harmonics": [1], "amplitude_um": [10.0], "phase_deg": [0.0]}}
     return design_from_dict(raw, source=d.source or d.name)
+
+
+def _largest_text(x) -> str:
+    """``(largest 251.3 µm on the speeds evaluated)``; where the loop is unstable at some of
+    them the orbit is not defined there, and the text says so instead of printing inf."""
+    x = np.asarray(x, float)
+    fin = x[np.isfinite(x)]
+    big = f"largest {fin.max() * 1e6:.1f} &micro;m" if fin.size else "no finite orbit"
+    if fin.size < x.size:
+        big += f" where stable; unstable, so not defined, at {x.size - fin.size} of them"
+    return f" ({big} on the speeds evaluated)"
+
+
+def _peak_text(p: dict) -> str:
+    """A worst ISO 14839-3 peak in words, or "unstable (not defined) at ..." for inf."""
+    if p.get("peak") is None or not np.isfinite(p["peak"]):
+        return f"unstable, not defined (zone D; at {p['speed_rpm']:.0f} rpm)"
+    return (
+        f"{p['peak']:.3f} (zone {p['zone']}, {p['channel']}, {p['freq_hz']:.1f} Hz, "
+        f"{p['speed_rpm']:.0f} rpm)"
+    )
+
+
+def _margins_text(own: dict, notch: dict) -> str:
+    """``disk 0.397 / 0.414, gain 31.2 / 12.8 dB, phase 23.6 / 24.6 deg``; a loop unstable
+    somewhere on the speeds has no margins there (its disk margin is 0): said so."""
+
+    def one(m):
+        if not m or not m.get("disk_margin"):
+            return None
+        return m
+
+    o, n = one(own), one(notch)
+    parts = []
+    for key, name, spec, unit in (
+        ("disk_margin", "disk", ".3f", ""),
+        ("gain_margin_db", "gain", ".1f", " dB"),
+        ("phase_margin_deg", "phase", ".1f", " deg"),
+    ):
+        a = "unstable" if o is None else format(o[key], spec)
+        b = "unstable" if n is None else format(n[key], spec)
+        parts.append(f"{name} {a} / {b}{unit}")
+    out = ", ".join(parts)
+    if o is None or n is None:
+        out += " (unstable: the loop is unstable at some speed, where no margin is defined)"
+    return out
 
 
 def _rpm_text(w) -> str:

@@ -106,6 +106,10 @@ class SisoStack:
     d: np.ndarray
     dt: float
     evaluate: Callable
+    #: A free base's loops: closed-loop eigenvalues at zero (``|s| <= rigid * max|s|``, the
+    #: base's rigid-body modes, at zero for every loop gain) are set aside in the gain counts
+    #: (``amb_design.analysis.rigid.RIGID_TOL``); 0: none.
+    rigid: float = 0.0
 
     # ---- continuous equivalents ------------------------------------------------------------
     def _ceq(self, A, b, c, d):
@@ -237,6 +241,7 @@ class SisoStack:
                 self.d[q],
                 self.dt,
                 lambda r, w: self.evaluate(q[r], w),
+                self.rigid,
             )
             lb[q], wl[q] = sub._golden(delta[q], wl[q], lb[q], wl[q] / 1.001, hi)
         upper = np.full(Q, np.nan)
@@ -282,6 +287,7 @@ class SisoStack:
                         self.d[q],
                         self.dt,
                         lambda r, w, q=q: self.evaluate(q[r], w),
+                        self.rigid,
                     )
                     top = np.pi / self.dt if self.dt else np.inf
                     lb[q], wl[q] = sub._golden(
@@ -500,6 +506,9 @@ class SisoStack:
         Acl = AL[owner] - (kap[:, None, None] * bL[owner][:, :, None]) * cL[owner][:, None, :]
         lam = np.linalg.eigvals(Acl)
         x = np.abs(lam) - 1.0 if self.dt else lam.real
+        if self.rigid:  # rigid-body modes: never counted, never in doubt
+            mag = np.abs(lam)
+            x = np.where(mag <= self.rigid * mag.max(axis=1, keepdims=True), -np.inf, x)
         noise = Acl.shape[-1] * _EPS * np.linalg.norm(Acl, axis=(1, 2))
         count = np.sum(x > 0, axis=1)
         clear = np.min(np.abs(x), axis=1) > 100 * noise
@@ -528,6 +537,9 @@ class SisoStack:
             k_up[q], w_up[q] = e[hi + 1], we[hi + 1]
         for q in fallback:
             g = gain_margins(AL[q], bL[q][:, None], cL[q][None, :], np.array([[dL[q]]]), self.dt)
+            if not g.stable and self.rigid:  # the SISO route counts the rigid-body modes
+                k_down[q], k_up[q] = np.nan, np.nan  # not decided here: said so, not guessed
+                continue
             if not g.stable:
                 raise SolverFailure(
                     f"gain margins: loop {q} is unstable at its nominal gain, but its sensitivity "
