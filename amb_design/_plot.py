@@ -309,6 +309,8 @@ def note_empty_axes(fig) -> int:
                 va="center",
                 fontsize=9,
                 color="0.3",
+                bbox={"fc": "white", "ec": "0.8", "lw": 0.5},
+                zorder=5,
             )
             n += 1
     return n

@@ -159,6 +159,35 @@ def test_the_committed_report_is_what_the_code_writes(full_report):
         ] == []
 
 
+@pytest.mark.parametrize(
+    "changes",
+    [
+        {"controller.kD": 0.0002},  # unstable at every speed: nothing defined to draw
+        {"controller.channels.xu.kP": 17.0},  # channels that differ: several panels
+    ],
+    ids=["unstable", "one_channel_differs"],
+)
+def test_figures_of_other_designs_follow_the_figure_rules(tmp_path, seed, changes, monkeypatch):
+    """The rules on two designs unlike the seed (the --quick figures, in this process)."""
+    from _figure_rules import problems
+
+    import amb_design.report.build as build
+
+    found = {}
+    draw = build._render
+
+    def checked(f, quick):
+        found[f.name] = problems(f.figure())
+        draw(f, quick)
+
+    monkeypatch.setattr(build, "_render", checked)
+    d = seed.updated({"uncertainty": {}, **changes})
+    build.make_report(d, out=tmp_path / "r", quick=True, workers=1)
+    # an unstable loop flies no maneuver and gets no feedforward: fewer figures
+    assert "campbell" in found and set(found) <= set(build.QUICK_FIGURES)
+    assert {k: v for k, v in found.items() if v} == {}
+
+
 @FULL
 def test_index_html_has_every_section_and_figure(full_report):
     p = _Collect()

@@ -409,6 +409,10 @@ class SynchronousResult:
     def _finish(self, fig, ax, own: bool, ylabel: str, title: str):
         from .._plot import fix_margins, legend_right
 
+        rpm = self.own.speeds / RPM
+        if rpm.size > 1:  # the speeds evaluated, also where nothing is defined (unstable)
+            pad = 0.03 * float(rpm.max() - rpm.min())
+            ax.set_xlim(float(rpm.min()) - pad, float(rpm.max()) + pad)
         ax.set_xlabel("rotor speed (rpm)")
         ax.set_ylabel(ylabel)
         ax.set_title(f"{self.design_name}: {title}", fontsize=10)
@@ -447,7 +451,8 @@ class SynchronousResult:
 
 def _unstable_note(r) -> str:
     """A legend's note of the speeds where the loop is unstable (not drawn there): "" when
-    none; else ``"\n(unstable, not drawn: 609-1400 rpm)"`` (runs of consecutive speeds)."""
+    none; else ``"\n(unstable at 609-1400 rpm)"`` (runs of consecutive speeds), where the
+    curve is not drawn."""
     bad = ~np.asarray(r.stable, bool)
     if not bad.any():
         return ""
@@ -463,7 +468,7 @@ def _unstable_note(r) -> str:
         else:
             k += 1
     shown = ", ".join(runs[:3]) + (", ..." if len(runs) > 3 else "")
-    return f"\n(unstable, not drawn: {shown} rpm)"
+    return f"\n(unstable at {shown} rpm)"
 
 
 def _speeds(design: Design, speeds, n: int) -> np.ndarray:
