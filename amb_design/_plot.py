@@ -227,7 +227,10 @@ def _title(ax, title: str | None) -> str | None:
 
 
 def legend_right(ax, title: str | None = None, **kw):
-    """Legend outside the axes, to the right (leave ``right`` margin for it)."""
+    """Legend outside the axes, to the right (leave ``right`` margin for it); none when
+    nothing is labelled."""
+    if not ax.get_legend_handles_labels()[1]:
+        return None
     kw.setdefault("fontsize", 8)
     title = _title(ax, title)
     return ax.legend(
@@ -243,7 +246,10 @@ def legend_right(ax, title: str | None = None, **kw):
 
 def legend_below(ax, ncol: int = 4, title: str | None = None, gap: float = 0.5, **kw):
     """Legend outside the axes, ``gap`` inches below them (under the x label; leave
-    ``bottom`` margin for it). Call it after the figure's margins are set."""
+    ``bottom`` margin for it). Call it after the figure's margins are set. None when nothing
+    is labelled."""
+    if not ax.get_legend_handles_labels()[1]:
+        return None
     kw.setdefault("fontsize", 8)
     title = _title(ax, title)
     h = ax.get_position().height * ax.figure.get_size_inches()[1]

@@ -460,6 +460,7 @@ class MarginsResult:
                 raise InputError("ax", f"expected three Axes (GM, PM, disk); got {len(axes)}")
             fig = axes[0].figure
         rpm = self.speeds / RPM
+        ok = np.asarray(self.stable, bool)  # an unstable speed has no margins: not drawn
         two_sided = self.gain_margin_down_db is not None and self.gain_margin_up_db is not None
         gm = (
             (
@@ -476,7 +477,7 @@ class MarginsResult:
         )
         for n, (a, (series, ylabel)) in enumerate(zip(axes, rows, strict=True)):
             for side, (vals, what) in enumerate(series):
-                v = np.where(np.isfinite(vals), vals, np.nan)
+                v = np.where(np.isfinite(vals) & ok[:, None], vals, np.nan)
                 groups = coinciding(self.channels, [v[:, j] for j in range(v.shape[1])])
                 for g, (names, c) in enumerate(groups):
                     j = self.channels.index(names[0])
@@ -489,12 +490,17 @@ class MarginsResult:
             if hi - lo < span:  # a nearly flat margin: show it flat, not magnified
                 mid = 0.5 * (lo + hi)
                 a.set_ylim(mid - span / 2, mid + span / 2)
-        ml = np.where(np.isfinite(self.multiloop_disk_margin), self.multiloop_disk_margin, np.nan)
+        ml = np.where(
+            np.isfinite(self.multiloop_disk_margin) & ok, self.multiloop_disk_margin, np.nan
+        )
         axes[2].plot(rpm, ml, "k-.", label="multiloop\n(all loops at once,\ngrid estimate)")
         axes[2].set_xlabel("rotor speed (rpm)")
         where = "sensor" if self.loop == "sensor" else "amplifier input"
+        bad = int(np.sum(~ok))
         axes[0].set_title(
-            f"Loop-at-a-time margins vs rotor speed, loops broken at the {where}", fontsize=10
+            f"Loop-at-a-time margins vs rotor speed, loops broken at the {where}"
+            + (f"\nnot drawn: {bad} of {ok.size} speeds where the loop is unstable" if bad else ""),
+            fontsize=10,
         )
         legend_right(
             axes[0],
@@ -502,7 +508,7 @@ class MarginsResult:
         )
         legend_right(axes[2])
         if own:
-            fix_margins(fig, right=2.2 if two_sided else 1.9, hspace=0.15)
+            fix_margins(fig, right=2.2 if two_sided else 1.9, hspace=0.15, top=0.6 if bad else 0.45)
         return fig
 
 

@@ -419,7 +419,7 @@ class SynchronousResult:
         ax.grid(True, alpha=0.3)
         legend_right(ax)
         if own:
-            fix_margins(fig, right=2.0)
+            fix_margins(fig, right=2.3)
         return fig
 
     def plot_current(self, ax=None):

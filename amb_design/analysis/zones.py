@@ -189,19 +189,36 @@ class SensitivityResult:
         else:
             k = int(np.argmin(np.abs(self.speeds - float(speed))))
         fhz = self.omega / (2 * np.pi)
-        for kk in range(self.speeds.size):
-            if kk != k:
-                ax.loglog(
-                    fhz,
-                    self.magnitude[kk, :, 0],
-                    color="0.6",
-                    lw=0.4,
-                    alpha=0.5,
-                    label="other speeds" if kk == (0 if k else 1) else None,
-                )
-        groups = coinciding(self.channels, [self.magnitude[k, :, j] for j in range(4)])
-        for n, (names, c) in enumerate(groups):
-            ax.loglog(fhz, c, label=f"|S| {joined(names)}", lw=1.4, ls=LINESTYLES[n % 4])
+        ok = np.asarray(self.stable, bool)  # |S| of an unstable loop means nothing: not drawn
+        others = [kk for kk in range(self.speeds.size) if kk != k and ok[kk]]
+        for kk in others:
+            ax.loglog(
+                fhz,
+                self.magnitude[kk, :, 0],
+                color="0.6",
+                lw=0.4,
+                alpha=0.5,
+                label="other speeds" if kk == others[0] else None,
+            )
+        if ok[k]:
+            groups = coinciding(self.channels, [self.magnitude[k, :, j] for j in range(4)])
+            for n, (names, c) in enumerate(groups):
+                ax.loglog(fhz, c, label=f"|S| {joined(names)}", lw=1.4, ls=LINESTYLES[n % 4])
+        else:
+            ax.set_xscale("log")
+            ax.set_yscale("log")
+            ax.set_xlim(float(fhz[0]), float(fhz[-1]))
+            ax.set_ylim(0.1, 10.0)
+        if not ok.all():
+            ax.text(
+                0.02,
+                0.04,
+                f"not drawn: {int(np.sum(~ok))} of {ok.size} speeds where the loop is unstable",
+                transform=ax.transAxes,
+                fontsize=8,
+                color="0.3",
+                bbox={"fc": "white", "ec": "0.8", "lw": 0.5},
+            )
         ax.set_xlabel("frequency (Hz)")
         ax.set_ylabel("|S| (-)")
         plain_log(ax.xaxis)

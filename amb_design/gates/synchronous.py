@@ -78,7 +78,11 @@ def synchronous_gates(design: Design) -> tuple[list[GateResult], list[str]]:
                 float(g.max_sync_displacement_fraction),
                 "of clearance",
                 where=f"{w / RPM:.0f} rpm (ISO 14839-2, larger of sensor and bearing planes)",
-                detail=f"{x * 1e6:.1f} um of {design.bearings.clearance * 1e6:.0f} um; {what}",
+                detail=(
+                    f"{x * 1e6:.1f} um of {design.bearings.clearance * 1e6:.0f} um; {what}"
+                    if math.isfinite(x)
+                    else f"unstable at {w / RPM:.0f} rpm: no steady 1X orbit; {what}"
+                ),
             )
         )
     if g.max_sync_current_fraction is not None:
@@ -95,7 +99,11 @@ def synchronous_gates(design: Design) -> tuple[list[GateResult], list[str]]:
                 float(g.max_sync_current_fraction),
                 "of linear range",
                 where=f"channel {ch}, {w / RPM:.0f} rpm",
-                detail=f"{i:.3f} A of {lim_a:.3f} A; {what}",
+                detail=(
+                    f"{i:.3f} A of {lim_a:.3f} A; {what}"
+                    if math.isfinite(i)
+                    else f"unstable at {w / RPM:.0f} rpm: no steady 1X current; {what}"
+                ),
             )
         )
     if g.max_maneuver_sync_current_fraction is not None:

@@ -25,7 +25,7 @@ from .._output import (
 from .._plot import RASTER_DPI
 from .._repr import short_repr
 from ..design import RPM, Design, list_presets, load_design
-from .page import QUICK_FIGURES, Context, ReportOptions, Section, esc, fmt, micro, table
+from .page import QUICK_FIGURES, Context, ReportOptions, Section, esc, fmt, fmt3, micro, table
 from .sections import SECTIONS as ANALYSIS_SECTIONS
 from .verdict import preset_of, section_verdict
 
@@ -718,10 +718,13 @@ def summary_text(ctx: Context) -> str:
     m = ctx.metrics
     d = ctx.design
     und = "unstable: not defined"
-    lines = [
-        f"design {d.name}  (base model {d.base.model}, {len(m['speeds_rpm'])} speeds "
-        f"{m['speeds_rpm'][0]:.0f}-{m['speeds_rpm'][-1]:.0f} rpm)"
-    ]
+    spr = m["speeds_rpm"]
+    at = (
+        f"1 speed, {spr[0]:.0f} rpm"
+        if len(spr) == 1
+        else f"{len(spr)} speeds {spr[0]:.0f}-{spr[-1]:.0f} rpm"
+    )
+    lines = [f"design {d.name}  (base model {d.base.model}, {at})"]
     rep = ctx.cache.get("gates")
     failed = set()
     if rep is not None:
@@ -758,7 +761,7 @@ def summary_text(ctx: Context) -> str:
         )
         lines.append(
             f"stability      {verdict}; min damping ratio "
-            + (f"{dz:.3f}" if dz is not None else und)
+            + (fmt3(dz) if dz is not None else und)
             + (f"; first unstable at {fu:.6g} rpm" if fu is not None else "")
             + mark("stable_over_speed_range")
         )

@@ -23,6 +23,7 @@ __all__ = [
     "Section",
     "esc",
     "fmt",
+    "fmt3",
     "micro",
     "table",
 ]
@@ -133,6 +134,17 @@ def table(
             cells.append(f'<td class="{cls}">{c}</td>')
         body.append("<tr>" + "".join(cells) + "</tr>")
     return f"<table><thead><tr>{h}</tr></thead><tbody>{''.join(body)}</tbody></table>"
+
+
+def fmt3(x) -> str:
+    """A ratio to 3 decimals, but one that would print as 0.000 or -0.000 with its two
+    significant digits (a damping ratio of -0.00036 is unstable, not zero).
+
+    >>> fmt3(0.0941), fmt3(-0.000363855), fmt3(0.0)
+    ('0.094', '-0.00036', '0.000')
+    """
+    x = float(x)
+    return f"{x:.2g}" if 0 < abs(x) < 5e-4 else f"{x:.3f}"
 
 
 def micro(text: str) -> str:

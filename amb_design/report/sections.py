@@ -9,7 +9,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..design import RPM
-from .page import Context, Figure, Section, esc, fmt, table
+from .page import Context, Figure, Section, esc, fmt, fmt3, table
 from .synchronous import section_synchronous
 
 __all__ = ["SECTIONS", "report_analysis"]
@@ -105,7 +105,7 @@ def section_modes(ctx: Context) -> Section:
                     esc(lab),
                     fmt(c.freq_hz[k, j], ".2f"),
                     fmt(abs(c.eigenvalues[k, j]) / (2 * np.pi), ".2f"),
-                    fmt(c.damping_ratio[k, j], ".3f"),
+                    fmt3(c.damping_ratio[k, j]),
                     esc(c.whirl[k, j]),
                 )
             )
@@ -125,7 +125,7 @@ def section_modes(ctx: Context) -> Section:
         + "<p>Closed-loop eigenvalues with the full controller, amplifier"
         + (" and sampling" if ctx.design.controller.sampled else "")
         + f" dynamics at {len(c.speeds)} speeds; whirl direction from the eigenvectors, modes "
-        f"tracked across speed. Minimum damping ratio {fmt(float(np.min(c.min_damping)), '.3f')}"
+        f"tracked across speed. Minimum damping ratio {fmt3(float(np.min(c.min_damping)))}"
         f"; largest real part {fmt(float(np.max(c.max_real)), '.3g')} 1/s. Stability over the "
         "whole speed range: "
         + (

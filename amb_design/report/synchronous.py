@@ -200,7 +200,13 @@ def section_synchronous(ctx: Context) -> Section:
                 "that point.</p>"
             )
     own_z, n_z = nom["zone"], nom["notch"]["zone"]
-    if n_z > own_z:
+    if not np.isfinite(nom["notch"]["current_a"]):  # the loop with the notch: unstable here
+        body += (
+            f"<p class='fail'>With the notch the closed loop is unstable at "
+            f"{nom['speed_rpm']:.0f} rpm: no steady 1X response is defined there. The "
+            "alternatives at the nominal speed:</p>"
+        )
+    elif n_z > own_z:
         body += (
             f"<p class='fail'>With the notch the 1X control current is gone "
             f"({nom['notch']['current_a']:.2g} A at {nom['speed_rpm']:.0f} rpm, from "
@@ -230,12 +236,22 @@ def section_synchronous(ctx: Context) -> Section:
         probe = _runout_probe(d)
         pr = synchronous(probe, [d.speed.nominal]).summary()
         i_own = float(_channel(probe, "own"))
-        i_n = nulled(float(_channel(probe, "notch")), i_own)
+        i_n = float(_channel(probe, "notch"))
+        i_n = nulled(i_n, i_own) if np.isfinite(i_own) else i_n
+
+        def amps(x, spec):
+            return f"{x:{spec}} A" if np.isfinite(x) else "unstable (not defined)"
+
         body += (
             f"<p>Runout probe: 10 &micro;m of 1X runout on the xu sensor alone at "
-            f"{d.speed.nominal_rpm:.0f} rpm costs i_xu = {i_own:.4f} A (worst channel "
-            f"{pr['current_channel']} {pr['current_a']:.4f} A) with the own controller and "
-            + (f"{i_n:.2g} A" if i_n else "0 A (below 1e-9 of it: rounding)")
+            f"{d.speed.nominal_rpm:.0f} rpm costs i_xu = {amps(i_own, '.4f')} (worst channel "
+            f"{pr['current_channel']} {amps(pr['current_a'], '.4f')}) with the own controller "
+            "and "
+            + (
+                amps(i_n, ".2g")
+                if i_n or not np.isfinite(i_n)
+                else "0 A (below 1e-9 of it: rounding)"
+            )
             + (
                 " with the notch (current nulling removes the runout's current too; "
                 "the rotor does not move).</p>"
