@@ -265,6 +265,19 @@ def legend_below(ax, ncol: int = 4, title: str | None = None, gap: float = 0.5, 
     )
 
 
+def _finite_points(line) -> int:
+    """How many points of ``line`` are finite in x and y; -1 when its data are not numbers
+    (units, dates) or x and y differ in length (neither lone nor empty)."""
+    try:
+        x = np.asarray(line.get_xdata(orig=True), float)
+        y = np.asarray(line.get_ydata(orig=True), float)
+    except (TypeError, ValueError):
+        return -1
+    if x.shape != y.shape:
+        return -1
+    return int(np.sum(np.isfinite(x) & np.isfinite(y)))
+
+
 def mark_lone_points(fig) -> int:
     """Give a marker to every line of ``fig`` with a single finite point and none (a curve
     over one speed draws nothing otherwise); returns how many."""
@@ -273,12 +286,7 @@ def mark_lone_points(fig) -> int:
         for line in ax.get_lines():
             if line.get_marker() not in (None, "", "None", " ", "none"):
                 continue
-            try:
-                x = np.asarray(line.get_xdata(orig=True), float)
-                y = np.asarray(line.get_ydata(orig=True), float)
-            except (TypeError, ValueError):
-                continue
-            if x.size == y.size and x.size and int(np.sum(np.isfinite(x) & np.isfinite(y))) == 1:
+            if _finite_points(line) == 1:
                 line.set_marker("o")
                 line.set_markersize(4)
                 n += 1
@@ -294,17 +302,7 @@ def note_empty_axes(fig) -> int:
         lines = [ln for ln in ax.get_lines() if ln.get_transform() == ax.transData]  # data
         if not lines or ax.collections or ax.images:
             continue
-        fin = 0
-        for line in lines:
-            try:
-                x = np.asarray(line.get_xdata(orig=True), float)
-                y = np.asarray(line.get_ydata(orig=True), float)
-            except (TypeError, ValueError):
-                fin += 1
-                continue
-            if x.size == y.size:
-                fin += int(np.sum(np.isfinite(x) & np.isfinite(y)))
-        if fin == 0:
+        if all(_finite_points(line) == 0 for line in lines):
             ax.text(
                 0.5,
                 0.5,

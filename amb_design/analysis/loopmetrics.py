@@ -239,8 +239,9 @@ def loop_metrics(
         images = fam.channel_images
         reps = np.array(sorted(set(images)))
         _search(
-            fam.design, fam.to_s(e.lam[ks]), res, ks, reps, skew, margins, disk, out, stack, exact
-        )
+            fam.design, fam.to_s(e.lam[ks]), res, ks, reps, skew, margins, disk, out, stack, exact,
+            rigid=RIGID_TOL if fam.free_base else 0.0,
+        )  # fmt: skip
         for j, i in enumerate(images):  # channels equal by the rotation symmetry
             if i != j:
                 for arr in out.values():
@@ -250,8 +251,9 @@ def loop_metrics(
 
 
 def _search(
-    design: Design, s, res, ks, reps, skew, want_margins, want_disk, out, stack, exact=True
-) -> None:
+    design: Design, s, res, ks, reps, skew, want_margins, want_disk, out, stack, exact=True,
+    rigid=0.0,
+) -> None:  # fmt: skip
     """Fill ``out`` at the stable speed indices ``ks`` for the channels ``reps``: the grid
     seeds, the exact methods of :class:`amb_design.model.exact.loops.SisoStack` decide."""
     W = search_grid(design, s)  # (K, F)
@@ -270,8 +272,7 @@ def _search(
         Cq, Dq = C[kk, jj, :], D[kk, jj, jj]
     else:
         Cq, Dq = C[jj, :], D[jj, jj]
-    free = design.base.model == "coupled" and design.base.attitude_bandwidth == 0.0
-    stk = SisoStack(A[kk], B[kk, :, jj], Cq, Dq, res.dt, evaluate, rigid=RIGID_TOL if free else 0.0)
+    stk = SisoStack(A[kk], B[kk, :, jj], Cq, Dq, res.dt, evaluate, rigid=rigid)
     with np.errstate(divide="ignore", invalid="ignore"):
         Sg = res.diagonal(ks, W)[:, :, reps].transpose(0, 2, 1).reshape(K * J, F)  # (Q, F)
         pk, wpk = peak_search(lambda w: np.abs(Sq(w)), Wp, np.abs(Sg))

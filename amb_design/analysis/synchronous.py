@@ -288,6 +288,20 @@ def sync_response(design: Design, speeds, label: str = "") -> SyncResponse:
     )
 
 
+def without_notch(design: Design) -> Design:
+    """``design`` with its speed-tracking notch off (the design itself when it has none):
+    the "own controller" every notch comparison is made against.
+
+    Examples
+    --------
+    >>> import amb_design as amb
+    >>> d = amb.load_design()
+    >>> without_notch(d) is d, without_notch(notch_design(d)).notch.enable
+    (True, False)
+    """
+    return design.updated({"notch.enable": False}) if design.notch.enable else design
+
+
 def notch_design(design: Design, **changes) -> Design:
     """``design`` with its speed-tracking notch enabled (``[notch]`` settings kept), plus any
     ``notch.*`` changes given as keywords (``gain=5.0``, ``placement="parallel"``...).
@@ -509,7 +523,7 @@ def synchronous(design: Design, speeds=None, *, notch: bool = True, n_speeds: in
     sp = _speeds(design, speeds, n_speeds)
     # "own": the controller without the notch, also when the design enables one (the notch
     # row is then the design as it is)
-    base = design.updated({"notch.enable": False}) if design.notch.enable else design
+    base = without_notch(design)
     own = sync_response(base, sp, "own controller")
     nt = None
     if notch:
@@ -666,7 +680,7 @@ def notch_study(design: Design, speeds=None, w_hi: float | None = None) -> Notch
         else np.linspace(design.speed.min, design.speed.max, 41)
     )
     nd = notch_design(design)
-    base = design.updated({"notch.enable": False}) if design.notch.enable else design
+    base = without_notch(design)
     fam_n = closed_loop_family(nd)
     top = design.speed.max if w_hi is None else float(w_hi)
     cert = speed_stability(nd, family=fam_n, speed_min=0.0, speed_max=top)

@@ -483,6 +483,7 @@ def propagate_segments(A, B, C, segments, pieces, dt: float = 0.0):
     ``c2 = -q/dt``.
     """
     A = np.asarray(A, float)
+    given = A, np.asarray(B), np.asarray(C)  # for the modal systems of a mixed batch
     # one balancing for the batch, from the largest magnitude of each entry over it: a system
     # whose block is far smaller than the others' (a gyro delay near zero) is not scaled up
     sc = balancing_scale(np.abs(A).max(axis=0))
@@ -500,15 +501,10 @@ def propagate_segments(A, B, C, segments, pieces, dt: float = 0.0):
         Y = np.empty((S, *Yd.shape[1:]))
         Y[bad] = Yd
         cond = 1.0
-        if np.any(~bad):
-            Y[~bad], cond = propagate_segments(
-                A[~bad] / sc[None, None, :] * sc[None, :, None],
-                B[~bad] * sc[None, :, None],
-                Cb[~bad] / sc[None, None, :],
-                segments,
-                pieces,
-                dt,
-            )
+        if np.any(~bad):  # the others as their own batch (balanced and decomposed again)
+            A0, B0, C0 = given
+            C0 = C0 if C0.ndim == 2 else C0[~bad]
+            Y[~bad], cond = propagate_segments(A0[~bad], B0[~bad], C0, segments, pieces, dt)
         return Y, cond
     cond = float(np.max(e.cond))
     lam, beta = e.lam, e.Vi @ B  # (S, n), (S, n, 2)

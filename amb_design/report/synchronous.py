@@ -47,16 +47,34 @@ def _sources_text(d) -> str:
     return "Sources: " + "; ".join(parts) + "."
 
 
+def _nulled_notch(summary: dict) -> dict:
+    """The notch row of a synchronous ``summary`` with what the notch nulls exactly (the
+    current in series, the orbit in parallel) as 0 against the own controller's row, not
+    rounding noise."""
+    from ..analysis.synchronous import nulled
+
+    out = dict(summary["notch"])
+    for key in ("current_a", "current_fraction", "displacement_um"):
+        out[key] = nulled(out[key], summary[key])
+    return out
+
+
 def _tradeoff(ctx: Context, speed: float):
     """Rows (label, current, fraction, displacement, zone, stable at that speed) of the
     alternatives at one speed, and the rigid-rotor bound text."""
-    from ..analysis.synchronous import displacement_zone, notch_design, nulled, sync_response
+    from ..analysis.synchronous import (
+        displacement_zone,
+        notch_design,
+        nulled,
+        sync_response,
+        without_notch,
+    )
     from ..maneuver.limits import current_limit
     from ..model import closed_loop_family
 
     d = ctx.design
     lim = current_limit(d)
-    base = d.updated({"notch.enable": False}) if d.notch.enable else d
+    base = without_notch(d)
     variants = [
         ("own controller", base),
         ("notch, series (current nulling)", notch_design(base, placement="series", fraction=1.0)),
@@ -105,6 +123,7 @@ def section_synchronous(ctx: Context) -> Section:
         notch_study,
         nulled,
         synchronous,
+        without_notch,
     )
 
     d = ctx.design
@@ -114,11 +133,7 @@ def section_synchronous(ctx: Context) -> Section:
     res = synchronous(d, sp)
     nom = res.summary()
 
-    nn = dict(nom["notch"])
-    nn["current_a"] = nulled(nn["current_a"], nom["current_a"])
-    nn["current_fraction"] = nulled(nn["current_fraction"], nom["current_fraction"])
-    nn["displacement_um"] = nulled(nn["displacement_um"], nom["displacement_um"])  # parallel
-    nom = {**nom, "notch": nn}
+    nom = {**nom, "notch": _nulled_notch(nom)}
     m = {
         "speed_rpm": nom["speed_rpm"],
         "current_a": nom["current_a"],
@@ -139,10 +154,7 @@ def section_synchronous(ctx: Context) -> Section:
     rows = []
     for w in speeds:
         s = res.summary(w)
-        sn = dict(s["notch"])
-        sn["current_a"] = nulled(sn["current_a"], s["current_a"])
-        sn["current_fraction"] = nulled(sn["current_fraction"], s["current_fraction"])
-        sn["displacement_um"] = nulled(sn["displacement_um"], s["displacement_um"])
+        sn = _nulled_notch(s)
         for label, r in (("own controller", s), ("with notch", sn)):
             rows.append(
                 (
@@ -330,7 +342,7 @@ def section_synchronous(ctx: Context) -> Section:
         from ..analysis.modes import max_growth
         from ..model import closed_loop_family
 
-        base = d.updated({"notch.enable": False}) if d.notch.enable else d
+        base = without_notch(d)
         at = np.unique([d.speed.nominal, d.speed.max])
         flown = bool(np.all(max_growth(closed_loop_family(base), at) < 0))
         for name in d.gates.maneuvers if flown else ():  # an unstable loop: no peak defined
@@ -391,12 +403,10 @@ def _on_rpm(d) -> float:
 
 
 def _channel(design, which: str) -> float:
-    from ..analysis.synchronous import notch_design, sync_response
+    from ..analysis.synchronous import notch_design, sync_response, without_notch
 
-    if which == "own":  # the controller without the notch, as in the tables above
-        v = design.updated({"notch.enable": False}) if design.notch.enable else design
-    else:
-        v = notch_design(design)
+    # "own": the controller without the notch, as in the tables above
+    v = without_notch(design) if which == "own" else notch_design(design)
     return float(sync_response(v, [design.speed.nominal]).current_peak[0, CHANNELS.index("xu")])
 
 
